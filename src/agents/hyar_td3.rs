@@ -1,0 +1,276 @@
+//! HyAR-TD3 update (paper Algorithm 1; specs/algorithms.md 5, 6.1): twin critics on the
+//! relabelled latent actions, target policy smoothing, delayed actor steps with inverting
+//! gradients and norm clipping, soft target updates.
+
+use crate::agents::networks::{LatentActor, TwinCritic};
+use crate::agents::replay::LatentBatch;
+use crate::error::{Error, Result};
+use crate::float::Float;
+use crate::nn::{Adam, Buf, Module, clip_grad_norm, invert_gradients, soft_update};
+use crate::repr::{ActionRepr, LatentBounds, Relabeler, RscBatch, RscConfig};
+use crate::rng::Rng;
+use ndarray::{ArrayView2, Zip, s};
+use serde::{Deserialize, Serialize};
+
+/// How the actor follows dQ/da.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActorUpdate {
+    /// Inverting gradients on dQ/da with bounds [-1, 1] (CODE).
+    InvertingGradients,
+    /// Plain deterministic policy gradient (PAPER Eq. 8).
+    Dpg,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Td3Config {
+    pub hidden: usize,
+    pub actor_lr: f64,
+    pub critic_lr: f64,
+    pub gamma: f64,
+    pub tau: f64,
+    /// Std of the target smoothing noise (CODE 0.1, sfujim 0.2).
+    pub policy_noise: f64,
+    pub noise_clip: f64,
+    /// Actor (and target) update every this many critic updates.
+    pub policy_freq: u64,
+    /// Global norm limit of the actor gradient (CODE 10).
+    pub actor_clip_norm: f64,
+    pub actor_update: ActorUpdate,
+    pub rsc: RscConfig,
+}
+
+impl Default for Td3Config {
+    fn default() -> Self {
+        Td3Config {
+            hidden: 256,
+            actor_lr: 3e-4,
+            critic_lr: 3e-4,
+            gamma: 0.99,
+            tau: 0.005,
+            policy_noise: 0.1,
+            noise_clip: 0.5,
+            policy_freq: 2,
+            actor_clip_norm: 10.0,
+            actor_update: ActorUpdate::InvertingGradients,
+            rsc: RscConfig::default(),
+        }
+    }
+}
+
+impl Td3Config {
+    pub fn check(&self) -> Result<()> {
+        let pos = [
+            ("td3.actor_lr", self.actor_lr),
+            ("td3.critic_lr", self.critic_lr),
+            ("td3.actor_clip_norm", self.actor_clip_norm),
+        ];
+        for (f, v) in pos {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::config(f, format!("must be positive, got {v}")));
+            }
+        }
+        for (f, v) in [("td3.gamma", self.gamma), ("td3.tau", self.tau)] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(Error::config(f, format!("must lie in [0, 1], got {v}")));
+            }
+        }
+        for (f, v) in [
+            ("td3.policy_noise", self.policy_noise),
+            ("td3.noise_clip", self.noise_clip),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::config(f, format!("must be finite and >= 0, got {v}")));
+            }
+        }
+        if self.policy_freq == 0 {
+            return Err(Error::config("td3.policy_freq", "must be at least 1"));
+        }
+        if self.hidden == 0 {
+            return Err(Error::config("td3.hidden", "must be at least 1"));
+        }
+        self.rsc.check()
+    }
+}
+
+/// Losses of one training call.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TrainStats {
+    pub critic_loss: f64,
+    /// -mean Q1(s, actor(s)) when the actor stepped.
+    pub actor_loss: Option<f64>,
+    pub discrete_relabelled: usize,
+    pub continuous_relabelled: usize,
+}
+
+#[derive(Clone, Debug, Default)]
+struct Scratch<T> {
+    a_used: Buf<T>,
+    a_next: Buf<T>,
+    a_pi: Buf<T>,
+    q_next: Buf<T>,
+    y: Buf<T>,
+    dq1: Buf<T>,
+    dq2: Buf<T>,
+    da: Buf<T>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct HyarTd3<T: Float> {
+    pub cfg: Td3Config,
+    pub actor: LatentActor<T>,
+    pub actor_target: LatentActor<T>,
+    pub critic: TwinCritic<T>,
+    pub critic_target: TwinCritic<T>,
+    pub actor_opt: Adam<T>,
+    pub critic_opt: Adam<T>,
+    /// Critic updates so far.
+    pub iterations: u64,
+    #[serde(skip)]
+    relabeler: Relabeler<T>,
+    #[serde(skip)]
+    scratch: Scratch<T>,
+}
+
+impl<T: Float> HyarTd3<T> {
+    pub fn new(cfg: Td3Config, state_dim: usize, embed_dim: usize, latent_dim: usize, rng: &mut Rng) -> Result<Self> {
+        cfg.check()?;
+        let actor = LatentActor::new(state_dim, embed_dim, latent_dim, cfg.hidden, rng)?;
+        let critic = TwinCritic::new(state_dim, embed_dim + latent_dim, cfg.hidden, rng)?;
+        Ok(HyarTd3 {
+            actor_target: actor.clone(),
+            critic_target: critic.clone(),
+            actor,
+            critic,
+            actor_opt: Adam::new(cfg.actor_lr)?,
+            critic_opt: Adam::new(cfg.critic_lr)?,
+            cfg,
+            iterations: 0,
+            relabeler: Relabeler::new(),
+            scratch: Scratch::default(),
+        })
+    }
+
+    /// One training call on a sampled batch: the critic step on RSC-relabelled latents and,
+    /// every `policy_freq` calls, the actor step and the target updates.
+    pub fn train(
+        &mut self,
+        batch: &LatentBatch<T>,
+        repr: &mut ActionRepr<T>,
+        bounds: &LatentBounds<T>,
+        d_ref: f64,
+        rng: &mut Rng,
+    ) -> Result<TrainStats> {
+        let n = batch.len();
+        let (d1, d2) = (self.actor.embed_dim, self.actor.latent_dim);
+        let one = T::one();
+        let sc = &mut self.scratch;
+
+        // Representation Shift Correction of the stored latents (App. A).
+        let rsc_batch = RscBatch {
+            s: batch.s.view(),
+            k: &batch.k,
+            x: batch.x.view(),
+            e: batch.e.view(),
+            z: batch.z.view(),
+            delta: batch.delta.view(),
+        };
+        self.relabeler
+            .relabel(&self.cfg.rsc, repr, bounds, d_ref, rsc_batch, rng)?;
+        let mut a = sc.a_used.rows(n, d1 + d2);
+        a.slice_mut(s![.., ..d1]).assign(&self.relabeler.e());
+        a.slice_mut(s![.., d1..]).assign(&self.relabeler.z());
+
+        // Compute the target Q value: smoothed target action, clipped double Q (Eq. 7).
+        let a_next = self.actor_target.forward(batch.s_next.view())?;
+        let mut an = sc.a_next.rows(n, d1 + d2);
+        let (sigma, clip) = (self.cfg.policy_noise, self.cfg.noise_clip);
+        Zip::from(&mut an).and(&a_next).for_each(|o, &a| {
+            let noise = T::from_f64((rng.normal() * sigma).clamp(-clip, clip));
+            *o = (a + noise).clamp_to(-one, one);
+        });
+        let q1n = self.critic_target.q1.forward(batch.s_next.view(), sc.a_next.view())?;
+        sc.q_next.rows(n, 1).assign(&q1n);
+        let q2n = self.critic_target.q2.forward(batch.s_next.view(), sc.a_next.view())?;
+        let gamma = T::from_f64(self.cfg.gamma);
+        let mut y = sc.y.rows(n, 1);
+        Zip::from(&mut y)
+            .and(&batch.r)
+            .and(&batch.not_done)
+            .and(&sc.q_next.view())
+            .and(&q2n)
+            .for_each(|y, &r, &nd, &q1, &q2| *y = r + nd * gamma * q1.min(q2));
+
+        // Critic step: MSE(Q1, y) + MSE(Q2, y).
+        let scale = T::from_f64(2.0 / n as f64);
+        let mut critic_loss = 0.0;
+        for (q, dq) in [(&mut self.critic.q1, &mut sc.dq1), (&mut self.critic.q2, &mut sc.dq2)] {
+            let qv = q.forward(batch.s.view(), sc.a_used.view())?;
+            let mut g = dq.rows(n, 1);
+            Zip::from(&mut g).and(&qv).and(&sc.y.view()).for_each(|g, &q, &y| {
+                let d = q - y;
+                critic_loss += d.to_f64() * d.to_f64() / n as f64;
+                *g = scale * d;
+            });
+            // Backward right away: the second forward would overwrite this critic's caches
+            // only for itself, so each net is finished before moving on.
+            q.net.zero_grad();
+            q.backward(dq.view())?;
+        }
+        if !critic_loss.is_finite() {
+            return Err(Error::NonFinite {
+                what: "critic loss",
+                value: critic_loss,
+                step: self.iterations,
+            });
+        }
+        self.critic_opt.step(&mut self.critic);
+        self.iterations += 1;
+
+        let mut stats = TrainStats {
+            critic_loss,
+            actor_loss: None,
+            discrete_relabelled: self.relabeler.stats.discrete_relabelled,
+            continuous_relabelled: self.relabeler.stats.continuous_relabelled,
+        };
+
+        // Delayed policy updates.
+        if self.iterations.is_multiple_of(self.cfg.policy_freq) {
+            stats.actor_loss = Some(self.actor_step(batch.s.view())?);
+            soft_update(&mut self.critic_target, &self.critic, self.cfg.tau);
+            soft_update(&mut self.actor_target, &self.actor, self.cfg.tau);
+        }
+        Ok(stats)
+    }
+
+    /// Actor step: ascend mean Q1(s, actor(s)); returns the loss -mean Q1.
+    fn actor_step(&mut self, s: ArrayView2<T>) -> Result<f64> {
+        let n = s.nrows();
+        let sc = &mut self.scratch;
+        let a = self.actor.forward(s)?;
+        sc.a_pi.rows(n, a.ncols()).assign(&a);
+        let q = self.critic.q1.forward(s, sc.a_pi.view())?;
+        let actor_loss = -q.iter().map(|v| v.to_f64()).sum::<f64>() / n as f64;
+        if !actor_loss.is_finite() {
+            return Err(Error::NonFinite {
+                what: "actor loss",
+                value: actor_loss,
+                step: self.iterations,
+            });
+        }
+        // g = d mean_n Q1 / da, then the actor descends -g (after inverting gradients).
+        let g = self.critic.q1.action_grad(T::from_f64(1.0 / n as f64))?;
+        let mut da = sc.da.rows(n, g.ncols());
+        da.assign(&g);
+        if self.cfg.actor_update == ActorUpdate::InvertingGradients {
+            invert_gradients(da.view_mut(), sc.a_pi.view(), -T::one(), T::one());
+        }
+        da.mapv_inplace(|v| -v);
+        self.actor.zero_grad();
+        self.actor.backward(sc.da.view())?;
+        clip_grad_norm(&mut self.actor, self.cfg.actor_clip_norm);
+        self.actor_opt.step(&mut self.actor);
+        Ok(actor_loss)
+    }
+}

@@ -1,0 +1,154 @@
+//! Latent-policy networks of HyAR-TD3 / HyAR-DDPG (specs/algorithms.md 6.1):
+//! the actor s -> 256 ReLU -> 256 ReLU -> (e = tanh(.) in [-1,1]^d1, z_a = tanh(.) in [-1,1]^d2)
+//! and Q critics [s, e, z_a] -> 256 ReLU -> 256 ReLU -> 1.
+//!
+//! The two tanh heads are stored as one d1 + d2 wide output layer: each output unit has its own
+//! weights and PyTorch's init depends only on fan-in, so this equals two separate heads.
+
+use crate::error::{Error, Result};
+use crate::float::Float;
+use crate::nn::{Activation, Buf, Mlp, Module, Param};
+use crate::rng::Rng;
+use ndarray::{ArrayView2, s};
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct LatentActor<T: Float> {
+    pub net: Mlp<T>,
+    pub embed_dim: usize,
+    pub latent_dim: usize,
+}
+
+impl<T: Float> LatentActor<T> {
+    pub fn new(state_dim: usize, embed_dim: usize, latent_dim: usize, hidden: usize, rng: &mut Rng) -> Result<Self> {
+        Ok(LatentActor {
+            net: Mlp::new(
+                "actor",
+                &[state_dim, hidden, hidden, embed_dim + latent_dim],
+                Activation::Tanh,
+                rng,
+            )?,
+            embed_dim,
+            latent_dim,
+        })
+    }
+
+    /// The actor-space action a = [e | z_a] (B x (d1 + d2)).
+    pub fn forward(&mut self, s: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
+        self.net.forward(s)
+    }
+
+    /// Backward from dL/da; the state needs no gradient.
+    pub fn backward(&mut self, da: ArrayView2<T>) -> Result<()> {
+        self.net.backward_params(da)
+    }
+}
+
+/// One Q network on [s, e, z_a].
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct Critic<T: Float> {
+    pub net: Mlp<T>,
+    state_dim: usize,
+    #[serde(skip)]
+    input: Buf<T>,
+    #[serde(skip)]
+    dq: Buf<T>,
+}
+
+impl<T: Float> Critic<T> {
+    pub fn new(name: &str, state_dim: usize, action_dim: usize, hidden: usize, rng: &mut Rng) -> Result<Self> {
+        Ok(Critic {
+            net: Mlp::new(
+                name,
+                &[state_dim + action_dim, hidden, hidden, 1],
+                Activation::Identity,
+                rng,
+            )?,
+            state_dim,
+            input: Buf::new(),
+            dq: Buf::new(),
+        })
+    }
+
+    /// Q(s, a), B x 1.
+    pub fn forward(&mut self, s: ArrayView2<T>, a: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
+        if s.nrows() != a.nrows() || s.ncols() != self.state_dim {
+            return Err(Error::shape(
+                self.net.layers[0].name(),
+                format!("s B x {} and a with the same B", self.state_dim),
+                format!("s {:?}, a {:?}", s.dim(), a.dim()),
+            ));
+        }
+        let sd = self.state_dim;
+        let mut x = self.input.rows(s.nrows(), sd + a.ncols());
+        x.slice_mut(s![.., ..sd]).assign(&s);
+        x.slice_mut(s![.., sd..]).assign(&a);
+        self.net.forward(self.input.view())
+    }
+
+    /// Accumulate parameter gradients from dL/dQ (B x 1).
+    pub fn backward(&mut self, dq: ArrayView2<T>) -> Result<()> {
+        self.net.backward_params(dq)
+    }
+
+    /// d(scale * sum_n Q(s_n, a_n)) / da after `forward`, parameters untouched. With
+    /// scale = 1/B this is the gradient of the mean Q used by the actor step.
+    pub fn action_grad(&mut self, scale: T) -> Result<ArrayView2<'_, T>> {
+        let b = self.input.len();
+        self.dq.rows(b, 1).fill(scale);
+        let dx = self.net.backward_input(self.dq.view())?;
+        Ok(dx.slice_move(s![.., self.state_dim..]))
+    }
+}
+
+macro_rules! module_via_net {
+    ($t:ident) => {
+        impl<T: Float> Module<T> for $t<T> {
+            fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
+                self.net.visit(f)
+            }
+            fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
+                self.net.visit_mut(f)
+            }
+            fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
+                self.net.visit_pair(&o.net, f)
+            }
+        }
+    };
+}
+module_via_net!(LatentActor);
+module_via_net!(Critic);
+
+/// The twin critics of TD3 (independent weights; Q1 drives the actor).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct TwinCritic<T: Float> {
+    pub q1: Critic<T>,
+    pub q2: Critic<T>,
+}
+
+impl<T: Float> TwinCritic<T> {
+    pub fn new(state_dim: usize, action_dim: usize, hidden: usize, rng: &mut Rng) -> Result<Self> {
+        Ok(TwinCritic {
+            q1: Critic::new("q1", state_dim, action_dim, hidden, rng)?,
+            q2: Critic::new("q2", state_dim, action_dim, hidden, rng)?,
+        })
+    }
+}
+
+impl<T: Float> Module<T> for TwinCritic<T> {
+    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
+        self.q1.visit(f);
+        self.q2.visit(f);
+    }
+    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
+        self.q1.visit_mut(f);
+        self.q2.visit_mut(f);
+    }
+    fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
+        self.q1.visit_pair(&o.q1, f);
+        self.q2.visit_pair(&o.q2, f);
+    }
+}

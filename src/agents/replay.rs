@@ -1,0 +1,159 @@
+//! Ring replay buffer of latent transitions for HyAR (specs/algorithms.md 5): preallocated
+//! arrays, `ptr` / `len`, uniform sampling with replacement into a reusable batch.
+
+use crate::error::{Error, Result};
+use crate::float::Float;
+use crate::rng::Rng;
+use ndarray::{Array2, ArrayView1};
+use serde::{Deserialize, Serialize};
+
+/// Sizes of one stored transition.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LatentDims {
+    pub state: usize,
+    pub param: usize,
+    pub embed: usize,
+    pub latent: usize,
+}
+
+/// One transition: s, executed (k, x_k), the actor-space latents (e, z_a) it came from,
+/// r, s', and whether s' is terminal.
+#[derive(Clone, Copy, Debug)]
+pub struct LatentTransition<'a, T> {
+    pub s: ArrayView1<'a, T>,
+    pub k: usize,
+    pub x: ArrayView1<'a, T>,
+    pub e: ArrayView1<'a, T>,
+    pub z: ArrayView1<'a, T>,
+    pub r: T,
+    pub s_next: ArrayView1<'a, T>,
+    pub terminal: bool,
+}
+
+/// A sampled minibatch (arrays reused across calls).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct LatentBatch<T: Float> {
+    pub s: Array2<T>,
+    pub k: Vec<usize>,
+    pub x: Array2<T>,
+    pub e: Array2<T>,
+    pub z: Array2<T>,
+    /// B x 1
+    pub r: Array2<T>,
+    pub s_next: Array2<T>,
+    /// s' - s
+    pub delta: Array2<T>,
+    /// B x 1, 1 - terminal
+    pub not_done: Array2<T>,
+}
+
+impl<T: Float> LatentBatch<T> {
+    pub fn zeros(n: usize, d: LatentDims) -> Self {
+        LatentBatch {
+            s: Array2::zeros((n, d.state)),
+            k: vec![0; n],
+            x: Array2::zeros((n, d.param)),
+            e: Array2::zeros((n, d.embed)),
+            z: Array2::zeros((n, d.latent)),
+            r: Array2::zeros((n, 1)),
+            s_next: Array2::zeros((n, d.state)),
+            delta: Array2::zeros((n, d.state)),
+            not_done: Array2::zeros((n, 1)),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.k.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.k.is_empty()
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct LatentReplay<T: Float> {
+    dims: LatentDims,
+    capacity: usize,
+    ptr: usize,
+    len: usize,
+    data: LatentBatch<T>,
+}
+
+impl<T: Float> LatentReplay<T> {
+    pub fn new(capacity: usize, dims: LatentDims) -> Result<Self> {
+        if capacity == 0 {
+            return Err(Error::config("replay.capacity", "must be at least 1"));
+        }
+        Ok(LatentReplay {
+            dims,
+            capacity,
+            ptr: 0,
+            len: 0,
+            data: LatentBatch::zeros(capacity, dims),
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+    pub fn dims(&self) -> LatentDims {
+        self.dims
+    }
+
+    pub fn push(&mut self, t: LatentTransition<T>) -> Result<()> {
+        let d = self.dims;
+        let lens = [t.s.len(), t.x.len(), t.e.len(), t.z.len(), t.s_next.len()];
+        if lens != [d.state, d.param, d.embed, d.latent, d.state] {
+            return Err(Error::shape(
+                "replay.push",
+                format!(
+                    "s {}, x {}, e {}, z {}, s' {}",
+                    d.state, d.param, d.embed, d.latent, d.state
+                ),
+                format!("{lens:?}"),
+            ));
+        }
+        let i = self.ptr;
+        let b = &mut self.data;
+        b.s.row_mut(i).assign(&t.s);
+        b.k[i] = t.k;
+        b.x.row_mut(i).assign(&t.x);
+        b.e.row_mut(i).assign(&t.e);
+        b.z.row_mut(i).assign(&t.z);
+        b.r[[i, 0]] = t.r;
+        b.s_next.row_mut(i).assign(&t.s_next);
+        let mut dl = b.delta.row_mut(i);
+        dl.assign(&t.s_next);
+        dl -= &t.s;
+        b.not_done[[i, 0]] = if t.terminal { T::zero() } else { T::one() };
+        self.ptr = (self.ptr + 1) % self.capacity;
+        self.len = (self.len + 1).min(self.capacity);
+        Ok(())
+    }
+
+    /// Fill `out` (its length fixes the batch size) with uniformly drawn stored transitions.
+    pub fn sample(&self, rng: &mut Rng, out: &mut LatentBatch<T>) -> Result<()> {
+        if self.len == 0 {
+            return Err(Error::config("replay.sample", "the buffer is empty"));
+        }
+        let d = &self.data;
+        for n in 0..out.len() {
+            let i = rng.below(self.len);
+            out.s.row_mut(n).assign(&d.s.row(i));
+            out.k[n] = d.k[i];
+            out.x.row_mut(n).assign(&d.x.row(i));
+            out.e.row_mut(n).assign(&d.e.row(i));
+            out.z.row_mut(n).assign(&d.z.row(i));
+            out.r[[n, 0]] = d.r[[i, 0]];
+            out.s_next.row_mut(n).assign(&d.s_next.row(i));
+            out.delta.row_mut(n).assign(&d.delta.row(i));
+            out.not_done[[n, 0]] = d.not_done[[i, 0]];
+        }
+        Ok(())
+    }
+}

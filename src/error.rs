@@ -1,0 +1,39 @@
+//! Typed errors for every layer of the crate.
+
+use thiserror::Error;
+
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum Error {
+    /// An input batch whose shape does not fit a layer.
+    #[error("shape mismatch in {layer}: expected {expected}, got {got}")]
+    Shape {
+        layer: String,
+        expected: String,
+        got: String,
+    },
+    /// A constructor or configuration value that cannot be used.
+    #[error("invalid configuration: {field}: {reason}")]
+    Config { field: String, reason: String },
+    /// A loss that became NaN or infinite; the update was not applied.
+    #[error("non-finite {what} ({value}) at update {step}")]
+    NonFinite { what: &'static str, value: f64, step: u64 },
+}
+
+pub type Result<T> = std::result::Result<T, Error>;
+
+impl Error {
+    pub fn config(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Error::Config {
+            field: field.into(),
+            reason: reason.into(),
+        }
+    }
+
+    pub fn shape(layer: &str, expected: impl Into<String>, got: impl Into<String>) -> Self {
+        Error::Shape {
+            layer: layer.to_string(),
+            expected: expected.into(),
+            got: got.into(),
+        }
+    }
+}

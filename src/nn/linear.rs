@@ -1,0 +1,195 @@
+//! Dense layer y = act(x W + b), batch-first: x is B x in, W is in x out, b is 1 x out.
+//!
+//! `forward` keeps its input and output (what backward needs); `backward` takes dL/dy,
+//! ACCUMULATES dL/dW and dL/db into the gradient buffers and returns dL/dx. All buffers are
+//! reused across calls.
+
+use crate::error::{Error, Result};
+use crate::float::Float;
+use crate::nn::activation::Activation;
+use crate::nn::buf::Buf;
+use crate::nn::kernels::{self, Path};
+use crate::nn::param::{Module, Param};
+use crate::rng::Rng;
+use ndarray::{Array2, ArrayView2, Axis};
+use ndarray_rand::RandomExt;
+use rand_distr::Uniform;
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct Linear<T: Float> {
+    name: String,
+    /// in x out
+    pub w: Param<T>,
+    /// 1 x out
+    pub b: Param<T>,
+    pub act: Activation,
+    #[serde(skip)]
+    x: Buf<T>,
+    #[serde(skip)]
+    y: Buf<T>,
+    #[serde(skip)]
+    dpre: Buf<T>,
+    #[serde(skip)]
+    dx: Buf<T>,
+    #[serde(skip, default = "auto_path")]
+    path: Path,
+}
+
+fn auto_path() -> Path {
+    Path::Auto
+}
+
+/// PyTorch's default `nn.Linear` initialisation: W and b ~ U(-1/sqrt(fan_in), 1/sqrt(fan_in)).
+pub fn torch_default_init<T: Float>(rows: usize, cols: usize, fan_in: usize, rng: &mut Rng) -> Array2<T> {
+    let bound = T::from_f64(1.0 / (fan_in as f64).sqrt());
+    Array2::random_using(
+        (rows, cols),
+        Uniform::new_inclusive(-bound, bound).expect("finite bound"),
+        rng,
+    )
+}
+
+impl<T: Float> Linear<T> {
+    /// A layer with PyTorch default initialisation.
+    pub fn new(name: &str, inputs: usize, outputs: usize, act: Activation, rng: &mut Rng) -> Result<Self> {
+        if inputs == 0 || outputs == 0 {
+            return Err(Error::config(
+                name,
+                format!("a linear layer needs at least one input and one output (got {inputs} -> {outputs})"),
+            ));
+        }
+        let w = torch_default_init(inputs, outputs, inputs, rng);
+        let b = torch_default_init(1, outputs, inputs, rng);
+        Ok(Self::from_weights(name, w, b, act))
+    }
+
+    pub fn from_weights(name: &str, w: Array2<T>, b: Array2<T>, act: Activation) -> Self {
+        assert_eq!(b.dim(), (1, w.ncols()), "{name}: bias must be 1 x out");
+        Linear {
+            name: name.to_string(),
+            w: Param::new(format!("{name}.w"), w),
+            b: Param::new(format!("{name}.b"), b),
+            act,
+            x: Buf::new(),
+            y: Buf::new(),
+            dpre: Buf::new(),
+            dx: Buf::new(),
+            path: Path::Auto,
+        }
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+    pub fn inputs(&self) -> usize {
+        self.w.value.nrows()
+    }
+    pub fn outputs(&self) -> usize {
+        self.w.value.ncols()
+    }
+
+    /// Force the general matrix-multiply path (the reference the narrow kernels are checked against).
+    pub fn set_path(&mut self, path: Path) {
+        self.path = path;
+    }
+
+    /// y = act(x W + b); the returned view is the layer's output buffer.
+    pub fn forward(&mut self, x: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
+        let (b, i) = x.dim();
+        if i != self.inputs() {
+            return Err(Error::shape(
+                &self.name,
+                format!("B x {}", self.inputs()),
+                format!("{b} x {i}"),
+            ));
+        }
+        let o = self.outputs();
+        self.x.rows(b, i).assign(&x);
+        let mut y = self.y.rows(b, o);
+        y.assign(&self.b.value.broadcast((b, o)).expect("bias is 1 x out"));
+        kernels::forward(self.x.view(), self.w.value.view(), y, self.path);
+        if self.act != Activation::Identity {
+            let act = self.act;
+            self.y.view_mut().mapv_inplace(|v| act.apply(v));
+        }
+        Ok(self.y.view())
+    }
+
+    /// The output of the last forward call.
+    pub fn output(&self) -> ArrayView2<'_, T> {
+        self.y.view()
+    }
+
+    /// dL/dx of the last backward call.
+    pub fn input_grad(&self) -> ArrayView2<'_, T> {
+        self.dx.view()
+    }
+
+    /// The input of the last forward call.
+    pub fn input(&self) -> ArrayView2<'_, T> {
+        self.x.view()
+    }
+
+    fn backward_impl(&mut self, dy: ArrayView2<T>, params: bool, input: bool) -> Result<()> {
+        let expected = (self.y.len(), self.outputs());
+        if dy.dim() != expected || self.y.is_empty() {
+            return Err(Error::shape(
+                &self.name,
+                format!("dL/dy of {} x {} (the last forward batch)", expected.0, expected.1),
+                format!("{} x {}", dy.nrows(), dy.ncols()),
+            ));
+        }
+        let act = self.act;
+        let mut dpre = self.dpre.rows(expected.0, expected.1);
+        ndarray::Zip::from(&mut dpre)
+            .and(&dy)
+            .and(&self.y.view())
+            .for_each(|d, &g, &y| *d = g * act.derivative(y));
+        if params {
+            let mut gb = self.b.grad.row_mut(0);
+            for r in self.dpre.view().axis_iter(Axis(0)) {
+                gb += &r;
+            }
+            kernels::weight_grad(self.x.view(), self.dpre.view(), self.w.grad.view_mut(), self.path);
+        }
+        if input {
+            let dx = self.dx.rows(expected.0, self.inputs());
+            kernels::input_grad(self.dpre.view(), self.w.value.view(), dx, self.path);
+        }
+        Ok(())
+    }
+
+    /// Accumulate parameter gradients and return dL/dx.
+    pub fn backward(&mut self, dy: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
+        self.backward_impl(dy, true, true)?;
+        Ok(self.dx.view())
+    }
+
+    /// dL/dx only; parameter gradients untouched (e.g. dQ/da for the actor step).
+    pub fn backward_input(&mut self, dy: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
+        self.backward_impl(dy, false, true)?;
+        Ok(self.dx.view())
+    }
+
+    /// Parameter gradients only (a first layer whose input needs no gradient).
+    pub fn backward_params(&mut self, dy: ArrayView2<T>) -> Result<()> {
+        self.backward_impl(dy, true, false)
+    }
+}
+
+impl<T: Float> Module<T> for Linear<T> {
+    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
+        f(&self.w);
+        f(&self.b);
+    }
+    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
+        f(&mut self.w);
+        f(&mut self.b);
+    }
+    fn visit_pair(&mut self, other: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
+        f(&mut self.w, &other.w);
+        f(&mut self.b, &other.b);
+    }
+}

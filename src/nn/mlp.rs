@@ -1,0 +1,120 @@
+//! Multi-layer perceptron: ReLU hidden layers and an identity or tanh (or any) output.
+
+use crate::error::{Error, Result};
+use crate::float::Float;
+use crate::nn::activation::Activation;
+use crate::nn::linear::Linear;
+use crate::nn::param::{Module, Param};
+use crate::rng::Rng;
+use ndarray::ArrayView2;
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct Mlp<T: Float> {
+    pub layers: Vec<Linear<T>>,
+}
+
+impl<T: Float> Mlp<T> {
+    /// `sizes` = [inputs, hidden..., outputs]; hidden layers use ReLU, the last `output`.
+    pub fn new(name: &str, sizes: &[usize], output: Activation, rng: &mut Rng) -> Result<Self> {
+        if sizes.len() < 2 {
+            return Err(Error::config(name, "an MLP needs at least an input and an output size"));
+        }
+        let n = sizes.len() - 1;
+        let layers = (0..n)
+            .map(|i| {
+                let act = if i + 1 == n { output } else { Activation::Relu };
+                Linear::new(&format!("{name}.l{i}"), sizes[i], sizes[i + 1], act, rng)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Mlp { layers })
+    }
+
+    pub fn inputs(&self) -> usize {
+        self.layers[0].inputs()
+    }
+    pub fn outputs(&self) -> usize {
+        self.layers[self.layers.len() - 1].outputs()
+    }
+
+    pub fn forward(&mut self, x: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
+        self.layers[0].forward(x)?;
+        for i in 1..self.layers.len() {
+            let (done, rest) = self.layers.split_at_mut(i);
+            rest[0].forward(done[i - 1].output())?;
+        }
+        Ok(self.output())
+    }
+
+    pub fn output(&self) -> ArrayView2<'_, T> {
+        self.layers[self.layers.len() - 1].output()
+    }
+
+    /// Backward through every layer but the first, which the caller finishes.
+    fn backward_upper(&mut self, dy: ArrayView2<T>, params: bool) -> Result<()> {
+        let n = self.layers.len();
+        if n == 1 {
+            return Ok(());
+        }
+        if params {
+            self.layers[n - 1].backward(dy)?;
+        } else {
+            self.layers[n - 1].backward_input(dy)?;
+        }
+        for i in (1..n - 1).rev() {
+            let (lo, hi) = self.layers.split_at_mut(i + 1);
+            let g = hi[0].input_grad();
+            if params {
+                lo[i].backward(g)?;
+            } else {
+                lo[i].backward_input(g)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Accumulate every parameter gradient and return dL/dx.
+    pub fn backward(&mut self, dy: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
+        if self.layers.len() == 1 {
+            return self.layers[0].backward(dy);
+        }
+        self.backward_upper(dy, true)?;
+        let (lo, hi) = self.layers.split_at_mut(1);
+        lo[0].backward(hi[0].input_grad())
+    }
+
+    /// Accumulate every parameter gradient; skip dL/dx (the input is data, not a variable).
+    pub fn backward_params(&mut self, dy: ArrayView2<T>) -> Result<()> {
+        if self.layers.len() == 1 {
+            return self.layers[0].backward_params(dy);
+        }
+        self.backward_upper(dy, true)?;
+        let (lo, hi) = self.layers.split_at_mut(1);
+        lo[0].backward_params(hi[0].input_grad())
+    }
+
+    /// dL/dx only, parameter gradients untouched.
+    pub fn backward_input(&mut self, dy: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
+        if self.layers.len() == 1 {
+            return self.layers[0].backward_input(dy);
+        }
+        self.backward_upper(dy, false)?;
+        let (lo, hi) = self.layers.split_at_mut(1);
+        lo[0].backward_input(hi[0].input_grad())
+    }
+}
+
+impl<T: Float> Module<T> for Mlp<T> {
+    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
+        self.layers.iter().for_each(|l| l.visit(f));
+    }
+    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
+        self.layers.iter_mut().for_each(|l| l.visit_mut(f));
+    }
+    fn visit_pair(&mut self, other: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
+        for (a, b) in self.layers.iter_mut().zip(&other.layers) {
+            a.visit_pair(b, f);
+        }
+    }
+}

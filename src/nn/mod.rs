@@ -1,0 +1,19 @@
+//! Hand-written neural-network numerics: no RL words here.
+
+pub mod activation;
+pub mod adam;
+pub mod buf;
+pub mod grad_ops;
+pub mod gradcheck;
+pub mod kernels;
+pub mod linear;
+pub mod mlp;
+pub mod param;
+
+pub use activation::Activation;
+pub use adam::Adam;
+pub use buf::Buf;
+pub use grad_ops::{clip_grad_norm, grad_norm, hard_update, invert_gradients, soft_update};
+pub use linear::Linear;
+pub use mlp::Mlp;
+pub use param::{Module, Param};

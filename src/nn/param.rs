@@ -1,0 +1,61 @@
+//! A parameter tensor with its gradient, and the visitor trait every module implements so that
+//! optimisers, clipping, target updates and checkpoints treat all networks alike.
+
+use crate::float::Float;
+use ndarray::Array2;
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct Param<T: Float> {
+    /// Dotted path naming the tensor, e.g. `encoder.l1.w`.
+    pub name: String,
+    pub value: Array2<T>,
+    #[serde(skip)]
+    pub grad: Array2<T>,
+}
+
+impl<T: Float> Param<T> {
+    pub fn new(name: impl Into<String>, value: Array2<T>) -> Self {
+        let grad = Array2::zeros(value.raw_dim());
+        Param {
+            name: name.into(),
+            value,
+            grad,
+        }
+    }
+
+    /// After deserialisation the gradient buffer is empty; size it to the value.
+    pub fn restore_grad(&mut self) {
+        if self.grad.raw_dim() != self.value.raw_dim() {
+            self.grad = Array2::zeros(self.value.raw_dim());
+        }
+    }
+}
+
+/// Anything holding parameters. The visiting order is fixed, so two modules of the same
+/// structure (online and target networks) visit corresponding tensors in step.
+pub trait Module<T: Float> {
+    fn visit(&self, f: &mut dyn FnMut(&Param<T>));
+    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>));
+    /// Visit this module's tensors beside the matching tensors of `other`.
+    fn visit_pair(&mut self, other: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>));
+
+    fn zero_grad(&mut self) {
+        self.visit_mut(&mut |p| p.grad.fill(T::zero()));
+    }
+
+    /// Total number of scalar parameters.
+    fn num_params(&self) -> usize {
+        let mut n = 0;
+        self.visit(&mut |p| n += p.value.len());
+        n
+    }
+
+    /// True when every parameter value is finite.
+    fn all_finite(&self) -> bool {
+        let mut ok = true;
+        self.visit(&mut |p| ok &= p.value.iter().all(|v| v.is_finite()));
+        ok
+    }
+}

@@ -1,0 +1,143 @@
+//! The discrete action embedding table E_zeta (paper Section 4, Eq. 3): K rows of width d1,
+//! initialised U(-1, 1). Every use goes through tanh (CODE, specs/algorithms.md 2.1):
+//! e_k = tanh(E[k]) is the VAE condition, the nearest-neighbour target and the relabel target.
+//!
+//! tanh(E) and its row norms are cached for decoding; `refresh` must follow every change of E
+//! (the representation model calls it after each optimiser step and after loading).
+
+use crate::float::Float;
+use crate::nn::param::{Module, Param};
+use crate::rng::Rng;
+use ndarray::{Array1, Array2, ArrayView2, ArrayViewMut2};
+use ndarray_rand::RandomExt;
+use rand_distr::Uniform;
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct Embedding<T: Float> {
+    /// K x d1, the raw table.
+    pub table: Param<T>,
+    #[serde(skip)]
+    squashed: Array2<T>,
+    #[serde(skip)]
+    sq_norms: Array1<T>,
+}
+
+impl<T: Float> Embedding<T> {
+    pub fn new(k: usize, d1: usize, rng: &mut Rng) -> Self {
+        let one = T::one();
+        let table = Array2::random_using((k, d1), Uniform::new_inclusive(-one, one).unwrap(), rng);
+        Self::from_table(table)
+    }
+
+    pub fn from_table(table: Array2<T>) -> Self {
+        let mut e = Embedding {
+            table: Param::new("embedding", table),
+            squashed: Array2::zeros((0, 0)),
+            sq_norms: Array1::zeros(0),
+        };
+        e.refresh();
+        e
+    }
+
+    pub fn num_actions(&self) -> usize {
+        self.table.value.nrows()
+    }
+    pub fn dim(&self) -> usize {
+        self.table.value.ncols()
+    }
+
+    /// Recompute tanh(E) and its squared row norms from the current table.
+    pub fn refresh(&mut self) {
+        self.table.restore_grad();
+        self.squashed = self.table.value.mapv(|v| v.tanh());
+        self.sq_norms = self.squashed.rows().into_iter().map(|r| r.dot(&r)).collect();
+    }
+
+    /// tanh(E), K x d1.
+    pub fn squashed(&self) -> ArrayView2<'_, T> {
+        self.squashed.view()
+    }
+
+    /// out[n] = tanh(E[k[n]]).
+    pub fn gather(&self, k: &[usize], mut out: ArrayViewMut2<T>) {
+        for (n, &kn) in k.iter().enumerate() {
+            out.row_mut(n).assign(&self.squashed.row(kn));
+        }
+    }
+
+    /// dL/dE[k[n]] += de[n] * (1 - tanh(E[k[n]])^2).
+    pub fn accumulate_grad(&mut self, k: &[usize], de: ArrayView2<T>) {
+        for (n, &kn) in k.iter().enumerate() {
+            let sq = self.squashed.row(kn);
+            let mut g = self.table.grad.row_mut(kn);
+            for j in 0..sq.len() {
+                g[j] += de[[n, j]] * (T::one() - sq[j] * sq[j]);
+            }
+        }
+    }
+
+    /// Nearest-neighbour decoding (specs 3, paper Eq. 6): k = argmin_j ||tanh(E[j]) - e||^2,
+    /// computed as ||t_j||^2 - 2 t_j . e (||e||^2 is common to all j); ties go to the lowest j.
+    pub fn nearest(&self, e: ArrayView2<T>, out: &mut [usize]) {
+        let two = T::from_f64(2.0);
+        let d = self.dim();
+        let table = self.squashed.as_slice().expect("standard layout");
+        for (n, row) in e.rows().into_iter().enumerate() {
+            let mut best = 0;
+            let mut best_d = T::zero();
+            let er = row.as_slice();
+            for j in 0..self.num_actions() {
+                let t = &table[j * d..(j + 1) * d];
+                let dotp = match er {
+                    Some(er) => crate::nn::kernels::dot(t, er),
+                    None => t.iter().zip(row.iter()).fold(T::zero(), |a, (x, y)| a + *x * *y),
+                };
+                let dist = self.sq_norms[j] - two * dotp;
+                if j == 0 || dist < best_d {
+                    best = j;
+                    best_d = dist;
+                }
+            }
+            out[n] = best;
+        }
+    }
+}
+
+impl<T: Float> Module<T> for Embedding<T> {
+    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
+        f(&self.table);
+    }
+    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
+        f(&mut self.table);
+    }
+    fn visit_pair(&mut self, other: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
+        f(&mut self.table, &other.table);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::array;
+
+    #[test]
+    fn nearest_matches_brute_force_and_breaks_ties_low() {
+        let mut rng = Rng::new(5);
+        let emb = Embedding::<f64>::new(37, 6, &mut rng);
+        let e = Array2::from_shape_fn((50, 6), |_| rng.uniform() * 2.0 - 1.0);
+        let mut k = vec![0; 50];
+        emb.nearest(e.view(), &mut k);
+        for (n, &kn) in k.iter().enumerate() {
+            let d = |j: usize| (&emb.squashed().row(j) - &e.row(n)).mapv(|v| v * v).sum();
+            let best = (0..37).min_by(|&a, &b| d(a).partial_cmp(&d(b)).unwrap()).unwrap();
+            assert_eq!(kn, best);
+        }
+        // Two identical rows: the lower index wins.
+        let tied = Embedding::from_table(array![[0.5, 0.1], [0.5, 0.1], [-0.5, 0.0]]);
+        let mut k = [9];
+        tied.nearest(array![[0.4, 0.1]].view(), &mut k);
+        assert_eq!(k[0], 0);
+    }
+}

@@ -1,0 +1,89 @@
+//! The representation loss (paper Eq. 5, 11, 12; specs/algorithms.md 2.4):
+//!   L = w_dyn L_dyn + w_rec L_rec + w_kl L_KL
+//!   L_rec = |x_hat - x|^2,  L_dyn = |delta_hat - (s' - s)|^2,
+//!   L_KL  = -1/2 (1 + log std^2 - mu^2 - std^2)   (KL(q || N(0, I)) per latent dim),
+//! each reduced by the configured `Reduction`: CODE means over every element (weights 1, 2,
+//! 0.5); PAPER sums over dimensions and means over the batch (weights 10, 1, 0.5).
+
+use crate::float::Float;
+use crate::nn::Buf;
+use crate::repr::config::{LossWeights, Reduction};
+use ndarray::{ArrayView2, Zip};
+use serde::{Deserialize, Serialize};
+
+/// The loss of one batch, term by term (unweighted terms, weighted total).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LossParts {
+    pub total: f64,
+    pub dynamics: f64,
+    pub reconstruction: f64,
+    pub kl: f64,
+}
+
+fn denom(r: Reduction, rows: usize, cols: usize) -> f64 {
+    match r {
+        Reduction::Mean => (rows * cols) as f64,
+        Reduction::Sum => rows as f64,
+    }
+}
+
+/// Squared error term: returns the reduced loss and writes weight * d(term)/d(pred) into `grad`.
+pub fn squared_error<T: Float>(
+    pred: ArrayView2<T>,
+    target: ArrayView2<T>,
+    weight: f64,
+    r: Reduction,
+    grad: &mut Buf<T>,
+) -> f64 {
+    let (b, n) = pred.dim();
+    let d = denom(r, b, n);
+    let scale = T::from_f64(2.0 * weight / d);
+    let mut g = grad.rows(b, n);
+    let mut sum = 0.0;
+    Zip::from(&mut g).and(&pred).and(&target).for_each(|g, &p, &t| {
+        let diff = p - t;
+        sum += diff.to_f64() * diff.to_f64();
+        *g = scale * diff;
+    });
+    sum / d
+}
+
+/// KL term: returns the reduced KL and writes weight * dKL/dmu and weight * dKL/dlog_std.
+pub fn kl_divergence<T: Float>(
+    mu: ArrayView2<T>,
+    log_std: ArrayView2<T>,
+    std: ArrayView2<T>,
+    weight: f64,
+    r: Reduction,
+    d_mu: &mut Buf<T>,
+    d_log_std: &mut Buf<T>,
+) -> f64 {
+    let (b, n) = mu.dim();
+    let d = denom(r, b, n);
+    let scale = T::from_f64(weight / d);
+    let mut sum = 0.0;
+    let mut gm = d_mu.rows(b, n);
+    Zip::from(&mut gm).and(&mu).for_each(|g, &m| *g = scale * m);
+    let mut gl = d_log_std.rows(b, n);
+    Zip::from(&mut gl)
+        .and(&mu)
+        .and(&log_std)
+        .and(&std)
+        .for_each(|g, &m, &l, &s| {
+            let (m, l, s) = (m.to_f64(), l.to_f64(), s.to_f64());
+            sum += -0.5 * (1.0 + 2.0 * l - m * m - s * s);
+            *g = scale * T::from_f64(s * s - 1.0);
+        });
+    sum / d
+}
+
+impl LossParts {
+    pub fn weighted(w: &LossWeights, dynamics: f64, reconstruction: f64, kl: f64) -> Self {
+        LossParts {
+            total: w.dynamics * dynamics + w.reconstruction * reconstruction + w.kl * kl,
+            dynamics,
+            reconstruction,
+            kl,
+        }
+    }
+}

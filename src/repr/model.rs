@@ -1,0 +1,284 @@
+//! The hybrid action representation model (paper Section 4): embedding table E_zeta,
+//! conditional encoder q_phi and decoder p_psi with the dynamics head, trained on
+//! L_HyAR (Eq. 12). Also the batch operations the agents need: decode a latent action into a
+//! hybrid one (Eq. 6), encode a hybrid action into the latent space, and the LSC pass.
+
+use crate::error::{Error, Result};
+use crate::float::Float;
+use crate::nn::{Adam, Buf, Module, Param};
+use crate::repr::config::ReprConfig;
+use crate::repr::decoder::Decoder;
+use crate::repr::embedding::Embedding;
+use crate::repr::encoder::Encoder;
+use crate::repr::loss::{self, LossParts};
+use crate::repr::lsc::LatentBounds;
+use crate::rng::Rng;
+use ndarray::{ArrayView2, Zip};
+use serde::{Deserialize, Serialize};
+
+/// Transitions the representation learns from: s, k, x_k (padded to X, agent space [-1, 1])
+/// and delta = s' - s.
+#[derive(Clone, Copy, Debug)]
+pub struct ReprBatch<'a, T> {
+    pub s: ArrayView2<'a, T>,
+    pub k: &'a [usize],
+    pub x: ArrayView2<'a, T>,
+    pub delta: ArrayView2<'a, T>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct ActionRepr<T: Float> {
+    pub cfg: ReprConfig,
+    pub embedding: Embedding<T>,
+    pub encoder: Encoder<T>,
+    pub decoder: Decoder<T>,
+    pub adam: Adam<T>,
+    /// Optimiser steps taken.
+    pub steps: u64,
+    #[serde(skip)]
+    scratch: Scratch<T>,
+}
+
+#[derive(Clone, Debug, Default)]
+struct Scratch<T> {
+    e: Buf<T>,
+    eps: Buf<T>,
+    z: Buf<T>,
+    d_recon: Buf<T>,
+    d_dyn: Buf<T>,
+    d_mu: Buf<T>,
+    d_log_std: Buf<T>,
+    d_e: Buf<T>,
+}
+
+impl<T: Float> ActionRepr<T> {
+    pub fn new(cfg: ReprConfig, rng: &mut Rng) -> Result<Self> {
+        cfg.check()?;
+        let embedding = Embedding::new(cfg.num_actions, cfg.embed_dim, rng);
+        let encoder = Encoder::new(&cfg, rng)?;
+        let decoder = Decoder::new(&cfg, rng)?;
+        let adam = Adam::with(cfg.lr, 0.9, 0.999, 1e-8, cfg.adam_reset)?;
+        Ok(ActionRepr {
+            cfg,
+            embedding,
+            encoder,
+            decoder,
+            adam,
+            steps: 0,
+            scratch: Scratch::default(),
+        })
+    }
+
+    /// Call after deserialising: rebuilds caches that are not saved.
+    pub fn restore(&mut self) {
+        self.visit_mut(&mut |p| p.restore_grad());
+        self.embedding.refresh();
+    }
+
+    fn check_batch(&self, b: &ReprBatch<T>) -> Result<()> {
+        let n = b.s.nrows();
+        let c = &self.cfg;
+        if b.s.ncols() != c.state_dim
+            || b.x.dim() != (n, c.param_dim)
+            || b.delta.dim() != (n, c.state_dim)
+            || b.k.len() != n
+        {
+            return Err(Error::shape(
+                "repr batch",
+                format!("s, delta B x {}, x B x {}, k of length B", c.state_dim, c.param_dim),
+                format!(
+                    "s {:?}, x {:?}, delta {:?}, k {}",
+                    b.s.dim(),
+                    b.x.dim(),
+                    b.delta.dim(),
+                    b.k.len()
+                ),
+            ));
+        }
+        if let Some(&bad) = b.k.iter().find(|&&k| k >= c.num_actions) {
+            return Err(Error::shape(
+                "repr batch",
+                format!("k < {}", c.num_actions),
+                format!("k = {bad}"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Forward and backward of L_HyAR (Eq. 12) with the given reparameterisation noise `eps`
+    /// (B x d2); gradients are ACCUMULATED into every tensor. Returns the loss terms.
+    pub fn loss_backward(&mut self, batch: ReprBatch<T>, eps: ArrayView2<T>) -> Result<LossParts> {
+        self.check_batch(&batch)?;
+        let n = batch.s.nrows();
+        let w = self.cfg.loss;
+        let sc = &mut self.scratch;
+        self.embedding.gather(batch.k, sc.e.rows(n, self.cfg.embed_dim));
+        // Eq. 4: z ~ q_phi(. | x_k, s, e_k), then decode with the true e_k.
+        self.encoder.forward(batch.s, sc.e.view(), batch.x, eps)?;
+        self.decoder.forward(self.encoder.z(), batch.s, sc.e.view())?;
+        // Eq. 5 and 11.
+        let rec = loss::squared_error(
+            self.decoder.recon(),
+            batch.x,
+            w.reconstruction,
+            w.reduction,
+            &mut sc.d_recon,
+        );
+        let dyn_ = loss::squared_error(
+            self.decoder.dynamics(),
+            batch.delta,
+            w.dynamics,
+            w.reduction,
+            &mut sc.d_dyn,
+        );
+        let enc = &self.encoder;
+        let kl = loss::kl_divergence(
+            enc.mu(),
+            enc.log_std(),
+            enc.std(),
+            w.kl,
+            w.reduction,
+            &mut sc.d_mu,
+            &mut sc.d_log_std,
+        );
+        self.decoder.backward(sc.d_recon.view(), sc.d_dyn.view())?;
+        // Reparameterisation: z = mu + std * eps, std = exp(log_std).
+        let dz = self.decoder.d_latent();
+        sc.d_mu.view_mut().zip_mut_with(&dz, |g, &d| *g += d);
+        Zip::from(&mut sc.d_log_std.view_mut())
+            .and(&dz)
+            .and(&eps)
+            .and(&self.encoder.std())
+            .for_each(|g, &d, &ep, &s| *g += d * ep * s);
+        let de_enc = self.encoder.backward(sc.d_mu.view(), sc.d_log_std.view())?;
+        // e_k conditions both networks: its gradients add before going through tanh.
+        let mut de = sc.d_e.rows(n, self.cfg.embed_dim);
+        de.assign(&de_enc);
+        de += &self.decoder.d_embedding();
+        self.embedding.accumulate_grad(batch.k, sc.d_e.view());
+        Ok(LossParts::weighted(&w, dyn_, rec, kl))
+    }
+
+    /// One optimiser step on a batch (specs 2.4, 2.5). A non-finite loss is an error and the
+    /// parameters are left untouched.
+    pub fn train_step(&mut self, batch: ReprBatch<T>, rng: &mut Rng) -> Result<LossParts> {
+        let n = batch.s.nrows();
+        let d2 = self.cfg.latent_dim;
+        let mut eps = std::mem::take(&mut self.scratch.eps);
+        eps.rows(n, d2).mapv_inplace(|_| T::from_f64(rng.normal()));
+        self.zero_grad();
+        let parts = self.loss_backward(batch, eps.view());
+        self.scratch.eps = eps;
+        let parts = parts?;
+        if !parts.total.is_finite() {
+            return Err(Error::NonFinite {
+                what: "representation loss",
+                value: parts.total,
+                step: self.steps,
+            });
+        }
+        let mut adam = std::mem::replace(&mut self.adam, Adam::new(1.0).expect("valid"));
+        adam.step(self);
+        self.adam = adam;
+        self.embedding.refresh();
+        self.steps += 1;
+        Ok(parts)
+    }
+
+    /// Decode latent actions (specs 3, paper Eq. 6): k = nearest row of tanh(E) to e;
+    /// z = LSC map of the actor-space z_a; x = decoder reconstruction head at (z, s, tanh(E[k])).
+    /// Writes k into `k_out` and returns x (B x X, each row in (-1, 1)).
+    pub fn decode(
+        &mut self,
+        s: ArrayView2<T>,
+        e: ArrayView2<T>,
+        z_actor: ArrayView2<T>,
+        bounds: &LatentBounds<T>,
+        k_out: &mut [usize],
+    ) -> Result<ArrayView2<'_, T>> {
+        let n = s.nrows();
+        if e.dim() != (n, self.cfg.embed_dim) || z_actor.dim() != (n, self.cfg.latent_dim) || k_out.len() != n {
+            return Err(Error::shape(
+                "decode",
+                format!(
+                    "e B x {}, z B x {}, k of length B",
+                    self.cfg.embed_dim, self.cfg.latent_dim
+                ),
+                format!("e {:?}, z {:?}, k {}", e.dim(), z_actor.dim(), k_out.len()),
+            ));
+        }
+        self.embedding.nearest(e, k_out);
+        let sc = &mut self.scratch;
+        self.embedding.gather(k_out, sc.e.rows(n, self.cfg.embed_dim));
+        bounds.to_latent(z_actor, sc.z.rows(n, self.cfg.latent_dim));
+        self.decoder.forward_recon(sc.z.view(), s, sc.e.view())
+    }
+
+    /// Encode hybrid actions into latent z = mu + std * eps (z-space, before any LSC map), with
+    /// fresh noise. Returns z (B x d2).
+    pub fn encode(
+        &mut self,
+        s: ArrayView2<T>,
+        k: &[usize],
+        x: ArrayView2<T>,
+        rng: &mut Rng,
+    ) -> Result<ArrayView2<'_, T>> {
+        let n = s.nrows();
+        if k.len() != n {
+            return Err(Error::shape(
+                "encode",
+                format!("k of length {n}"),
+                format!("{}", k.len()),
+            ));
+        }
+        let sc = &mut self.scratch;
+        self.embedding.gather(k, sc.e.rows(n, self.cfg.embed_dim));
+        sc.eps
+            .rows(n, self.cfg.latent_dim)
+            .mapv_inplace(|_| T::from_f64(rng.normal()));
+        self.encoder.forward(s, sc.e.view(), x, sc.eps.view())?;
+        Ok(self.encoder.z())
+    }
+
+    /// The LSC pass (specs 4, paper App. A): encode M transitions with fresh noise, take the
+    /// central `range_pct` % of each latent dimension as the bounds, and measure the dynamics
+    /// reference loss D_ref = mean (delta_hat - delta)^2 with the VAE's own new sample.
+    pub fn latent_bounds(
+        &mut self,
+        batch: ReprBatch<T>,
+        range_pct: f64,
+        rng: &mut Rng,
+    ) -> Result<(LatentBounds<T>, f64)> {
+        self.check_batch(&batch)?;
+        self.encode(batch.s, batch.k, batch.x, rng)?;
+        let bounds = LatentBounds::from_samples(self.encoder.z(), range_pct)?;
+        let z = self.encode(batch.s, batch.k, batch.x, rng)?.to_owned();
+        let sc = &mut self.scratch;
+        let d_hat = self.decoder.forward_dynamics(z.view(), batch.s, sc.e.view())?;
+        let mut sum = 0.0;
+        Zip::from(&d_hat).and(&batch.delta).for_each(|&p, &t| {
+            let d = (p - t).to_f64();
+            sum += d * d;
+        });
+        Ok((bounds, sum / batch.delta.len() as f64))
+    }
+}
+
+impl<T: Float> Module<T> for ActionRepr<T> {
+    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
+        self.embedding.visit(f);
+        self.encoder.visit(f);
+        self.decoder.visit(f);
+    }
+    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
+        self.embedding.visit_mut(f);
+        self.encoder.visit_mut(f);
+        self.decoder.visit_mut(f);
+    }
+    fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
+        self.embedding.visit_pair(&o.embedding, f);
+        self.encoder.visit_pair(&o.encoder, f);
+        self.decoder.visit_pair(&o.decoder, f);
+    }
+}

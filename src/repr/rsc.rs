@@ -1,0 +1,195 @@
+//! Representation Shift Correction (paper Sec. 5, App. A; specs/algorithms.md 5). The
+//! representation keeps training while the RL buffer holds latent actions chosen under older
+//! versions of it; before every critic update the stored latents are checked against the
+//! current model and relabelled where they no longer mean the executed hybrid action.
+//!
+//! Discrete part: if the stored e no longer decodes to the executed k, use
+//!   e = clamp(tanh(E[k]) + clamp(N(0, sigma^2), -c, c), -1, 1).
+//! Continuous part: predict delta_hat from the stored z; if the per-sample mean squared error
+//! against the observed s' - s is at least `threshold_mult` * D_ref, replace z by the
+//! encoding of the executed x_k, mapped back to actor space by the LSC inverse.
+
+use crate::error::{Error, Result};
+use crate::float::Float;
+use crate::nn::Buf;
+use crate::repr::lsc::LatentBounds;
+use crate::repr::model::ActionRepr;
+use crate::rng::Rng;
+use ndarray::{ArrayView2, Zip};
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RscConfig {
+    /// Off: the stored latents are used as they are.
+    pub enabled: bool,
+    /// Relabel z when the dynamics error is at least this multiple of D_ref (CODE 5, PAPER 4).
+    pub threshold_mult: f64,
+    /// Std of the noise added to tanh(E[k]) for a relabelled e (0.1).
+    pub disc_noise_std: f64,
+    /// That noise is clipped to +-this (CODE 0.5).
+    pub disc_noise_clip: f64,
+    /// Map the stored actor-space z through LSC before the dynamics check. The CODE feeds it
+    /// unmapped (false), a quirk kept by default.
+    pub lsc_map_in_check: bool,
+}
+
+impl Default for RscConfig {
+    fn default() -> Self {
+        RscConfig {
+            enabled: true,
+            threshold_mult: 5.0,
+            disc_noise_std: 0.1,
+            disc_noise_clip: 0.5,
+            lsc_map_in_check: false,
+        }
+    }
+}
+
+impl RscConfig {
+    pub fn check(&self) -> Result<()> {
+        for (f, v) in [
+            ("rsc.threshold_mult", self.threshold_mult),
+            ("rsc.disc_noise_std", self.disc_noise_std),
+            ("rsc.disc_noise_clip", self.disc_noise_clip),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::config(f, format!("must be finite and >= 0, got {v}")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A stored minibatch as RSC sees it (actor-space e and z_a as they were stored).
+#[derive(Clone, Copy, Debug)]
+pub struct RscBatch<'a, T> {
+    pub s: ArrayView2<'a, T>,
+    pub k: &'a [usize],
+    pub x: ArrayView2<'a, T>,
+    pub e: ArrayView2<'a, T>,
+    pub z: ArrayView2<'a, T>,
+    pub delta: ArrayView2<'a, T>,
+}
+
+/// Counts from the last relabelling.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RscStats {
+    pub discrete_relabelled: usize,
+    pub continuous_relabelled: usize,
+}
+
+/// Relabelling with reusable buffers.
+#[derive(Clone, Debug, Default)]
+pub struct Relabeler<T> {
+    e: Buf<T>,
+    z: Buf<T>,
+    e_tab: Buf<T>,
+    z_check: Buf<T>,
+    err: Vec<f64>,
+    k_old: Vec<usize>,
+    pub stats: RscStats,
+}
+
+impl<T: Float> Relabeler<T> {
+    pub fn new() -> Self {
+        Relabeler {
+            e: Buf::new(),
+            z: Buf::new(),
+            e_tab: Buf::new(),
+            z_check: Buf::new(),
+            err: Vec::new(),
+            k_old: Vec::new(),
+            stats: RscStats::default(),
+        }
+    }
+
+    /// Relabel a batch; afterwards `e()` and `z()` hold the latents the critic regresses on,
+    /// both clamped to [-1, 1].
+    pub fn relabel(
+        &mut self,
+        cfg: &RscConfig,
+        repr: &mut ActionRepr<T>,
+        bounds: &LatentBounds<T>,
+        d_ref: f64,
+        batch: RscBatch<T>,
+        rng: &mut Rng,
+    ) -> Result<()> {
+        let n = batch.s.nrows();
+        let (d1, d2) = (batch.e.ncols(), batch.z.ncols());
+        if batch.k.len() != n || batch.e.nrows() != n || batch.z.nrows() != n || d2 != bounds.dim() {
+            return Err(Error::shape(
+                "rsc batch",
+                format!("B rows everywhere, z B x {}", bounds.dim()),
+                format!(
+                    "s {:?}, k {}, e {:?}, z {:?}",
+                    batch.s.dim(),
+                    batch.k.len(),
+                    batch.e.dim(),
+                    batch.z.dim()
+                ),
+            ));
+        }
+        let (one, lo) = (T::one(), -T::one());
+        self.stats = RscStats::default();
+        self.e.rows(n, d1).assign(&batch.e);
+        self.z.rows(n, d2).assign(&batch.z);
+        if cfg.enabled {
+            repr.embedding.gather(batch.k, self.e_tab.rows(n, d1));
+            // Discrete part (steps 1-4).
+            self.k_old.resize(n, 0);
+            repr.embedding.nearest(batch.e, &mut self.k_old);
+            let clip = cfg.disc_noise_clip;
+            for r in 0..n {
+                // The noise is drawn for every row, as the CODE does, so the stream does not
+                // depend on which rows are relabelled.
+                let mut e_row = self.e.view_mut();
+                for j in 0..d1 {
+                    let noise = (rng.normal() * cfg.disc_noise_std).clamp(-clip, clip);
+                    if self.k_old[r] != batch.k[r] {
+                        let v = self.e_tab.view()[[r, j]] + T::from_f64(noise);
+                        e_row[[r, j]] = v.clamp_to(lo, one);
+                    }
+                }
+                if self.k_old[r] != batch.k[r] {
+                    self.stats.discrete_relabelled += 1;
+                }
+            }
+            // Continuous part (steps 5-8).
+            let z_check = if cfg.lsc_map_in_check {
+                bounds.to_latent(batch.z, self.z_check.rows(n, d2));
+                self.z_check.view()
+            } else {
+                batch.z
+            };
+            let d_hat = repr.decoder.forward_dynamics(z_check, batch.s, self.e_tab.view())?;
+            self.err.clear();
+            for (p, t) in d_hat.rows().into_iter().zip(batch.delta.rows()) {
+                let sq: f64 = p.iter().zip(t.iter()).map(|(&a, &b)| (a - b).to_f64().powi(2)).sum();
+                self.err.push(sq / p.len() as f64);
+            }
+            let threshold = cfg.threshold_mult * d_ref;
+            let z_enc = repr.encode(batch.s, batch.k, batch.x, rng)?;
+            let mut z = self.z.view_mut();
+            for r in 0..n {
+                if self.err[r] >= threshold {
+                    self.stats.continuous_relabelled += 1;
+                    bounds.to_actor(
+                        z_enc.slice(ndarray::s![r..r + 1, ..]),
+                        z.slice_mut(ndarray::s![r..r + 1, ..]),
+                    );
+                }
+            }
+        }
+        // Step 9.
+        Zip::from(&mut self.e.view_mut()).for_each(|v| *v = v.clamp_to(lo, one));
+        Zip::from(&mut self.z.view_mut()).for_each(|v| *v = v.clamp_to(lo, one));
+        Ok(())
+    }
+
+    pub fn e(&self) -> ArrayView2<'_, T> {
+        self.e.view()
+    }
+    pub fn z(&self) -> ArrayView2<'_, T> {
+        self.z.view()
+    }
+}
