@@ -36,6 +36,8 @@ pub trait Float:
     fn max(self, other: Self) -> Self;
     fn min(self, other: Self) -> Self;
     fn is_finite(self) -> bool;
+    /// self * a + b, fused (one rounding). Only fast where FMA instructions are enabled.
+    fn mul_add(self, a: Self, b: Self) -> Self;
     /// `min(max(self, lo), hi)`.
     fn clamp_to(self, lo: Self, hi: Self) -> Self {
         self.max(lo).min(hi)
@@ -84,6 +86,10 @@ macro_rules! impl_float {
             #[inline(always)]
             fn is_finite(self) -> bool {
                 <$t>::is_finite(self)
+            }
+            #[inline(always)]
+            fn mul_add(self, a: Self, b: Self) -> Self {
+                <$t>::mul_add(self, a, b)
             }
         }
     };

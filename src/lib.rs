@@ -5,6 +5,7 @@
 
 pub mod agents;
 pub mod error;
+pub mod fixtures;
 pub mod float;
 pub mod nn;
 pub mod repr;

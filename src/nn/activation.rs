@@ -50,3 +50,32 @@ impl Activation {
         }
     }
 }
+
+impl Activation {
+    /// y = act(y) in place, with the match hoisted out of the loop so each case vectorises.
+    pub fn apply_slice<T: Float>(self, y: &mut [T]) {
+        match self {
+            Activation::Identity => {}
+            Activation::Relu => y.iter_mut().for_each(|v| *v = v.max(T::zero())),
+            Activation::Tanh => y.iter_mut().for_each(|v| *v = v.tanh()),
+            Activation::Clamp { lo, hi } => {
+                let (lo, hi) = (T::from_f64(lo), T::from_f64(hi));
+                y.iter_mut().for_each(|v| *v = v.clamp_to(lo, hi));
+            }
+        }
+    }
+
+    /// out = dy * act'(y) (y the output), the match hoisted out of the loop.
+    pub fn backward_slice<T: Float>(self, dy: &[T], y: &[T], out: &mut [T]) {
+        let it = out.iter_mut().zip(dy.iter().zip(y));
+        match self {
+            Activation::Identity => out.copy_from_slice(dy),
+            Activation::Relu => it.for_each(|(o, (&g, &y))| *o = if y > T::zero() { g } else { T::zero() }),
+            Activation::Tanh => it.for_each(|(o, (&g, &y))| *o = g * (T::one() - y * y)),
+            Activation::Clamp { lo, hi } => {
+                let (lo, hi) = (T::from_f64(lo), T::from_f64(hi));
+                it.for_each(|(o, (&g, &y))| *o = if y > lo && y < hi { g } else { T::zero() });
+            }
+        }
+    }
+}

@@ -1,14 +1,32 @@
 //! The three products of a dense layer, each with a general path (matrixmultiply through
 //! ndarray's `general_mat_mul`) and narrow paths for the shapes where a general matrix multiply
 //! wastes its packing: a handful of rows (acting at batch 1) and a single output column (the
-//! critic's 256 -> 1 head). The narrow paths are plain dot/axpy loops written to vectorise;
-//! tests check them against the general path ("otherwise identical").
+//! critic's 256 -> 1 head). The narrow paths are dot / axpy loops written to vectorise; on
+//! x86-64 with AVX2 and FMA (detected at run time) they are compiled for those instructions.
+//! Tests check them against the general path ("otherwise identical").
 //!
 //! Contract: every operand is a row-major view whose rows are contiguous.
 
 use crate::float::Float;
 use ndarray::linalg::general_mat_mul;
 use ndarray::{ArrayView2, ArrayViewMut2};
+
+std::thread_local! {
+    static GEMM_CALLS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+/// General matrix-multiply calls made on this thread so far. matrixmultiply allocates its
+/// packing buffer inside every call (it offers no way to pass one in), so this is also the
+/// number of heap allocations the GEMM path has made; the allocation test checks that nothing
+/// else allocates.
+pub fn gemm_calls() -> u64 {
+    GEMM_CALLS.with(|c| c.get())
+}
+
+fn gemm<T: Float>(a: &ArrayView2<T>, b: &ArrayView2<T>, beta: T, c: &mut ArrayViewMut2<T>) {
+    GEMM_CALLS.with(|n| n.set(n.get() + 1));
+    general_mat_mul(T::one(), a, b, beta, c);
+}
 
 /// At or below this many rows the row-by-row kernels beat packing for a GEMM.
 pub const NARROW_ROWS: usize = 4;
@@ -20,34 +38,54 @@ pub enum Path {
     General,
 }
 
-#[inline]
-pub fn dot<T: Float>(a: &[T], b: &[T]) -> T {
+/// a * b + c, fused when FMA is compiled in.
+#[inline(always)]
+fn madd<T: Float, const FMA: bool>(a: T, b: T, c: T) -> T {
+    if FMA { a.mul_add(b, c) } else { a * b + c }
+}
+
+#[inline(always)]
+fn dot_impl<T: Float, const FMA: bool>(a: &[T], b: &[T]) -> T {
     debug_assert_eq!(a.len(), b.len());
-    let mut acc = [T::zero(); 8];
-    let ca = a.chunks_exact(8);
-    let cb = b.chunks_exact(8);
+    let mut acc = [T::zero(); 16];
+    let ca = a.chunks_exact(16);
+    let cb = b.chunks_exact(16);
     let (ra, rb) = (ca.remainder(), cb.remainder());
     for (x, y) in ca.zip(cb) {
-        for j in 0..8 {
-            acc[j] += x[j] * y[j];
+        for j in 0..16 {
+            acc[j] = madd::<T, FMA>(x[j], y[j], acc[j]);
         }
     }
     let mut tail = T::zero();
     for (x, y) in ra.iter().zip(rb) {
-        tail += *x * *y;
+        tail = madd::<T, FMA>(*x, *y, tail);
+    }
+    for j in 0..8 {
+        acc[j] += acc[j + 8];
     }
     ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
 }
 
 /// y += alpha * x
-#[inline]
-pub fn axpy<T: Float>(alpha: T, x: &[T], y: &mut [T]) {
+#[inline(always)]
+fn axpy_impl<T: Float, const FMA: bool>(alpha: T, x: &[T], y: &mut [T]) {
     debug_assert_eq!(x.len(), y.len());
     for (yi, xi) in y.iter_mut().zip(x) {
-        *yi += alpha * *xi;
+        *yi = madd::<T, FMA>(alpha, *xi, *yi);
     }
 }
 
+/// Dot product (portable build).
+pub fn dot<T: Float>(a: &[T], b: &[T]) -> T {
+    dot_impl::<T, false>(a, b)
+}
+
+/// y += alpha * x (portable build).
+pub fn axpy<T: Float>(alpha: T, x: &[T], y: &mut [T]) {
+    axpy_impl::<T, false>(alpha, x, y)
+}
+
+#[inline(always)]
 fn row<'a, T: Float>(m: &'a ArrayView2<T>, r: usize) -> &'a [T] {
     let n = m.ncols();
     let stride = m.strides()[0] as usize;
@@ -56,6 +94,7 @@ fn row<'a, T: Float>(m: &'a ArrayView2<T>, r: usize) -> &'a [T] {
     unsafe { std::slice::from_raw_parts(m.as_ptr().add(r * stride), n) }
 }
 
+#[inline(always)]
 fn row_mut<'a, T: Float>(m: &'a mut ArrayViewMut2<T>, r: usize) -> &'a mut [T] {
     let n = m.ncols();
     let stride = m.strides()[0] as usize;
@@ -68,87 +107,157 @@ fn contiguous_rows<T>(m: &ArrayView2<T>) -> bool {
     m.ncols() <= 1 || m.strides()[1] == 1
 }
 
-/// y = x w + y   (x: b x k, w: k x n, y: b x n). The caller initialises y (bias).
-pub fn forward<T: Float>(x: ArrayView2<T>, w: ArrayView2<T>, mut y: ArrayViewMut2<T>, path: Path) {
-    let (b, k) = x.dim();
-    let n = w.ncols();
-    if path == Path::Auto && contiguous_rows(&x) && contiguous_rows(&w) {
-        if b <= NARROW_ROWS {
-            for r in 0..b {
-                let xr = row(&x, r);
-                let yr = row_mut(&mut y, r);
-                for (i, &xi) in xr.iter().enumerate() {
-                    axpy(xi, row(&w, i), yr);
+fn contiguous_rows_mut<T>(m: &ArrayViewMut2<T>) -> bool {
+    m.ncols() <= 1 || m.strides()[1] == 1
+}
+
+/// Run `$body` (an expression generic over `const FMA: bool` via `$fma`) compiled for
+/// AVX2 + FMA when the CPU has them, portable otherwise.
+macro_rules! dispatch {
+    ($name:ident, $avx:ident, ($($arg:ident : $ty:ty),*)) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2,fma")]
+        fn $avx<T: Float>($($arg: $ty),*) {
+            $name::<T, true>($($arg),*)
+        }
+
+        #[inline]
+        pub(super) fn run<T: Float>($($arg: $ty),*) {
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+                    // SAFETY: the CPU supports the features the function was compiled for.
+                    return unsafe { $avx::<T>($($arg),*) };
                 }
             }
-            return;
+            $name::<T, false>($($arg),*)
         }
-        if n == 1 {
-            // w is one contiguous column of length k.
-            let wc = unsafe { std::slice::from_raw_parts(w.as_ptr(), k) };
-            for r in 0..b {
-                y[[r, 0]] += dot(row(&x, r), wc);
-            }
-            return;
+    };
+}
+
+#[inline(always)]
+fn forward_rows<T: Float, const FMA: bool>(x: ArrayView2<T>, w: ArrayView2<T>, mut y: ArrayViewMut2<T>) {
+    for r in 0..x.nrows() {
+        let xr = row(&x, r);
+        let yr = row_mut(&mut y, r);
+        for (i, &xi) in xr.iter().enumerate() {
+            axpy_impl::<T, FMA>(xi, row(&w, i), yr);
         }
     }
-    general_mat_mul(T::one(), &x, &w, T::one(), &mut y);
+}
+
+#[inline(always)]
+fn forward_column<T: Float, const FMA: bool>(x: ArrayView2<T>, w: ArrayView2<T>, mut y: ArrayViewMut2<T>) {
+    // w is one contiguous column of length k.
+    let wc = unsafe { std::slice::from_raw_parts(w.as_ptr(), w.nrows()) };
+    for r in 0..x.nrows() {
+        y[[r, 0]] += dot_impl::<T, FMA>(row(&x, r), wc);
+    }
+}
+
+#[inline(always)]
+fn input_grad_rows<T: Float, const FMA: bool>(dy: ArrayView2<T>, w: ArrayView2<T>, mut dx: ArrayViewMut2<T>) {
+    for r in 0..dy.nrows() {
+        let dyr = row(&dy, r);
+        let dxr = row_mut(&mut dx, r);
+        for (j, d) in dxr.iter_mut().enumerate() {
+            *d = dot_impl::<T, FMA>(row(&w, j), dyr);
+        }
+    }
+}
+
+#[inline(always)]
+fn input_grad_column<T: Float, const FMA: bool>(dy: ArrayView2<T>, w: ArrayView2<T>, mut dx: ArrayViewMut2<T>) {
+    let wc = unsafe { std::slice::from_raw_parts(w.as_ptr(), w.nrows()) };
+    for r in 0..dy.nrows() {
+        let g = dy[[r, 0]];
+        for (d, &wi) in row_mut(&mut dx, r).iter_mut().zip(wc) {
+            *d = g * wi;
+        }
+    }
+}
+
+#[inline(always)]
+fn weight_grad_column<T: Float, const FMA: bool>(x: ArrayView2<T>, dy: ArrayView2<T>, mut gw: ArrayViewMut2<T>) {
+    let g = gw.as_slice_mut().expect("standard layout");
+    for r in 0..x.nrows() {
+        axpy_impl::<T, FMA>(dy[[r, 0]], row(&x, r), g);
+    }
+}
+
+#[inline(always)]
+fn weight_grad_rows<T: Float, const FMA: bool>(x: ArrayView2<T>, dy: ArrayView2<T>, mut gw: ArrayViewMut2<T>) {
+    for r in 0..x.nrows() {
+        let dyr = row(&dy, r);
+        let xr = row(&x, r);
+        for (i, &xi) in xr.iter().enumerate() {
+            axpy_impl::<T, FMA>(xi, dyr, row_mut(&mut gw, i));
+        }
+    }
+}
+
+mod fwd_rows {
+    use super::*;
+    dispatch!(forward_rows, avx, (x: ArrayView2<T>, w: ArrayView2<T>, y: ArrayViewMut2<T>));
+}
+mod fwd_col {
+    use super::*;
+    dispatch!(forward_column, avx, (x: ArrayView2<T>, w: ArrayView2<T>, y: ArrayViewMut2<T>));
+}
+mod ig_rows {
+    use super::*;
+    dispatch!(input_grad_rows, avx, (dy: ArrayView2<T>, w: ArrayView2<T>, dx: ArrayViewMut2<T>));
+}
+mod ig_col {
+    use super::*;
+    dispatch!(input_grad_column, avx, (dy: ArrayView2<T>, w: ArrayView2<T>, dx: ArrayViewMut2<T>));
+}
+mod wg_rows {
+    use super::*;
+    dispatch!(weight_grad_rows, avx, (x: ArrayView2<T>, dy: ArrayView2<T>, gw: ArrayViewMut2<T>));
+}
+mod wg_col {
+    use super::*;
+    dispatch!(weight_grad_column, avx, (x: ArrayView2<T>, dy: ArrayView2<T>, gw: ArrayViewMut2<T>));
+}
+
+/// y = x w + y   (x: b x k, w: k x n, y: b x n). The caller initialises y (bias).
+pub fn forward<T: Float>(x: ArrayView2<T>, w: ArrayView2<T>, mut y: ArrayViewMut2<T>, path: Path) {
+    if path == Path::Auto && contiguous_rows(&x) && contiguous_rows(&w) && contiguous_rows_mut(&y) {
+        if x.nrows() <= NARROW_ROWS {
+            return fwd_rows::run(x, w, y);
+        }
+        if w.ncols() == 1 {
+            return fwd_col::run(x, w, y);
+        }
+    }
+    gemm(&x, &w, T::one(), &mut y);
 }
 
 /// dx = dy w^T   (dy: b x n, w: k x n, dx: b x k), overwriting dx.
 pub fn input_grad<T: Float>(dy: ArrayView2<T>, w: ArrayView2<T>, mut dx: ArrayViewMut2<T>, path: Path) {
-    let (b, n) = dy.dim();
-    let k = w.nrows();
-    if path == Path::Auto && contiguous_rows(&dy) && contiguous_rows(&w) {
-        if b <= NARROW_ROWS {
-            for r in 0..b {
-                let dyr = row(&dy, r);
-                let dxr = row_mut(&mut dx, r);
-                for (j, d) in dxr.iter_mut().enumerate() {
-                    *d = dot(row(&w, j), dyr);
-                }
-            }
-            return;
+    if path == Path::Auto && contiguous_rows(&dy) && contiguous_rows(&w) && contiguous_rows_mut(&dx) {
+        if dy.nrows() <= NARROW_ROWS {
+            return ig_rows::run(dy, w, dx);
         }
-        if n == 1 {
-            let wc = unsafe { std::slice::from_raw_parts(w.as_ptr(), k) };
-            for r in 0..b {
-                let g = dy[[r, 0]];
-                for (d, &wi) in row_mut(&mut dx, r).iter_mut().zip(wc) {
-                    *d = g * wi;
-                }
-            }
-            return;
+        if dy.ncols() == 1 {
+            return ig_col::run(dy, w, dx);
         }
     }
-    general_mat_mul(T::one(), &dy, &w.t(), T::zero(), &mut dx);
+    gemm(&dy, &w.t(), T::zero(), &mut dx);
 }
 
 /// gw += x^T dy   (x: b x k, dy: b x n, gw: k x n).
 pub fn weight_grad<T: Float>(x: ArrayView2<T>, dy: ArrayView2<T>, mut gw: ArrayViewMut2<T>, path: Path) {
-    let (b, k) = x.dim();
-    let n = dy.ncols();
     if path == Path::Auto && contiguous_rows(&x) && contiguous_rows(&dy) && gw.is_standard_layout() {
-        if n == 1 {
-            let g = gw.as_slice_mut().expect("standard layout");
-            debug_assert_eq!(g.len(), k);
-            for r in 0..b {
-                axpy(dy[[r, 0]], row(&x, r), g);
-            }
-            return;
+        if dy.ncols() == 1 {
+            return wg_col::run(x, dy, gw);
         }
-        if b <= NARROW_ROWS {
-            for r in 0..b {
-                let dyr = row(&dy, r);
-                let xr = row(&x, r);
-                for (i, &xi) in xr.iter().enumerate() {
-                    axpy(xi, dyr, row_mut(&mut gw, i));
-                }
-            }
-            return;
+        if x.nrows() <= NARROW_ROWS {
+            return wg_rows::run(x, dy, gw);
         }
     }
-    general_mat_mul(T::one(), &x.t(), &dy, T::one(), &mut gw);
+    gemm(&x.t(), &dy, T::one(), &mut gw);
 }
 
 #[cfg(test)]
@@ -172,6 +281,7 @@ mod tests {
             (128, 256, 1),
             (2, 9, 1),
             (9, 5, 3),
+            (1, 40, 33),
         ] {
             let x = rand(&mut r, b, k);
             let w = rand(&mut r, k, n);
@@ -193,6 +303,21 @@ mod tests {
             for (a, g) in [(&ya, &yg), (&da, &dg), (&ga, &gg)] {
                 let err = (a - g).iter().fold(0.0f64, |m, v| m.max(v.abs()));
                 assert!(err < 1e-12, "shape {b}x{k}x{n}: {err}");
+            }
+        }
+    }
+
+    #[test]
+    fn dot_and_axpy_on_odd_lengths() {
+        for n in [0usize, 1, 5, 15, 16, 17, 33, 100] {
+            let a: Vec<f64> = (0..n).map(|i| i as f64 * 0.5 - 3.0).collect();
+            let b: Vec<f64> = (0..n).map(|i| (i % 7) as f64 - 2.0).collect();
+            let naive: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+            assert!((dot(&a, &b) - naive).abs() < 1e-12);
+            let mut y = b.clone();
+            axpy(2.0, &a, &mut y);
+            for i in 0..n {
+                assert_eq!(y[i], b[i] + 2.0 * a[i]);
             }
         }
     }

@@ -111,8 +111,8 @@ impl<T: Float> Linear<T> {
         y.assign(&self.b.value.broadcast((b, o)).expect("bias is 1 x out"));
         kernels::forward(self.x.view(), self.w.value.view(), y, self.path);
         if self.act != Activation::Identity {
-            let act = self.act;
-            self.y.view_mut().mapv_inplace(|v| act.apply(v));
+            let y = self.y.view_mut().into_slice().expect("buffer rows are contiguous");
+            self.act.apply_slice(y);
         }
         Ok(self.y.view())
     }
@@ -141,17 +141,28 @@ impl<T: Float> Linear<T> {
                 format!("{} x {}", dy.nrows(), dy.ncols()),
             ));
         }
-        let act = self.act;
+        // dL/d(pre-activation), row by row; the bias gradient is its column sum.
         let mut dpre = self.dpre.rows(expected.0, expected.1);
-        ndarray::Zip::from(&mut dpre)
-            .and(&dy)
-            .and(&self.y.view())
-            .for_each(|d, &g, &y| *d = g * act.derivative(y));
-        if params {
-            let mut gb = self.b.grad.row_mut(0);
-            for r in self.dpre.view().axis_iter(Axis(0)) {
-                gb += &r;
+        let y = self.y.view();
+        let gb = self.b.grad.as_slice_mut().expect("bias is contiguous");
+        for (r, mut d) in dpre.axis_iter_mut(Axis(0)).enumerate() {
+            let d = d.as_slice_mut().expect("buffer rows are contiguous");
+            let yr = y.row(r);
+            let yr = yr.as_slice().expect("buffer rows are contiguous");
+            match dy.row(r).as_slice() {
+                Some(g) => self.act.backward_slice(g, yr, d),
+                None => {
+                    // Strided dL/dy rows: element by element.
+                    for (j, o) in d.iter_mut().enumerate() {
+                        *o = dy[[r, j]] * self.act.derivative(yr[j]);
+                    }
+                }
             }
+            if params {
+                kernels::axpy(T::one(), d, gb);
+            }
+        }
+        if params {
             kernels::weight_grad(self.x.view(), self.dpre.view(), self.w.grad.view_mut(), self.path);
         }
         if input {

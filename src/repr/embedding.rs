@@ -22,6 +22,11 @@ pub struct Embedding<T: Float> {
     squashed: Array2<T>,
     #[serde(skip)]
     sq_norms: Array1<T>,
+    /// tanh(E) transposed (d1 x K): distances to all K rows as d1 contiguous axpys.
+    #[serde(skip)]
+    squashed_t: Array2<T>,
+    #[serde(skip)]
+    dist: Vec<T>,
 }
 
 impl<T: Float> Embedding<T> {
@@ -36,6 +41,8 @@ impl<T: Float> Embedding<T> {
             table: Param::new("embedding", table),
             squashed: Array2::zeros((0, 0)),
             sq_norms: Array1::zeros(0),
+            squashed_t: Array2::zeros((0, 0)),
+            dist: Vec::new(),
         };
         e.refresh();
         e
@@ -48,11 +55,24 @@ impl<T: Float> Embedding<T> {
         self.table.value.ncols()
     }
 
-    /// Recompute tanh(E) and its squared row norms from the current table.
+    /// Recompute tanh(E), its transpose and its squared row norms from the current table
+    /// (in place once sized: called after every optimiser step).
     pub fn refresh(&mut self) {
         self.table.restore_grad();
-        self.squashed = self.table.value.mapv(|v| v.tanh());
-        self.sq_norms = self.squashed.rows().into_iter().map(|r| r.dot(&r)).collect();
+        let (k, d) = self.table.value.dim();
+        if self.squashed.dim() != (k, d) {
+            self.squashed = Array2::zeros((k, d));
+            self.squashed_t = Array2::zeros((d, k));
+            self.sq_norms = Array1::zeros(k);
+            self.dist = vec![T::zero(); k];
+        }
+        ndarray::Zip::from(&mut self.squashed)
+            .and(&self.table.value)
+            .for_each(|s, &v| *s = v.tanh());
+        self.squashed_t.assign(&self.squashed.t());
+        for (n, r) in self.sq_norms.iter_mut().zip(self.squashed.rows()) {
+            *n = r.dot(&r);
+        }
     }
 
     /// tanh(E), K x d1.
@@ -80,24 +100,19 @@ impl<T: Float> Embedding<T> {
 
     /// Nearest-neighbour decoding (specs 3, paper Eq. 6): k = argmin_j ||tanh(E[j]) - e||^2,
     /// computed as ||t_j||^2 - 2 t_j . e (||e||^2 is common to all j); ties go to the lowest j.
-    pub fn nearest(&self, e: ArrayView2<T>, out: &mut [usize]) {
-        let two = T::from_f64(2.0);
-        let d = self.dim();
-        let table = self.squashed.as_slice().expect("standard layout");
+    pub fn nearest(&mut self, e: ArrayView2<T>, out: &mut [usize]) {
+        let minus_two = T::from_f64(-2.0);
+        let norms = self.sq_norms.as_slice().expect("contiguous");
         for (n, row) in e.rows().into_iter().enumerate() {
+            self.dist.copy_from_slice(norms);
+            for (i, &ei) in row.iter().enumerate() {
+                let col = self.squashed_t.row(i);
+                crate::nn::kernels::axpy(minus_two * ei, col.as_slice().expect("contiguous"), &mut self.dist);
+            }
             let mut best = 0;
-            let mut best_d = T::zero();
-            let er = row.as_slice();
-            for j in 0..self.num_actions() {
-                let t = &table[j * d..(j + 1) * d];
-                let dotp = match er {
-                    Some(er) => crate::nn::kernels::dot(t, er),
-                    None => t.iter().zip(row.iter()).fold(T::zero(), |a, (x, y)| a + *x * *y),
-                };
-                let dist = self.sq_norms[j] - two * dotp;
-                if j == 0 || dist < best_d {
+            for (j, &d) in self.dist.iter().enumerate() {
+                if d < self.dist[best] {
                     best = j;
-                    best_d = dist;
                 }
             }
             out[n] = best;
@@ -125,7 +140,7 @@ mod tests {
     #[test]
     fn nearest_matches_brute_force_and_breaks_ties_low() {
         let mut rng = Rng::new(5);
-        let emb = Embedding::<f64>::new(37, 6, &mut rng);
+        let mut emb = Embedding::<f64>::new(37, 6, &mut rng);
         let e = Array2::from_shape_fn((50, 6), |_| rng.uniform() * 2.0 - 1.0);
         let mut k = vec![0; 50];
         emb.nearest(e.view(), &mut k);
@@ -135,7 +150,7 @@ mod tests {
             assert_eq!(kn, best);
         }
         // Two identical rows: the lower index wins.
-        let tied = Embedding::from_table(array![[0.5, 0.1], [0.5, 0.1], [-0.5, 0.0]]);
+        let mut tied = Embedding::from_table(array![[0.5, 0.1], [0.5, 0.1], [-0.5, 0.0]]);
         let mut k = [9];
         tied.nearest(array![[0.4, 0.1]].view(), &mut k);
         assert_eq!(k[0], 0);

@@ -1,0 +1,119 @@
+//! Heap allocations per update and per decode once the buffers have seen their batch sizes,
+//! counted by a global allocator that wraps the system one.
+//!
+//! Our code allocates nothing after warm-up. matrixmultiply (under ndarray's `general_mat_mul`)
+//! allocates its packing buffer inside every call and offers no way to hand it one, so the
+//! assertion is exact: allocations == general matrix-multiply calls. Batch-1 decoding takes only
+//! the narrow kernels and allocates nothing at all.
+
+use hyar::fixtures::{DecodeFixture, Shape, UpdateFixture};
+use hyar::nn::kernels::gemm_calls;
+use hyar::repr::ReprBatch;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+struct Counting;
+
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+static COUNTING: AtomicBool = AtomicBool::new(false);
+/// The counter is global: tests that count run one at a time.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// (heap allocations, general matrix-multiply calls) made by `f`.
+fn count(mut f: impl FnMut()) -> (usize, usize) {
+    let g0 = gemm_calls();
+    ALLOCS.store(0, Ordering::SeqCst);
+    COUNTING.store(true, Ordering::SeqCst);
+    f();
+    COUNTING.store(false, Ordering::SeqCst);
+    (ALLOCS.load(Ordering::SeqCst), (gemm_calls() - g0) as usize)
+}
+
+#[test]
+fn hyar_td3_update_allocates_nothing_after_warm_up() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    for shape in [Shape::PLATFORM, Shape::HARD_MOVE_10] {
+        let mut fx = UpdateFixture::<f32>::new(shape, 128, 3);
+        // Two calls: one critic-only and one with the actor step, so every buffer is sized.
+        fx.step();
+        fx.step();
+        let (n, gemms) = count(|| {
+            for _ in 0..6 {
+                fx.step();
+            }
+        });
+        assert!(gemms > 0);
+        assert_eq!(
+            n, gemms,
+            "{}: {n} allocations but {gemms} GEMM calls in 6 training calls",
+            shape.name
+        );
+        assert_eq!(fx.agent.iterations, 8);
+    }
+}
+
+#[test]
+fn vae_step_allocates_nothing_after_warm_up() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let mut fx = UpdateFixture::<f32>::new(Shape::PLATFORM, 64, 4);
+    let step = |fx: &mut UpdateFixture<f32>| {
+        fx.replay.sample(&mut fx.rng, &mut fx.batch).unwrap();
+        let b = ReprBatch {
+            s: fx.batch.s.view(),
+            k: &fx.batch.k,
+            x: fx.batch.x.view(),
+            delta: fx.batch.delta.view(),
+        };
+        fx.repr.train_step(b, &mut fx.rng).unwrap();
+    };
+    step(&mut fx);
+    let (n, gemms) = count(|| {
+        for _ in 0..4 {
+            step(&mut fx);
+        }
+    });
+    assert_eq!(n, gemms, "{n} allocations but {gemms} GEMM calls in 4 VAE steps");
+}
+
+#[test]
+fn decode_allocates_nothing_after_warm_up() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    for batch in [1, 128] {
+        let mut fx = DecodeFixture::<f32>::new(Shape::for_actions(1024), batch, 5);
+        fx.decode();
+        let (n, gemms) = count(|| {
+            for _ in 0..10 {
+                fx.decode();
+            }
+        });
+        assert_eq!(
+            n, gemms,
+            "batch {batch}: {n} allocations but {gemms} GEMM calls in 10 decodes"
+        );
+        if batch == 1 {
+            assert_eq!(n, 0, "acting allocates nothing");
+        }
+    }
+}
