@@ -1,0 +1,342 @@
+//! Behaviour of the representation model and the HyAR-TD3 update beyond gradients: typed
+//! errors on bad input, LSC and RSC on hand-built cases, learning on a toy problem,
+//! determinism.
+
+use hyar::Error;
+use hyar::agents::{HyarTd3, LatentBatch, Td3Config};
+use hyar::fixtures::{Shape, UpdateFixture};
+use hyar::nn::{Activation, Linear, Mlp, Module};
+use hyar::repr::{ActionRepr, LatentBounds, Relabeler, ReprBatch, ReprConfig, RscBatch, RscConfig};
+use hyar::rng::Rng;
+use ndarray::{Array2, array, s};
+
+#[test]
+fn shape_mismatch_names_the_layer_and_both_shapes() {
+    let mut rng = Rng::new(0);
+    let mut l = Linear::<f32>::new("critic.l0", 4, 3, Activation::Relu, &mut rng).unwrap();
+    let e = l.forward(Array2::zeros((2, 5)).view()).unwrap_err();
+    let msg = e.to_string();
+    assert!(matches!(e, Error::Shape { .. }));
+    assert!(
+        msg.contains("critic.l0") && msg.contains("B x 4") && msg.contains("2 x 5"),
+        "{msg}"
+    );
+    l.forward(Array2::zeros((2, 4)).view()).unwrap();
+    let msg = l.backward(Array2::zeros((3, 3)).view()).unwrap_err().to_string();
+    assert!(
+        msg.contains("critic.l0") && msg.contains("2 x 3") && msg.contains("3 x 3"),
+        "{msg}"
+    );
+    let mut mlp = Mlp::<f32>::new("actor", &[3, 8, 2], Activation::Tanh, &mut rng).unwrap();
+    let msg = mlp.forward(Array2::zeros((1, 7)).view()).unwrap_err().to_string();
+    assert!(msg.contains("actor.l0"), "{msg}");
+}
+
+#[test]
+fn constructors_reject_bad_sizes_and_options() {
+    let mut rng = Rng::new(0);
+    assert!(matches!(
+        Linear::<f32>::new("x", 0, 3, Activation::Relu, &mut rng),
+        Err(Error::Config { .. })
+    ));
+    assert!(Mlp::<f32>::new("x", &[3], Activation::Tanh, &mut rng).is_err());
+    let mut cfg = ReprConfig::new(4, 3, 1, 6, 6);
+    cfg.latent_dim = 0;
+    let e = ActionRepr::<f32>::new(cfg.clone(), &mut rng).unwrap_err().to_string();
+    assert!(e.contains("latent_dim"), "{e}");
+    cfg.latent_dim = 6;
+    cfg.log_std_min = 20.0;
+    assert!(
+        ActionRepr::<f32>::new(cfg.clone(), &mut rng)
+            .unwrap_err()
+            .to_string()
+            .contains("log_std")
+    );
+    cfg.log_std_min = -4.0;
+    cfg.loss.kl = f64::NAN;
+    assert!(
+        ActionRepr::<f32>::new(cfg, &mut rng)
+            .unwrap_err()
+            .to_string()
+            .contains("loss.kl")
+    );
+    let td3 = Td3Config {
+        policy_freq: 0,
+        ..Td3Config::default()
+    };
+    assert!(
+        HyarTd3::<f32>::new(td3, 4, 6, 6, &mut rng)
+            .unwrap_err()
+            .to_string()
+            .contains("policy_freq")
+    );
+    let td3 = Td3Config {
+        gamma: 1.5,
+        ..Td3Config::default()
+    };
+    assert!(HyarTd3::<f32>::new(td3, 4, 6, 6, &mut rng).is_err());
+    assert!(LatentBounds::<f32>::from_samples(Array2::zeros((10, 2)).view(), 0.0).is_err());
+}
+
+fn toy_batch(rng: &mut Rng, n: usize) -> (Array2<f32>, Vec<usize>, Array2<f32>, Array2<f32>) {
+    // s' - s depends on (k, x): action k moves state dim k by 0.5 x.
+    let s = Array2::from_shape_fn((n, 3), |_| rng.uniform() as f32 * 2.0 - 1.0);
+    let k: Vec<usize> = (0..n).map(|_| rng.below(3)).collect();
+    let x = Array2::from_shape_fn((n, 1), |_| rng.uniform() as f32 * 2.0 - 1.0);
+    let mut d = Array2::zeros((n, 3));
+    for i in 0..n {
+        d[[i, k[i]]] = 0.5 * x[[i, 0]];
+    }
+    (s, k, x, d)
+}
+
+#[test]
+fn bad_actions_in_a_batch_are_errors_and_nan_loss_is_reported() {
+    let mut rng = Rng::new(1);
+    let mut repr = ActionRepr::<f32>::new(ReprConfig::new(3, 3, 1, 4, 4), &mut rng).unwrap();
+    let (s, mut k, x, d) = toy_batch(&mut rng, 8);
+    k[2] = 3;
+    let b = ReprBatch {
+        s: s.view(),
+        k: &k,
+        x: x.view(),
+        delta: d.view(),
+    };
+    let e = repr.train_step(b, &mut rng).unwrap_err().to_string();
+    assert!(e.contains("k = 3"), "{e}");
+    k[2] = 0;
+    let mut xn = x.clone();
+    xn[[0, 0]] = f32::NAN;
+    let before = repr.encoder.input.w.value.clone();
+    let b = ReprBatch {
+        s: s.view(),
+        k: &k,
+        x: xn.view(),
+        delta: d.view(),
+    };
+    let e = repr.train_step(b, &mut rng).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            Error::NonFinite {
+                what: "representation loss",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert_eq!(repr.encoder.input.w.value, before, "a failed step changes nothing");
+    assert_eq!(repr.steps, 0);
+
+    // The TD3 update reports a non-finite critic loss instead of stepping.
+    let mut fx = UpdateFixture::<f32>::new(Shape::PLATFORM, 16, 2);
+    fx.replay.sample(&mut fx.rng, &mut fx.batch).unwrap();
+    fx.batch.r[[3, 0]] = f32::INFINITY;
+    let before = fx.agent.critic.q1.net.layers[1].w.value.clone();
+    let e = fx
+        .agent
+        .train(&fx.batch, &mut fx.repr, &fx.bounds, fx.d_ref, &mut fx.rng)
+        .unwrap_err();
+    assert!(
+        matches!(
+            e,
+            Error::NonFinite {
+                what: "critic loss",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert_eq!(fx.agent.critic.q1.net.layers[1].w.value, before);
+}
+
+#[test]
+fn representation_learns_a_toy_dynamics() {
+    let mut rng = Rng::new(7);
+    let mut cfg = ReprConfig::new(3, 3, 1, 4, 4);
+    // Persistent Adam at a larger step: the CODE's sign-SGD 1e-4 learns, but slowly.
+    cfg.adam_reset = false;
+    cfg.lr = 1e-3;
+    let mut repr = ActionRepr::<f32>::new(cfg, &mut rng).unwrap();
+    let mut first = None;
+    let mut last = 0.0;
+    for step in 0..400 {
+        let (s, k, x, d) = toy_batch(&mut rng, 64);
+        let b = ReprBatch {
+            s: s.view(),
+            k: &k,
+            x: x.view(),
+            delta: d.view(),
+        };
+        let l = repr.train_step(b, &mut rng).unwrap();
+        if step < 10 {
+            first = Some(first.unwrap_or(0.0) + (l.dynamics + l.reconstruction) / 10.0);
+        }
+        if step >= 390 {
+            last += (l.dynamics + l.reconstruction) / 10.0;
+        }
+    }
+    let first = first.unwrap();
+    assert!(last < 0.3 * first, "dyn + rec loss {first} -> {last}");
+}
+
+#[test]
+fn lsc_pass_bounds_cover_the_central_latent_mass() {
+    let mut rng = Rng::new(3);
+    let mut repr = ActionRepr::<f32>::new(ReprConfig::new(3, 3, 1, 4, 4), &mut rng).unwrap();
+    let (s, k, x, d) = toy_batch(&mut rng, 5000);
+    let b = ReprBatch {
+        s: s.view(),
+        k: &k,
+        x: x.view(),
+        delta: d.view(),
+    };
+    let (bounds, d_ref) = repr.latent_bounds(b, 96.0, &mut rng).unwrap();
+    assert!(d_ref > 0.0 && d_ref.is_finite());
+    // A fresh encoding of the same data falls inside the bounds about 96 % of the time per dim.
+    let z = repr.encode(s.view(), &k, x.view(), &mut rng).unwrap().to_owned();
+    for j in 0..4 {
+        let inside = z
+            .column(j)
+            .iter()
+            .filter(|&&v| v >= bounds.lower[j] && v <= bounds.upper[j])
+            .count();
+        let frac = inside as f64 / 5000.0;
+        assert!((frac - 0.96).abs() < 0.015, "dim {j}: {frac}");
+    }
+}
+
+/// A model whose embedding rows are far apart, so nearest-neighbour decoding is unambiguous.
+fn separated_repr(rng: &mut Rng) -> ActionRepr<f64> {
+    let mut repr = ActionRepr::<f64>::new(ReprConfig::new(2, 3, 1, 2, 2), rng).unwrap();
+    repr.embedding.table.value = array![[3.0, 3.0], [-3.0, 3.0], [0.0, -3.0]];
+    repr.embedding.refresh();
+    repr
+}
+
+#[test]
+fn rsc_relabels_exactly_the_stale_latents() {
+    let mut rng = Rng::new(5);
+    let mut repr = separated_repr(&mut rng);
+    let n = 4;
+    let s = Array2::from_shape_fn((n, 2), |_| rng.uniform() - 0.5);
+    let k = vec![0, 1, 2, 0];
+    let x = Array2::from_shape_fn((n, 1), |_| rng.uniform() - 0.5);
+    // Rows 0 and 2 store an e near their own action's embedding; rows 1 and 3 an e that now
+    // decodes to another action.
+    let e = array![[0.9, 0.9], [0.9, 0.9], [0.0, -0.9], [-0.9, 0.9]];
+    let z = Array2::from_shape_fn((n, 2), |_| rng.uniform() - 0.5);
+    let bounds = LatentBounds::new(vec![-2.0, -1.0], vec![2.0, 3.0]).unwrap();
+    // Dynamics targets: rows 0 and 1 equal the model's own prediction from the stored z (error
+    // 0), rows 2 and 3 are far off.
+    let e_tab = {
+        let mut t = Array2::zeros((n, 2));
+        repr.embedding.gather(&k, t.view_mut());
+        t
+    };
+    let pred = repr
+        .decoder
+        .forward_dynamics(z.view(), s.view(), e_tab.view())
+        .unwrap()
+        .to_owned();
+    let mut delta = pred.clone();
+    delta.slice_mut(s![2.., ..]).mapv_inplace(|v| v + 3.0);
+    let cfg = RscConfig::default();
+    let mut rl = Relabeler::<f64>::new();
+    let batch = RscBatch {
+        s: s.view(),
+        k: &k,
+        x: x.view(),
+        e: e.view(),
+        z: z.view(),
+        delta: delta.view(),
+    };
+    rl.relabel(&cfg, &mut repr, &bounds, 0.01, batch, &mut rng).unwrap();
+    assert_eq!(rl.stats.discrete_relabelled, 2);
+    assert_eq!(rl.stats.continuous_relabelled, 2);
+    let (eu, zu) = (rl.e().to_owned(), rl.z().to_owned());
+    // Kept rows are untouched.
+    assert_eq!(eu.row(0), e.row(0));
+    assert_eq!(eu.row(2), e.row(2));
+    assert_eq!(zu.slice(s![..2, ..]), z.slice(s![..2, ..]));
+    // Relabelled e lie within the clipped noise (0.5) of tanh(E[k]).
+    for r in [1, 3] {
+        for j in 0..2 {
+            assert!((eu[[r, j]] - e_tab[[r, j]]).abs() <= 0.5 + 1e-12);
+            assert!(eu[[r, j]].abs() <= 1.0);
+        }
+    }
+    // Relabelled z: the encoder's latent mapped to actor space by the LSC inverse, clamped.
+    for r in [2, 3] {
+        assert_ne!(zu.row(r), z.row(r));
+        assert!(zu.row(r).iter().all(|v| v.abs() <= 1.0));
+    }
+    // With RSC off, nothing changes.
+    let off = RscConfig { enabled: false, ..cfg };
+    rl.relabel(&off, &mut repr, &bounds, 0.01, batch, &mut rng).unwrap();
+    assert_eq!(rl.e(), e.view());
+    assert_eq!(rl.z(), z.view());
+}
+
+#[test]
+fn decode_maps_latents_through_lsc_and_nearest_embedding() {
+    let mut rng = Rng::new(9);
+    let mut repr = separated_repr(&mut rng);
+    let s = array![[0.1, -0.2], [0.3, 0.4]];
+    let e = array![[-0.8, 0.9], [0.1, -0.7]];
+    let za = array![[1.0, -1.0], [0.0, 0.0]];
+    let bounds = LatentBounds::new(vec![-2.0, -1.0], vec![2.0, 3.0]).unwrap();
+    let mut k = [9, 9];
+    let x = repr
+        .decode(s.view(), e.view(), za.view(), &bounds, &mut k)
+        .unwrap()
+        .to_owned();
+    assert_eq!(k, [1, 2]);
+    // Same as decoding the mapped latent z = za * half + mid directly.
+    let z = array![[2.0, -1.0], [0.0, 1.0]];
+    let mut e_tab = Array2::zeros((2, 2));
+    repr.embedding.gather(&k, e_tab.view_mut());
+    let direct = repr
+        .decoder
+        .forward_recon(z.view(), s.view(), e_tab.view())
+        .unwrap()
+        .to_owned();
+    assert_eq!(x, direct);
+    assert!(x.iter().all(|v| v.abs() < 1.0));
+}
+
+#[test]
+fn same_seed_same_updates_different_seed_differs() {
+    let run = |seed| {
+        let mut fx = UpdateFixture::<f32>::new(Shape::PLATFORM, 32, seed);
+        for _ in 0..6 {
+            fx.step();
+        }
+        let mut v = Vec::new();
+        fx.agent.actor.visit(&mut |p| v.extend(p.value.iter().copied()));
+        fx.agent.critic.visit(&mut |p| v.extend(p.value.iter().copied()));
+        fx.repr.visit(&mut |p| v.extend(p.value.iter().copied()));
+        v
+    };
+    assert_eq!(run(1), run(1));
+    assert_ne!(run(1), run(2));
+}
+
+#[test]
+fn td3_update_moves_the_critic_towards_its_targets() {
+    // A fixed batch with reward 0.5 and terminal next states: Q1 and Q2 must approach 0.5.
+    let mut fx = UpdateFixture::<f32>::new(Shape::PLATFORM, 64, 4);
+    fx.replay.sample(&mut fx.rng, &mut fx.batch).unwrap();
+    fx.batch.r.fill(0.5);
+    fx.batch.not_done.fill(0.0);
+    let batch: LatentBatch<f32> = fx.batch.clone();
+    let mut losses = Vec::new();
+    for _ in 0..200 {
+        let st = fx
+            .agent
+            .train(&batch, &mut fx.repr, &fx.bounds, fx.d_ref, &mut fx.rng)
+            .unwrap();
+        losses.push(st.critic_loss);
+    }
+    assert!(losses[199] < 0.01 * losses[0], "{} -> {}", losses[0], losses[199]);
+}
