@@ -221,6 +221,65 @@ mod wg_col {
     dispatch!(weight_grad_column, avx, (x: ArrayView2<T>, dy: ArrayView2<T>, gw: ArrayViewMut2<T>));
 }
 
+/// Index of the column j minimising norms[j] + sum_i c[i] * t[i][j] (t: rows of length
+/// norms.len(), row-major in `t`), lowest j among ties, in one pass over t. With
+/// c = -2 e and norms = |t_j|^2 this is the nearest column to e.
+#[inline(always)]
+fn argmin_affine_impl<T: Float, const FMA: bool>(norms: &[T], t: &[T], c: &[T]) -> usize {
+    let k = norms.len();
+    let mut best = (T::zero(), usize::MAX);
+    let full = k - k % 8;
+    let mut j = 0;
+    while j < full {
+        let mut acc = [T::zero(); 8];
+        acc.copy_from_slice(&norms[j..j + 8]);
+        for (i, &ci) in c.iter().enumerate() {
+            let row = &t[i * k + j..i * k + j + 8];
+            for l in 0..8 {
+                acc[l] = madd::<T, FMA>(ci, row[l], acc[l]);
+            }
+        }
+        let mut m = acc[0];
+        for &a in &acc[1..] {
+            m = if a < m { a } else { m };
+        }
+        if best.1 == usize::MAX || m < best.0 {
+            let l = acc.iter().position(|&a| a == m).expect("lane minimum");
+            best = (m, j + l);
+        }
+        j += 8;
+    }
+    for jj in full..k {
+        let mut a = norms[jj];
+        for (i, &ci) in c.iter().enumerate() {
+            a = madd::<T, FMA>(ci, t[i * k + jj], a);
+        }
+        if best.1 == usize::MAX || a < best.0 {
+            best = (a, jj);
+        }
+    }
+    best.1
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn argmin_affine_avx<T: Float>(norms: &[T], t: &[T], c: &[T]) -> usize {
+    argmin_affine_impl::<T, true>(norms, t, c)
+}
+
+/// See `argmin_affine_impl`; compiled for AVX2 + FMA where available.
+pub fn argmin_affine<T: Float>(norms: &[T], t: &[T], c: &[T]) -> usize {
+    assert!(!norms.is_empty() && t.len() == norms.len() * c.len());
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU supports the features the function was compiled for.
+            return unsafe { argmin_affine_avx(norms, t, c) };
+        }
+    }
+    argmin_affine_impl::<T, false>(norms, t, c)
+}
+
 /// y = x w + y   (x: b x k, w: k x n, y: b x n). The caller initialises y (bias).
 pub fn forward<T: Float>(x: ArrayView2<T>, w: ArrayView2<T>, mut y: ArrayViewMut2<T>, path: Path) {
     if path == Path::Auto && contiguous_rows(&x) && contiguous_rows(&w) && contiguous_rows_mut(&y) {

@@ -97,6 +97,16 @@ impl<T: Float> Linear<T> {
 
     /// y = act(x W + b); the returned view is the layer's output buffer.
     pub fn forward(&mut self, x: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
+        self.forward_impl(x, true)
+    }
+
+    /// As `forward` but without keeping x: the caller keeps it alive unchanged and hands it
+    /// back to the `*_given` backward (an MLP passes the previous layer's output).
+    pub fn forward_borrowed(&mut self, x: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
+        self.forward_impl(x, false)
+    }
+
+    fn forward_impl(&mut self, x: ArrayView2<T>, keep: bool) -> Result<ArrayView2<'_, T>> {
         let (b, i) = x.dim();
         if i != self.inputs() {
             return Err(Error::shape(
@@ -106,10 +116,14 @@ impl<T: Float> Linear<T> {
             ));
         }
         let o = self.outputs();
-        self.x.rows(b, i).assign(&x);
         let mut y = self.y.rows(b, o);
         y.assign(&self.b.value.broadcast((b, o)).expect("bias is 1 x out"));
-        kernels::forward(self.x.view(), self.w.value.view(), y, self.path);
+        if keep {
+            self.x.rows(b, i).assign(&x);
+            kernels::forward(self.x.view(), self.w.value.view(), y, self.path);
+        } else {
+            kernels::forward(x, self.w.value.view(), y, self.path);
+        }
         if self.act != Activation::Identity {
             let y = self.y.view_mut().into_slice().expect("buffer rows are contiguous");
             self.act.apply_slice(y);
@@ -132,7 +146,7 @@ impl<T: Float> Linear<T> {
         self.x.view()
     }
 
-    fn backward_impl(&mut self, dy: ArrayView2<T>, params: bool, input: bool) -> Result<()> {
+    fn backward_impl(&mut self, dy: ArrayView2<T>, x: Option<ArrayView2<T>>, params: bool, input: bool) -> Result<()> {
         let expected = (self.y.len(), self.outputs());
         if dy.dim() != expected || self.y.is_empty() {
             return Err(Error::shape(
@@ -163,7 +177,11 @@ impl<T: Float> Linear<T> {
             }
         }
         if params {
-            kernels::weight_grad(self.x.view(), self.dpre.view(), self.w.grad.view_mut(), self.path);
+            let x = x.unwrap_or_else(|| self.x.view());
+            if x.dim() != (expected.0, self.inputs()) {
+                return Err(Error::shape(&self.name, "the forward input", format!("{:?}", x.dim())));
+            }
+            kernels::weight_grad(x, self.dpre.view(), self.w.grad.view_mut(), self.path);
         }
         if input {
             let dx = self.dx.rows(expected.0, self.inputs());
@@ -174,19 +192,25 @@ impl<T: Float> Linear<T> {
 
     /// Accumulate parameter gradients and return dL/dx.
     pub fn backward(&mut self, dy: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
-        self.backward_impl(dy, true, true)?;
+        self.backward_impl(dy, None, true, true)?;
         Ok(self.dx.view())
     }
 
     /// dL/dx only; parameter gradients untouched (e.g. dQ/da for the actor step).
     pub fn backward_input(&mut self, dy: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
-        self.backward_impl(dy, false, true)?;
+        self.backward_impl(dy, None, false, true)?;
         Ok(self.dx.view())
     }
 
     /// Parameter gradients only (a first layer whose input needs no gradient).
     pub fn backward_params(&mut self, dy: ArrayView2<T>) -> Result<()> {
-        self.backward_impl(dy, true, false)
+        self.backward_impl(dy, None, true, false)
+    }
+
+    /// `backward` after `forward_borrowed`, with that forward's input `x`.
+    pub fn backward_given(&mut self, dy: ArrayView2<T>, x: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
+        self.backward_impl(dy, Some(x), true, true)?;
+        Ok(self.dx.view())
     }
 }
 

@@ -40,9 +40,10 @@ impl<T: Float> Mlp<T> {
 
     pub fn forward(&mut self, x: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
         self.layers[0].forward(x)?;
+        // Deeper layers read their input from the previous layer's output buffer.
         for i in 1..self.layers.len() {
             let (done, rest) = self.layers.split_at_mut(i);
-            rest[0].forward(done[i - 1].output())?;
+            rest[0].forward_borrowed(done[i - 1].output())?;
         }
         Ok(self.output())
     }
@@ -57,18 +58,22 @@ impl<T: Float> Mlp<T> {
         if n == 1 {
             return Ok(());
         }
-        if params {
-            self.layers[n - 1].backward(dy)?;
-        } else {
-            self.layers[n - 1].backward_input(dy)?;
+        {
+            let (lo, hi) = self.layers.split_at_mut(n - 1);
+            if params {
+                hi[0].backward_given(dy, lo[n - 2].output())?;
+            } else {
+                hi[0].backward_input(dy)?;
+            }
         }
         for i in (1..n - 1).rev() {
             let (lo, hi) = self.layers.split_at_mut(i + 1);
             let g = hi[0].input_grad();
+            let (below, this) = lo.split_at_mut(i);
             if params {
-                lo[i].backward(g)?;
+                this[0].backward_given(g, below[i - 1].output())?;
             } else {
-                lo[i].backward_input(g)?;
+                this[0].backward_input(g)?;
             }
         }
         Ok(())

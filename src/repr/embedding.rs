@@ -26,7 +26,7 @@ pub struct Embedding<T: Float> {
     #[serde(skip)]
     squashed_t: Array2<T>,
     #[serde(skip)]
-    dist: Vec<T>,
+    coef: Vec<T>,
 }
 
 impl<T: Float> Embedding<T> {
@@ -42,7 +42,7 @@ impl<T: Float> Embedding<T> {
             squashed: Array2::zeros((0, 0)),
             sq_norms: Array1::zeros(0),
             squashed_t: Array2::zeros((0, 0)),
-            dist: Vec::new(),
+            coef: Vec::new(),
         };
         e.refresh();
         e
@@ -64,7 +64,7 @@ impl<T: Float> Embedding<T> {
             self.squashed = Array2::zeros((k, d));
             self.squashed_t = Array2::zeros((d, k));
             self.sq_norms = Array1::zeros(k);
-            self.dist = vec![T::zero(); k];
+            self.coef = Vec::with_capacity(d);
         }
         ndarray::Zip::from(&mut self.squashed)
             .and(&self.table.value)
@@ -103,19 +103,12 @@ impl<T: Float> Embedding<T> {
     pub fn nearest(&mut self, e: ArrayView2<T>, out: &mut [usize]) {
         let minus_two = T::from_f64(-2.0);
         let norms = self.sq_norms.as_slice().expect("contiguous");
+        let table_t = self.squashed_t.as_slice().expect("standard layout");
         for (n, row) in e.rows().into_iter().enumerate() {
-            self.dist.copy_from_slice(norms);
-            for (i, &ei) in row.iter().enumerate() {
-                let col = self.squashed_t.row(i);
-                crate::nn::kernels::axpy(minus_two * ei, col.as_slice().expect("contiguous"), &mut self.dist);
-            }
-            let mut best = 0;
-            for (j, &d) in self.dist.iter().enumerate() {
-                if d < self.dist[best] {
-                    best = j;
-                }
-            }
-            out[n] = best;
+            // The -2 e coefficients, in a reused buffer (d1 <= K is not guaranteed: grow).
+            self.coef.clear();
+            self.coef.extend(row.iter().map(|&v| minus_two * v));
+            out[n] = crate::nn::kernels::argmin_affine(norms, table_t, &self.coef);
         }
     }
 }
