@@ -1,5 +1,5 @@
 //! Heap allocations per update and per decode once the buffers have seen their batch sizes,
-//! counted by a global allocator that wraps the system one.
+//! counted per thread by a global allocator that wraps the system one.
 //!
 //! Our code allocates nothing after warm-up. matrixmultiply (under ndarray's `general_mat_mul`)
 //! allocates its packing buffer inside every call and offers no way to hand it one, so the
@@ -10,30 +10,36 @@ use hyar::fixtures::{DecodeFixture, Shape, UpdateFixture};
 use hyar::nn::kernels::gemm_calls;
 use hyar::repr::ReprBatch;
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 struct Counting;
 
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-static COUNTING: AtomicBool = AtomicBool::new(false);
-/// The counter is global: tests that count run one at a time.
+// Per thread: the test harness allocates on its own threads while a test runs.
+std::thread_local! {
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+/// Keeps the measured sections apart from each other's set-up.
 static SERIAL: Mutex<()> = Mutex::new(());
+
+fn note() {
+    // try_with: the thread-locals may already be gone while a thread shuts down.
+    if COUNTING.try_with(|c| c.get()).unwrap_or(false) {
+        let _ = ALLOCS.try_with(|a| a.set(a.get() + 1));
+    }
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
+        note();
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
+        note();
         unsafe { System.realloc(p, l, n) }
     }
 }
@@ -44,11 +50,11 @@ static GLOBAL: Counting = Counting;
 /// (heap allocations, general matrix-multiply calls) made by `f`.
 fn count(mut f: impl FnMut()) -> (usize, usize) {
     let g0 = gemm_calls();
-    ALLOCS.store(0, Ordering::SeqCst);
-    COUNTING.store(true, Ordering::SeqCst);
+    ALLOCS.with(|a| a.set(0));
+    COUNTING.with(|c| c.set(true));
     f();
-    COUNTING.store(false, Ordering::SeqCst);
-    (ALLOCS.load(Ordering::SeqCst), (gemm_calls() - g0) as usize)
+    COUNTING.with(|c| c.set(false));
+    (ALLOCS.with(|a| a.get()), (gemm_calls() - g0) as usize)
 }
 
 #[test]
