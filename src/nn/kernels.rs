@@ -31,10 +31,6 @@ fn gemm<T: Float>(a: &ArrayView2<T>, b: &ArrayView2<T>, beta: T, c: &mut ArrayVi
 /// At or below this many rows the row-by-row kernels beat packing for a GEMM.
 pub const NARROW_ROWS: usize = 4;
 
-/// At or below this inner dimension the forward product skips the GEMM: each output row is
-/// accumulated in registers, 64 columns at a time (the first layers: state + latent inputs).
-pub const SHORT_INNER: usize = 32;
-
 /// Which implementation to use; `Auto` picks by shape, `General` forces the reference path.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Path {
@@ -151,35 +147,6 @@ fn forward_rows<T: Float, const FMA: bool>(x: ArrayView2<T>, w: ArrayView2<T>, m
 }
 
 #[inline(always)]
-fn forward_short_inner<T: Float, const FMA: bool>(x: ArrayView2<T>, w: ArrayView2<T>, mut y: ArrayViewMut2<T>) {
-    const C: usize = 64;
-    let n = w.ncols();
-    let full = n - n % C;
-    for r in 0..x.nrows() {
-        let xr = row(&x, r);
-        let yr = row_mut(&mut y, r);
-        let mut j = 0;
-        while j < full {
-            let mut acc = [T::zero(); C];
-            acc.copy_from_slice(&yr[j..j + C]);
-            for (i, &xi) in xr.iter().enumerate() {
-                let wr = &row(&w, i)[j..j + C];
-                for l in 0..C {
-                    acc[l] = madd::<T, FMA>(xi, wr[l], acc[l]);
-                }
-            }
-            yr[j..j + C].copy_from_slice(&acc);
-            j += C;
-        }
-        if full < n {
-            for (i, &xi) in xr.iter().enumerate() {
-                axpy_impl::<T, FMA>(xi, &row(&w, i)[full..], &mut yr[full..]);
-            }
-        }
-    }
-}
-
-#[inline(always)]
 fn forward_column<T: Float, const FMA: bool>(x: ArrayView2<T>, w: ArrayView2<T>, mut y: ArrayViewMut2<T>) {
     // w is one contiguous column of length k.
     let wc = unsafe { std::slice::from_raw_parts(w.as_ptr(), w.nrows()) };
@@ -232,10 +199,6 @@ fn weight_grad_rows<T: Float, const FMA: bool>(x: ArrayView2<T>, dy: ArrayView2<
 mod fwd_rows {
     use super::*;
     dispatch!(forward_rows, avx, (x: ArrayView2<T>, w: ArrayView2<T>, y: ArrayViewMut2<T>));
-}
-mod fwd_short {
-    use super::*;
-    dispatch!(forward_short_inner, avx, (x: ArrayView2<T>, w: ArrayView2<T>, y: ArrayViewMut2<T>));
 }
 mod fwd_col {
     use super::*;
@@ -325,9 +288,6 @@ pub fn forward<T: Float>(x: ArrayView2<T>, w: ArrayView2<T>, mut y: ArrayViewMut
         }
         if w.ncols() == 1 {
             return fwd_col::run(x, w, y);
-        }
-        if x.ncols() <= SHORT_INNER {
-            return fwd_short::run(x, w, y);
         }
     }
     gemm(&x, &w, T::one(), &mut y);
