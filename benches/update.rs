@@ -4,7 +4,6 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use hyar::fixtures::{Shape, UpdateFixture};
-use hyar::repr::ReprBatch;
 use std::hint::black_box;
 
 mod common;
@@ -27,16 +26,7 @@ fn update(c: &mut Criterion) {
     for shape in [Shape::PLATFORM, Shape::HARD_MOVE_10] {
         let mut fx = UpdateFixture::<f32>::new(shape, 64, 1);
         group.bench_function(format!("vae_step_b64_{}", shape.name), |b| {
-            b.iter(|| {
-                fx.replay.sample(&mut fx.rng, &mut fx.batch).unwrap();
-                let batch = ReprBatch {
-                    s: fx.batch.s.view(),
-                    k: &fx.batch.k,
-                    x: fx.batch.x.view(),
-                    delta: fx.batch.delta.view(),
-                };
-                black_box(fx.repr.train_step(batch, &mut fx.rng).unwrap().total)
-            })
+            b.iter(|| black_box(fx.vae_step()))
         });
     }
     group.finish();

@@ -3,7 +3,7 @@
 
 use crate::agents::{HyarTd3, LatentBatch, LatentDims, LatentReplay, LatentTransition, Td3Config};
 use crate::float::Float;
-use crate::repr::{ActionRepr, LatentBounds, ReprConfig};
+use crate::repr::{ActionRepr, LatentBounds, ReprBatch, ReprConfig};
 use crate::rng::Rng;
 use ndarray::{Array1, Array2};
 
@@ -134,6 +134,18 @@ impl<T: Float> UpdateFixture<T> {
             batch: LatentBatch::zeros(batch, shape.dims()),
             rng,
         }
+    }
+
+    /// Sample a batch and run one representation (VAE) step on it; returns the total loss.
+    pub fn vae_step(&mut self) -> f64 {
+        self.replay.sample(&mut self.rng, &mut self.batch).expect("non-empty");
+        let batch = ReprBatch {
+            s: self.batch.s.view(),
+            k: &self.batch.k,
+            x: self.batch.x.view(),
+            delta: self.batch.delta.view(),
+        };
+        self.repr.train_step(batch, &mut self.rng).expect("finite loss").total
     }
 
     /// Sample a batch and run one training call.

@@ -8,7 +8,6 @@
 
 use hyar::fixtures::{DecodeFixture, Shape, UpdateFixture};
 use hyar::nn::kernels::gemm_calls;
-use hyar::repr::ReprBatch;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::Mutex;
@@ -84,20 +83,10 @@ fn hyar_td3_update_allocates_nothing_after_warm_up() {
 fn vae_step_allocates_nothing_after_warm_up() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let mut fx = UpdateFixture::<f32>::new(Shape::PLATFORM, 64, 4);
-    let step = |fx: &mut UpdateFixture<f32>| {
-        fx.replay.sample(&mut fx.rng, &mut fx.batch).unwrap();
-        let b = ReprBatch {
-            s: fx.batch.s.view(),
-            k: &fx.batch.k,
-            x: fx.batch.x.view(),
-            delta: fx.batch.delta.view(),
-        };
-        fx.repr.train_step(b, &mut fx.rng).unwrap();
-    };
-    step(&mut fx);
+    fx.vae_step();
     let (n, gemms) = count(|| {
         for _ in 0..4 {
-            step(&mut fx);
+            fx.vae_step();
         }
     });
     assert_eq!(n, gemms, "{n} allocations but {gemms} GEMM calls in 4 VAE steps");

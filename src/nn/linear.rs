@@ -141,7 +141,7 @@ impl<T: Float> Linear<T> {
         self.dx.view()
     }
 
-    /// The input of the last forward call.
+    /// The input of the last `forward` call (not kept by `forward_borrowed`).
     pub fn input(&self) -> ArrayView2<'_, T> {
         self.x.view()
     }

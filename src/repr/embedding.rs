@@ -105,7 +105,7 @@ impl<T: Float> Embedding<T> {
         let norms = self.sq_norms.as_slice().expect("contiguous");
         let table_t = self.squashed_t.as_slice().expect("standard layout");
         for (n, row) in e.rows().into_iter().enumerate() {
-            // The -2 e coefficients, in a reused buffer (d1 <= K is not guaranteed: grow).
+            // The -2 e coefficients, in a buffer sized by `refresh`.
             self.coef.clear();
             self.coef.extend(row.iter().map(|&v| minus_two * v));
             out[n] = crate::nn::kernels::argmin_affine(norms, table_t, &self.coef);
