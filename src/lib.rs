@@ -4,6 +4,7 @@
 //! Layers, each knowing only those below it: [`nn`] -> [`repr`] -> [`agents`].
 
 pub mod agents;
+pub mod envs;
 pub mod error;
 pub mod fixtures;
 pub mod float;

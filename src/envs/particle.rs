@@ -1,0 +1,70 @@
+//! The multi-agent particle world shared by Catch Point and Hard Move (spec 6.1, 6.3, 7.3):
+//! one agent of mass 1 and a fixed target, dt 0.1, damping 0.25, no walls, no speed cap.
+
+use super::EnvError;
+use super::noise::Noise;
+use serde::{Deserialize, Serialize};
+
+const DT: f64 = 0.1;
+const DAMPING: f64 = 0.25;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub(crate) struct World {
+    pub agent: [f64; 2],
+    pub vel: [f64; 2],
+    pub target: [f64; 2],
+    /// Fixed (agent, target) positions applied at every reset instead of the uniform draws.
+    pub init: Option<([f64; 2], [f64; 2])>,
+}
+
+impl World {
+    pub fn new(init: Option<([f64; 2], [f64; 2])>, env: &'static str) -> Result<Self, EnvError> {
+        if let Some((a, t)) = init
+            && !a.iter().chain(&t).all(|v| v.is_finite())
+        {
+            return Err(EnvError::BadInit {
+                env,
+                reason: "agent and target positions must be finite".into(),
+            });
+        }
+        Ok(World {
+            agent: [0.0; 2],
+            vel: [0.0; 2],
+            target: [0.0; 2],
+            init,
+        })
+    }
+
+    /// Agent and target uniform in [-1, 1]^2 (midpoints in noise-free mode), velocity 0.
+    pub fn reset(&mut self, noise: &mut Noise) {
+        let agent = [noise.uniform(-1.0, 1.0), noise.uniform(-1.0, 1.0)];
+        let target = [noise.uniform(-1.0, 1.0), noise.uniform(-1.0, 1.0)];
+        (self.agent, self.target) = self.init.unwrap_or((agent, target));
+        self.vel = [0.0; 2];
+    }
+
+    /// One physics step with force f: v <- (1 - damping) v + f dt; p <- p + v dt.
+    pub fn step(&mut self, f: [f64; 2]) {
+        for i in 0..2 {
+            self.vel[i] = self.vel[i] * (1.0 - DAMPING) + f[i] * DT;
+            self.agent[i] += self.vel[i] * DT;
+        }
+    }
+
+    /// Squared agent-target distance.
+    pub fn dist2(&self) -> f64 {
+        let dx = self.target[0] - self.agent[0];
+        let dy = self.target[1] - self.agent[1];
+        dx * dx + dy * dy
+    }
+
+    /// [vx, vy, target - agent] (unscaled).
+    pub fn observe(&self, obs: &mut [f64; 4]) {
+        *obs = [
+            self.vel[0],
+            self.vel[1],
+            self.target[0] - self.agent[0],
+            self.target[1] - self.agent[1],
+        ];
+    }
+}
