@@ -6,6 +6,8 @@ use hyar::envs::{
     HybridEnv, Platform, PlatformConfig, hard_move,
 };
 
+use std::f64::consts::{FRAC_1_SQRT_2, SQRT_2};
+
 const TOL: f64 = 1e-4;
 
 fn close(got: &[f64], want: &[f64], what: &str) {
@@ -241,7 +243,7 @@ fn hard_move_reference() {
 #[test]
 fn hard_move_motion_tables() {
     // Spec 7.1 and 8.1: the normaliser M_n and the zero-motion counts (float64 exact zeros).
-    for (n, m_n, zeros) in [(4, 1.4142136, 4), (6, 2.0, 10), (8, 2.6129286, 16), (10, 3.2363690, 20)] {
+    for (n, m_n, zeros) in [(4, SQRT_2, 4), (6, 2.0, 10), (8, 2.6129286, 16), (10, 3.2363690, 20)] {
         let dirs: Vec<[f64; 2]> = (0..n)
             .map(|j| {
                 let a = 2.0 * std::f64::consts::PI * j as f64 / n as f64;
@@ -267,8 +269,8 @@ fn hard_move_motion_tables() {
     }
     // n = 4: k = 1 is actuator 3 alone, pointing down.
     let t = hard_move::motion_table(4);
-    close(&t[1], &[0.0, -0.7071068], "k = 1");
-    close(&t[12], &[0.7071068, 0.7071068], "k = 12");
+    close(&t[1], &[0.0, -FRAC_1_SQRT_2], "k = 1");
+    close(&t[12], &[FRAC_1_SQRT_2, FRAC_1_SQRT_2], "k = 12");
 }
 
 #[test]

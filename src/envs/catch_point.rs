@@ -5,7 +5,7 @@
 //! is 0, which ends the episode.
 
 use super::noise::Noise;
-use super::particle::World;
+use super::particle::{Placement, World};
 use super::{ActionSpace, EnvError, HybridEnv, Metric, Step, validate};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -21,7 +21,7 @@ pub struct CatchPointConfig {
     pub catch_chances: u32,
     pub noise_free: bool,
     /// Fixed (agent, target) positions after every reset.
-    pub init: Option<([f64; 2], [f64; 2])>,
+    pub init: Option<Placement>,
 }
 
 impl Default for CatchPointConfig {

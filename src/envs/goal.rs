@@ -501,7 +501,7 @@ impl Goal {
         self.player.orientation += moment / (1.0 + INERTIA_MOMENT * speed);
     }
 
-    fn to_ball(&mut self) {
+    fn chase_ball(&mut self) {
         let angle = angle_between(self.player.pos, self.ball.pos);
         if norm_angle(self.player.orientation - angle).abs() >= PI / 8.0 {
             self.turn(angle - self.player.orientation);
@@ -515,7 +515,7 @@ impl Goal {
     /// (measured from the player), as a kick in that absolute direction.
     fn kick_to(&mut self, target: [f64; 2]) {
         if !self.can_kick() {
-            self.to_ball();
+            self.chase_ball();
             return;
         }
         let rate = 1.0 - BALL.decay;

@@ -6,7 +6,7 @@
 //! must reach the disc of radius 0.2 around the target.
 
 use super::noise::Noise;
-use super::particle::World;
+use super::particle::{Placement, World};
 use super::{ActionSpace, EnvError, HybridEnv, Metric, Step, validate};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -23,7 +23,7 @@ pub struct HardMoveConfig {
     pub max_steps: u32,
     pub noise_free: bool,
     /// Fixed (agent, target) positions after every reset.
-    pub init: Option<([f64; 2], [f64; 2])>,
+    pub init: Option<Placement>,
 }
 
 impl HardMoveConfig {

@@ -11,6 +11,7 @@ pub mod goal;
 pub mod hard_move;
 mod noise;
 mod particle;
+pub use particle::Placement;
 pub mod platform;
 mod registry;
 

@@ -8,17 +8,20 @@ use serde::{Deserialize, Serialize};
 const DT: f64 = 0.1;
 const DAMPING: f64 = 0.25;
 
+/// Fixed (agent, target) positions.
+pub type Placement = ([f64; 2], [f64; 2]);
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub(crate) struct World {
     pub agent: [f64; 2],
     pub vel: [f64; 2],
     pub target: [f64; 2],
     /// Fixed (agent, target) positions applied at every reset instead of the uniform draws.
-    pub init: Option<([f64; 2], [f64; 2])>,
+    pub init: Option<Placement>,
 }
 
 impl World {
-    pub fn new(init: Option<([f64; 2], [f64; 2])>, env: &'static str) -> Result<Self, EnvError> {
+    pub fn new(init: Option<Placement>, env: &'static str) -> Result<Self, EnvError> {
         if let Some((a, t)) = init
             && !a.iter().chain(&t).all(|v| v.is_finite())
         {
@@ -45,9 +48,9 @@ impl World {
 
     /// One physics step with force f: v <- (1 - damping) v + f dt; p <- p + v dt.
     pub fn step(&mut self, f: [f64; 2]) {
-        for i in 0..2 {
-            self.vel[i] = self.vel[i] * (1.0 - DAMPING) + f[i] * DT;
-            self.agent[i] += self.vel[i] * DT;
+        for ((v, p), f) in self.vel.iter_mut().zip(&mut self.agent).zip(f) {
+            *v = *v * (1.0 - DAMPING) + f * DT;
+            *p += *v * DT;
         }
     }
 

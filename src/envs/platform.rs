@@ -282,10 +282,7 @@ impl Platform {
         if nx == self.x {
             self.vy = 0.0;
             self.y = ny;
-        } else if ny == self.y {
-            self.vx = 0.0;
-            self.x = nx;
-        } else if (self.x - nx).abs() < (self.y - ny).abs() {
+        } else if ny == self.y || (self.x - nx).abs() < (self.y - ny).abs() {
             self.vx = 0.0;
             self.x = nx;
         } else {

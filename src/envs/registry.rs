@@ -2,6 +2,7 @@
 //! "hard-move-N"), the options a run may set, and `Env`, one enum over every env so a run can
 //! hold, clone and checkpoint any of them.
 
+use super::particle::Placement;
 use super::{
     ActionSpace, CatchPoint, CatchPointConfig, EnvError, Goal, GoalConfig, GoalVariant, HardGoalSegments, HardMove,
     HardMoveConfig, HybridEnv, Metric, Platform, PlatformConfig, Step,
@@ -170,7 +171,7 @@ pub enum Env {
     HardMove(HardMove),
 }
 
-fn agent_target(id: EnvId, init: &EnvInit) -> Result<Option<([f64; 2], [f64; 2])>, EnvError> {
+fn agent_target(id: EnvId, init: &EnvInit) -> Result<Option<Placement>, EnvError> {
     if init.y0.is_some() {
         return Err(EnvError::BadInit {
             env: "particle",
