@@ -12,7 +12,7 @@ test:
 
 # Criterion benchmarks (decode and update throughput); figures go to docs/performance.md.
 bench:
-	cargo bench --bench decode --bench update
+	cargo bench --bench decode --bench update --bench envs
 
 fmt:
 	cargo fmt --all

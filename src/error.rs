@@ -17,6 +17,9 @@ pub enum Error {
     /// A loss that became NaN or infinite; the update was not applied.
     #[error("non-finite {what} ({value}) at update {step}")]
     NonFinite { what: &'static str, value: f64, step: u64 },
+    /// An env rejected an action, option or initial state.
+    #[error(transparent)]
+    Env(#[from] crate::envs::EnvError),
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

@@ -1,6 +1,7 @@
 //! The `hyar` command line.
 
 use clap::{Parser, Subcommand, ValueEnum};
+use hyar::envs::{Env, EnvId, EnvInit, EnvOptions, HybridEnv, Step};
 use hyar::nn::gradcheck::REL_TOL;
 use hyar::repr::{ActionRepr, DynamicsHead, Fusion, LossWeights, ReprBatch, ReprConfig};
 use hyar::rng::Rng;
@@ -22,6 +23,45 @@ struct Cli {
 enum Command {
     /// Audit the representation model's backward pass against finite differences (f64).
     Audit(AuditArgs),
+    /// Inspect and drive the benchmark environments.
+    #[command(subcommand)]
+    Env(EnvCommand),
+}
+
+#[derive(Subcommand)]
+enum EnvCommand {
+    /// List every env with its observation size, action space, episode end and metric.
+    List,
+    /// Step an env with actions read as JSON lines from stdin, e.g. {"k": 0, "x": [0.3]}
+    /// (parameters in [-1, 1]); Platform and Goal also accept {"k": 1, "raw": [5.0]} in raw
+    /// units. Prints the initial reset, then one JSON line per step, and a reset line after
+    /// every episode end.
+    Replay(ReplayArgs),
+}
+
+#[derive(clap::Args)]
+struct ReplayArgs {
+    /// platform, goal, hard-goal, catch-point or hard-move (with --n).
+    #[arg(long)]
+    env: String,
+    /// Hard Move's number of actuators (1..=12).
+    #[arg(long)]
+    n: Option<u32>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Normal draws return their mean, uniform draws their midpoint (spec section 8).
+    #[arg(long)]
+    noise_free: bool,
+    /// Random initial state to fix at every reset, e.g. '{"y0": 5}' (Goal) or
+    /// '{"agent": [0, 0], "target": [0.5, 0]}' (Catch Point, Hard Move).
+    #[arg(long)]
+    init: Option<String>,
+    /// Hard Goal with the paper's ten equal segments.
+    #[arg(long)]
+    paper_ten_segments: bool,
+    /// Step cap (0 keeps the CODE value).
+    #[arg(long, default_value_t = 0)]
+    max_steps: u32,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -120,10 +160,128 @@ fn audit(a: &AuditArgs) -> Result<bool, hyar::Error> {
     Ok(ok)
 }
 
+fn env_list() -> Result<bool, hyar::Error> {
+    println!(
+        "{:<13} {:>3} {:>5} {:<22} {:<13} {:<8} episode end (CODE)",
+        "env", "obs", "K", "params per action", "metric", "HyAR-TD3"
+    );
+    for id in EnvId::TABLE2 {
+        let env = Env::new(id, &EnvOptions::default(), 0)?;
+        let p = &env.action_space().param_sizes;
+        let params = if p.iter().all(|&v| v == p[0]) {
+            format!("{} x {}", p.len(), p[0])
+        } else {
+            format!("{p:?}")
+        };
+        let paper = id.paper_hyar_td3().map(|v| format!("{v:.2}")).unwrap_or_default();
+        println!(
+            "{:<13} {:>3} {:>5} {:<22} {:<13} {:<8} {}",
+            id.to_string(),
+            env.obs_dim(),
+            p.len(),
+            params,
+            env.metric().name(),
+            paper,
+            id.episode_end()
+        );
+    }
+    println!("hard-move-N accepts any N in 1..=12 (K = 2^N).");
+    Ok(true)
+}
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ReplayAction {
+    k: usize,
+    #[serde(default)]
+    x: Option<Vec<f64>>,
+    #[serde(default)]
+    raw: Option<Vec<f64>>,
+}
+
+fn replay_step(env: &mut Env, line: &str) -> Result<Step, String> {
+    let a: ReplayAction = serde_json::from_str(line).map_err(|e| format!("bad action line: {e}"))?;
+    let step = match (&a.x, &a.raw, &mut *env) {
+        (Some(x), None, env) => env.step(a.k, x),
+        (None, Some(raw), Env::Platform(p)) if raw.len() == 1 => p.step_raw(a.k, raw[0]),
+        (None, Some(raw), Env::Goal(g)) if raw.len() == 1 && a.k > 0 => g.shoot_raw(raw[0]),
+        (None, Some(raw), Env::Goal(g)) if !raw.is_empty() && a.k == 0 => g.kick_to_raw(raw[0]),
+        (None, Some(_), _) => {
+            return Err("\"raw\" takes one value (Platform; Goal shoot) or the kick-to target (Goal k = 0)".into());
+        }
+        (None, None, env) if env.action_space().param_sizes.get(a.k) == Some(&0) => env.step(a.k, &[]),
+        _ => return Err("give exactly one of \"x\" (in [-1, 1]) or \"raw\"".into()),
+    };
+    step.map_err(|e| e.to_string())
+}
+
+fn env_replay(a: &ReplayArgs) -> Result<bool, hyar::Error> {
+    use std::io::{BufRead, Write};
+    let mut name = a.env.clone();
+    if let Some(n) = a.n {
+        if !name.eq_ignore_ascii_case("hard-move") {
+            return Err(hyar::Error::config("--n", "applies to hard-move only"));
+        }
+        name = format!("hard-move-{n}");
+    } else if name.eq_ignore_ascii_case("hard-move") {
+        return Err(hyar::Error::config("--n", "hard-move needs --n (1..=12)"));
+    }
+    let id: EnvId = name.parse()?;
+    let init = match &a.init {
+        Some(text) => {
+            Some(serde_json::from_str::<EnvInit>(text).map_err(|e| hyar::Error::config("--init", e.to_string()))?)
+        }
+        None => None,
+    };
+    let opts = EnvOptions {
+        noise_free: a.noise_free,
+        max_steps: a.max_steps,
+        paper_ten_segments: a.paper_ten_segments,
+        init,
+        ..EnvOptions::default()
+    };
+    let mut env = Env::new(id, &opts, a.seed)?;
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    let reset_line = |obs: &[f64]| serde_json::json!({"reset": true, "obs": obs}).to_string();
+    writeln!(out, "{}", reset_line(env.obs())).ok();
+    for (i, line) in std::io::stdin().lock().lines().enumerate() {
+        let line = line.map_err(|e| hyar::Error::config("stdin", e.to_string()))?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        match replay_step(&mut env, &line) {
+            Ok(s) => {
+                let rec = serde_json::json!({
+                    "obs": env.obs(),
+                    "reward": s.reward,
+                    "terminated": s.terminated,
+                    "truncated": s.truncated,
+                    "success": s.success,
+                    "substeps": s.substeps,
+                });
+                writeln!(out, "{rec}").ok();
+                if s.done() {
+                    let obs = env.reset().to_vec();
+                    writeln!(out, "{}", reset_line(&obs)).ok();
+                }
+            }
+            Err(e) => {
+                out.flush().ok();
+                eprintln!("error: stdin line {}: {e}", i + 1);
+                return Ok(false);
+            }
+        }
+    }
+    Ok(true)
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Audit(a) => audit(a),
+        Command::Env(EnvCommand::List) => env_list(),
+        Command::Env(EnvCommand::Replay(a)) => env_replay(a),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,

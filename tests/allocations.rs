@@ -112,3 +112,35 @@ fn decode_allocates_nothing_after_warm_up() {
         }
     }
 }
+
+#[test]
+fn env_steps_allocate_nothing() {
+    use hyar::envs::{Env, EnvId, EnvOptions, HybridEnv};
+    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    for id in EnvId::TABLE2 {
+        let mut env = Env::new(id, &EnvOptions::default(), 3).unwrap();
+        let mut rng = hyar::rng::Rng::new(4);
+        let sizes = env.action_space().param_sizes.clone();
+        let mut x = vec![0.0; env.action_space().max_params()];
+        let mut substeps = 0u64;
+        let (allocs, _) = count(|| {
+            for _ in 0..2000 {
+                let k = rng.below(sizes.len());
+                let x = &mut x[..sizes[k]];
+                for v in x.iter_mut() {
+                    *v = rng.uniform() * 2.0 - 1.0;
+                }
+                let s = env.step(k, x).unwrap();
+                substeps += u64::from(s.substeps);
+                if s.done() {
+                    env.reset();
+                }
+            }
+        });
+        assert!(substeps >= 2000);
+        assert_eq!(
+            allocs, 0,
+            "{id}: {allocs} allocations over 2000 steps ({substeps} sub-steps)"
+        );
+    }
+}
