@@ -6,6 +6,7 @@
 pub mod agents;
 pub mod envs;
 pub mod error;
+pub mod experiment;
 pub mod fixtures;
 pub mod float;
 pub mod nn;

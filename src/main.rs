@@ -2,6 +2,8 @@
 
 use clap::{Parser, Subcommand, ValueEnum};
 use hyar::envs::{Env, EnvId, EnvInit, EnvOptions, HybridEnv, Step};
+use hyar::experiment::run_dir::{Observer, RunDir};
+use hyar::experiment::{Algo, EpisodeRecord, HyarRun, RunConfig};
 use hyar::nn::gradcheck::REL_TOL;
 use hyar::repr::{ActionRepr, DynamicsHead, Fusion, LossWeights, ReprBatch, ReprConfig};
 use hyar::rng::Rng;
@@ -26,6 +28,48 @@ enum Command {
     /// Inspect and drive the benchmark environments.
     #[command(subcommand)]
     Env(EnvCommand),
+    /// Train HyAR-TD3 or HyAR-DDPG on one env and seed; resumes if the run directory holds a
+    /// checkpoint of the same configuration.
+    Train(TrainArgs),
+    /// Evaluate a run directory's last checkpoint with the greedy policy.
+    Eval(EvalArgs),
+}
+
+#[derive(clap::Args)]
+struct TrainArgs {
+    /// platform, goal, hard-goal, catch-point or hard-move-N.
+    #[arg(long)]
+    env: String,
+    /// hyar-td3 or hyar-ddpg.
+    #[arg(long, default_value = "hyar-td3")]
+    algo: String,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// RL env steps (default: the paper's budget from the env's config).
+    #[arg(long)]
+    steps: Option<u64>,
+    /// Override any config key, e.g. --set td3.policy_noise=0.2 --set repr.fusion=concat.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Run directory (default runs/<env>/<algo>/seed<seed>).
+    #[arg(long)]
+    out: Option<std::path::PathBuf>,
+    /// Where the per-env configs live.
+    #[arg(long, default_value = "data/configs")]
+    config_dir: std::path::PathBuf,
+    /// No progress bar (log lines instead).
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(clap::Args)]
+struct EvalArgs {
+    /// A run directory written by `hyar train`.
+    #[arg(long)]
+    run: std::path::PathBuf,
+    /// Evaluation episodes (default: the run's config).
+    #[arg(long)]
+    episodes: Option<usize>,
 }
 
 #[derive(Subcommand)]
@@ -276,12 +320,121 @@ fn env_replay(a: &ReplayArgs) -> Result<bool, hyar::Error> {
     Ok(true)
 }
 
+struct Bar {
+    bar: indicatif::ProgressBar,
+    quiet: bool,
+    last_eval: String,
+}
+
+impl Observer for Bar {
+    fn stage(&mut self, what: &str, done: u64, total: u64) {
+        if self.quiet {
+            if done == total {
+                eprintln!("{what}: {done}/{total}");
+            }
+        } else {
+            self.bar.set_message(format!("{what} {done}/{total}"));
+        }
+    }
+    fn episode(&mut self, run: &HyarRun, rec: &EpisodeRecord, steps_per_s: f64) {
+        if let Some(e) = rec.evals.last() {
+            self.last_eval = format!("eval {:.3} @ {}", e.score, e.total_steps);
+            if self.quiet {
+                eprintln!(
+                    "step {} episode {} {} ({:.0} steps/s)",
+                    run.total_steps, run.episodes, self.last_eval, steps_per_s
+                );
+            }
+        }
+        self.bar.set_position(run.total_steps);
+        self.bar.set_message(format!(
+            "ep {} | {:.0} steps/s | {}",
+            run.episodes, steps_per_s, self.last_eval
+        ));
+    }
+}
+
+fn train(a: &TrainArgs) -> Result<bool, hyar::Error> {
+    let env: EnvId = a.env.parse()?;
+    let algo: Algo = a.algo.parse()?;
+    let mut set = a.set.clone();
+    if let Some(n) = a.steps {
+        set.push(format!("train.total_steps={n}"));
+    }
+    let cfg = RunConfig::load(&a.config_dir, env, algo, a.seed, &set)?;
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| format!("runs/{env}/{algo}/seed{}", a.seed).into());
+    let dir = RunDir::new(&out);
+    let bar = if a.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(cfg.train.total_steps)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} steps, ETA {eta} | {msg}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    let mut obs = Bar {
+        bar,
+        quiet: a.quiet,
+        last_eval: String::new(),
+    };
+    let fin = dir.train(cfg, &mut obs)?;
+    obs.bar.finish_and_clear();
+    println!(
+        "{} {} seed {}: {} = {:.4} ({}); {} steps, {} episodes, {:.0} s; written to {}",
+        fin.env,
+        fin.algo,
+        fin.seed,
+        fin.metric,
+        fin.score,
+        fin.how,
+        fin.total_steps,
+        fin.episodes,
+        fin.wall_s,
+        out.display()
+    );
+    Ok(true)
+}
+
+fn eval(a: &EvalArgs) -> Result<bool, hyar::Error> {
+    let dir = RunDir::new(&a.run);
+    let (mut run, ..) = dir.load_checkpoint(None)?;
+    if let Some(n) = a.episodes {
+        if n == 0 {
+            return Err(hyar::Error::config("--episodes", "must be at least 1"));
+        }
+        run.cfg.train.eval_episodes = n;
+    }
+    let shared = run.cfg.train.eval_env == hyar::experiment::EvalEnv::Shared;
+    let e = run.evaluate(shared)?;
+    println!(
+        "{} {} seed {} after {} steps: {} = {:.4} (mean return {:.4}, success {:.3}, mean length {:.2}, {} episodes)",
+        run.cfg.env,
+        run.cfg.algo,
+        run.cfg.seed,
+        run.total_steps,
+        run.metric().name(),
+        e.score,
+        e.mean_return,
+        e.success_rate,
+        e.mean_length,
+        run.cfg.train.eval_episodes
+    );
+    Ok(true)
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Audit(a) => audit(a),
         Command::Env(EnvCommand::List) => env_list(),
         Command::Env(EnvCommand::Replay(a)) => env_replay(a),
+        Command::Train(a) => train(a),
+        Command::Eval(a) => eval(a),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,

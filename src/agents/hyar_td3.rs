@@ -2,7 +2,7 @@
 //! relabelled latent actions, target policy smoothing, delayed actor steps with inverting
 //! gradients and norm clipping, soft target updates.
 
-use crate::agents::networks::{LatentActor, TwinCritic};
+use crate::agents::networks::{Critic, LatentActor, TwinCritic};
 use crate::agents::replay::LatentBatch;
 use crate::error::{Error, Result};
 use crate::float::Float;
@@ -23,6 +23,7 @@ pub enum ActorUpdate {
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct Td3Config {
     pub hidden: usize,
     pub actor_lr: f64,
@@ -237,40 +238,62 @@ impl<T: Float> HyarTd3<T> {
 
         // Delayed policy updates.
         if self.iterations.is_multiple_of(self.cfg.policy_freq) {
-            stats.actor_loss = Some(self.actor_step(batch.s.view())?);
+            stats.actor_loss = Some(latent_actor_step(
+                &mut self.actor,
+                &mut self.critic.q1,
+                &mut self.actor_opt,
+                batch.s.view(),
+                &mut self.scratch.a_pi,
+                &mut self.scratch.da,
+                self.cfg.actor_update,
+                self.cfg.actor_clip_norm,
+                self.iterations,
+            )?);
             soft_update(&mut self.critic_target, &self.critic, self.cfg.tau);
             soft_update(&mut self.actor_target, &self.actor, self.cfg.tau);
         }
         Ok(stats)
     }
+}
 
-    /// Actor step: ascend mean Q1(s, actor(s)); returns the loss -mean Q1.
-    fn actor_step(&mut self, s: ArrayView2<T>) -> Result<f64> {
-        let n = s.nrows();
-        let sc = &mut self.scratch;
-        let a = self.actor.forward(s)?;
-        sc.a_pi.rows(n, a.ncols()).assign(&a);
-        let q = self.critic.q1.forward(s, sc.a_pi.view())?;
-        let actor_loss = -q.iter().map(|v| v.to_f64()).sum::<f64>() / n as f64;
-        if !actor_loss.is_finite() {
-            return Err(Error::NonFinite {
-                what: "actor loss",
-                value: actor_loss,
-                step: self.iterations,
-            });
-        }
-        // g = d mean_n Q1 / da, then the actor descends -g (after inverting gradients).
-        let g = self.critic.q1.action_grad(T::from_f64(1.0 / n as f64))?;
-        let mut da = sc.da.rows(n, g.ncols());
-        da.assign(&g);
-        if self.cfg.actor_update == ActorUpdate::InvertingGradients {
-            invert_gradients(da.view_mut(), sc.a_pi.view(), -T::one(), T::one());
-        }
-        da.mapv_inplace(|v| -v);
-        self.actor.zero_grad();
-        self.actor.backward(sc.da.view())?;
-        clip_grad_norm(&mut self.actor, self.cfg.actor_clip_norm);
-        self.actor_opt.step(&mut self.actor);
-        Ok(actor_loss)
+/// The latent actor's step (shared by HyAR-TD3 and HyAR-DDPG): ascend mean Q(s, actor(s)) by
+/// the chain rule through the critic's dQ/da, with inverting gradients (CODE) or the plain
+/// deterministic policy gradient (Eq. 8), then global norm clipping. Returns -mean Q.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn latent_actor_step<T: Float>(
+    actor: &mut LatentActor<T>,
+    critic: &mut Critic<T>,
+    opt: &mut Adam<T>,
+    s: ArrayView2<T>,
+    a_pi: &mut Buf<T>,
+    da_buf: &mut Buf<T>,
+    update: ActorUpdate,
+    clip_norm: f64,
+    step: u64,
+) -> Result<f64> {
+    let n = s.nrows();
+    let a = actor.forward(s)?;
+    a_pi.rows(n, a.ncols()).assign(&a);
+    let q = critic.forward(s, a_pi.view())?;
+    let actor_loss = -q.iter().map(|v| v.to_f64()).sum::<f64>() / n as f64;
+    if !actor_loss.is_finite() {
+        return Err(Error::NonFinite {
+            what: "actor loss",
+            value: actor_loss,
+            step,
+        });
     }
+    // g = d mean_n Q / da, then the actor descends -g (after inverting gradients).
+    let g = critic.action_grad(T::from_f64(1.0 / n as f64))?;
+    let mut da = da_buf.rows(n, g.ncols());
+    da.assign(&g);
+    if update == ActorUpdate::InvertingGradients {
+        invert_gradients(da.view_mut(), a_pi.view(), -T::one(), T::one());
+    }
+    da.mapv_inplace(|v| -v);
+    actor.zero_grad();
+    actor.backward(da_buf.view())?;
+    clip_grad_norm(actor, clip_norm);
+    opt.step(actor);
+    Ok(actor_loss)
 }

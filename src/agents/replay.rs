@@ -66,19 +66,76 @@ impl<T: Float> LatentBatch<T> {
     pub fn len(&self) -> usize {
         self.k.len()
     }
+
+    /// Row `n` of self <- row `i` of `src`.
+    pub fn copy_row_from(&mut self, n: usize, src: &LatentBatch<T>, i: usize) {
+        self.s.row_mut(n).assign(&src.s.row(i));
+        self.k[n] = src.k[i];
+        self.x.row_mut(n).assign(&src.x.row(i));
+        self.e.row_mut(n).assign(&src.e.row(i));
+        self.z.row_mut(n).assign(&src.z.row(i));
+        self.r[[n, 0]] = src.r[[i, 0]];
+        self.s_next.row_mut(n).assign(&src.s_next.row(i));
+        self.delta.row_mut(n).assign(&src.delta.row(i));
+        self.not_done[[n, 0]] = src.not_done[[i, 0]];
+    }
     pub fn is_empty(&self) -> bool {
         self.k.is_empty()
     }
 }
 
+/// A ring buffer of preallocated rows. It serialises only its filled rows, so a checkpoint of
+/// a large, mostly empty buffer stays small.
 #[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(bound = "")]
+#[serde(bound = "", into = "ReplaySnapshot<T>", try_from = "ReplaySnapshot<T>")]
 pub struct LatentReplay<T: Float> {
     dims: LatentDims,
     capacity: usize,
     ptr: usize,
     len: usize,
     data: LatentBatch<T>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(bound = "")]
+struct ReplaySnapshot<T: Float> {
+    dims: LatentDims,
+    capacity: usize,
+    ptr: usize,
+    len: usize,
+    data: LatentBatch<T>,
+}
+
+impl<T: Float> From<LatentReplay<T>> for ReplaySnapshot<T> {
+    fn from(r: LatentReplay<T>) -> Self {
+        let mut data = LatentBatch::zeros(r.len, r.dims);
+        for i in 0..r.len {
+            data.copy_row_from(i, &r.data, i);
+        }
+        ReplaySnapshot {
+            dims: r.dims,
+            capacity: r.capacity,
+            ptr: r.ptr,
+            len: r.len,
+            data,
+        }
+    }
+}
+
+impl<T: Float> TryFrom<ReplaySnapshot<T>> for LatentReplay<T> {
+    type Error = Error;
+    fn try_from(s: ReplaySnapshot<T>) -> Result<Self> {
+        if s.len > s.capacity || s.ptr >= s.capacity.max(1) || s.data.len() != s.len {
+            return Err(Error::config("replay", "inconsistent snapshot"));
+        }
+        let mut r = LatentReplay::new(s.capacity, s.dims)?;
+        for i in 0..s.len {
+            r.data.copy_row_from(i, &s.data, i);
+        }
+        r.ptr = s.ptr;
+        r.len = s.len;
+        Ok(r)
+    }
 }
 
 impl<T: Float> LatentReplay<T> {
@@ -141,18 +198,9 @@ impl<T: Float> LatentReplay<T> {
         if self.len == 0 {
             return Err(Error::config("replay.sample", "the buffer is empty"));
         }
-        let d = &self.data;
         for n in 0..out.len() {
             let i = rng.below(self.len);
-            out.s.row_mut(n).assign(&d.s.row(i));
-            out.k[n] = d.k[i];
-            out.x.row_mut(n).assign(&d.x.row(i));
-            out.e.row_mut(n).assign(&d.e.row(i));
-            out.z.row_mut(n).assign(&d.z.row(i));
-            out.r[[n, 0]] = d.r[[i, 0]];
-            out.s_next.row_mut(n).assign(&d.s_next.row(i));
-            out.delta.row_mut(n).assign(&d.delta.row(i));
-            out.not_done[[n, 0]] = d.not_done[[i, 0]];
+            out.copy_row_from(n, &self.data, i);
         }
         Ok(())
     }

@@ -19,6 +19,7 @@ use ndarray::{ArrayView2, Zip};
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct RscConfig {
     /// Off: the stored latents are used as they are.
     pub enabled: bool,

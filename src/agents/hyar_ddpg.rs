@@ -1,0 +1,202 @@
+//! HyAR-DDPG update (paper Algorithm 2; specs/algorithms.md 5, 6.2): one critic on the
+//! RSC-relabelled latent actions with target y = r + gamma * Q'(s', actor'(s')) (no smoothing,
+//! no twin, no delay), then the actor step with inverting gradients and norm clip 1, then soft
+//! target updates with separate rates.
+
+use crate::agents::hyar_td3::{ActorUpdate, TrainStats, latent_actor_step};
+use crate::agents::networks::{Critic, LatentActor};
+use crate::agents::replay::LatentBatch;
+use crate::error::{Error, Result};
+use crate::float::Float;
+use crate::nn::{Adam, Buf, Module, soft_update};
+use crate::repr::{ActionRepr, LatentBounds, Relabeler, RscBatch, RscConfig};
+use crate::rng::Rng;
+use ndarray::{Zip, s};
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DdpgConfig {
+    pub hidden: usize,
+    pub actor_lr: f64,
+    pub critic_lr: f64,
+    pub gamma: f64,
+    pub tau_actor: f64,
+    pub tau_critic: f64,
+    /// Global norm limit of the actor gradient (CODE 1).
+    pub actor_clip_norm: f64,
+    pub actor_update: ActorUpdate,
+    pub rsc: RscConfig,
+}
+
+impl Default for DdpgConfig {
+    /// The CODE values for Platform, Catch Point and Hard Move (specs 6.2).
+    fn default() -> Self {
+        DdpgConfig {
+            hidden: 256,
+            actor_lr: 1e-4,
+            critic_lr: 1e-3,
+            gamma: 0.99,
+            tau_actor: 5e-3,
+            tau_critic: 5e-3,
+            actor_clip_norm: 1.0,
+            actor_update: ActorUpdate::InvertingGradients,
+            rsc: RscConfig::default(),
+        }
+    }
+}
+
+impl DdpgConfig {
+    pub fn check(&self) -> Result<()> {
+        for (f, v) in [
+            ("ddpg.actor_lr", self.actor_lr),
+            ("ddpg.critic_lr", self.critic_lr),
+            ("ddpg.actor_clip_norm", self.actor_clip_norm),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::config(f, format!("must be positive, got {v}")));
+            }
+        }
+        for (f, v) in [
+            ("ddpg.gamma", self.gamma),
+            ("ddpg.tau_actor", self.tau_actor),
+            ("ddpg.tau_critic", self.tau_critic),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(Error::config(f, format!("must lie in [0, 1], got {v}")));
+            }
+        }
+        if self.hidden == 0 {
+            return Err(Error::config("ddpg.hidden", "must be at least 1"));
+        }
+        self.rsc.check()
+    }
+}
+
+#[derive(Clone, Debug, Default)]
+struct Scratch<T> {
+    a_used: Buf<T>,
+    a_pi: Buf<T>,
+    y: Buf<T>,
+    dq: Buf<T>,
+    da: Buf<T>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct HyarDdpg<T: Float> {
+    pub cfg: DdpgConfig,
+    pub actor: LatentActor<T>,
+    pub actor_target: LatentActor<T>,
+    pub critic: Critic<T>,
+    pub critic_target: Critic<T>,
+    pub actor_opt: Adam<T>,
+    pub critic_opt: Adam<T>,
+    pub iterations: u64,
+    #[serde(skip)]
+    relabeler: Relabeler<T>,
+    #[serde(skip)]
+    scratch: Scratch<T>,
+}
+
+impl<T: Float> HyarDdpg<T> {
+    pub fn new(cfg: DdpgConfig, state_dim: usize, embed_dim: usize, latent_dim: usize, rng: &mut Rng) -> Result<Self> {
+        cfg.check()?;
+        let actor = LatentActor::new(state_dim, embed_dim, latent_dim, cfg.hidden, rng)?;
+        let critic = Critic::new("q", state_dim, embed_dim + latent_dim, cfg.hidden, rng)?;
+        Ok(HyarDdpg {
+            actor_target: actor.clone(),
+            critic_target: critic.clone(),
+            actor,
+            critic,
+            actor_opt: Adam::new(cfg.actor_lr)?,
+            critic_opt: Adam::new(cfg.critic_lr)?,
+            cfg,
+            iterations: 0,
+            relabeler: Relabeler::new(),
+            scratch: Scratch::default(),
+        })
+    }
+
+    /// One training call: critic step on relabelled latents, actor step, soft updates.
+    pub fn train(
+        &mut self,
+        batch: &LatentBatch<T>,
+        repr: &mut ActionRepr<T>,
+        bounds: &LatentBounds<T>,
+        d_ref: f64,
+        rng: &mut Rng,
+    ) -> Result<TrainStats> {
+        let n = batch.len();
+        let (d1, d2) = (self.actor.embed_dim, self.actor.latent_dim);
+        let sc = &mut self.scratch;
+
+        // Representation Shift Correction of the stored latents (App. A).
+        let rsc_batch = RscBatch {
+            s: batch.s.view(),
+            k: &batch.k,
+            x: batch.x.view(),
+            e: batch.e.view(),
+            z: batch.z.view(),
+            delta: batch.delta.view(),
+        };
+        self.relabeler
+            .relabel(&self.cfg.rsc, repr, bounds, d_ref, rsc_batch, rng)?;
+        let mut a = sc.a_used.rows(n, d1 + d2);
+        a.slice_mut(s![.., ..d1]).assign(&self.relabeler.e());
+        a.slice_mut(s![.., d1..]).assign(&self.relabeler.z());
+
+        // Compute the target Q value: y = r + gamma * not_done * Q'(s', actor'(s')).
+        let a_next = self.actor_target.forward(batch.s_next.view())?;
+        let qn = self.critic_target.forward(batch.s_next.view(), a_next)?;
+        let gamma = T::from_f64(self.cfg.gamma);
+        let mut y = sc.y.rows(n, 1);
+        Zip::from(&mut y)
+            .and(&batch.r)
+            .and(&batch.not_done)
+            .and(&qn)
+            .for_each(|y, &r, &nd, &q| *y = r + nd * gamma * q);
+
+        // Critic step: MSE(Q, y).
+        let scale = T::from_f64(2.0 / n as f64);
+        let mut critic_loss = 0.0;
+        let qv = self.critic.forward(batch.s.view(), sc.a_used.view())?;
+        let mut g = sc.dq.rows(n, 1);
+        Zip::from(&mut g).and(&qv).and(&sc.y.view()).for_each(|g, &q, &y| {
+            let d = q - y;
+            critic_loss += d.to_f64() * d.to_f64() / n as f64;
+            *g = scale * d;
+        });
+        if !critic_loss.is_finite() {
+            return Err(Error::NonFinite {
+                what: "critic loss",
+                value: critic_loss,
+                step: self.iterations,
+            });
+        }
+        self.critic.net.zero_grad();
+        self.critic.backward(sc.dq.view())?;
+        self.critic_opt.step(&mut self.critic);
+        self.iterations += 1;
+
+        let actor_loss = latent_actor_step(
+            &mut self.actor,
+            &mut self.critic,
+            &mut self.actor_opt,
+            batch.s.view(),
+            &mut sc.a_pi,
+            &mut sc.da,
+            self.cfg.actor_update,
+            self.cfg.actor_clip_norm,
+            self.iterations,
+        )?;
+        soft_update(&mut self.critic_target, &self.critic, self.cfg.tau_critic);
+        soft_update(&mut self.actor_target, &self.actor, self.cfg.tau_actor);
+        Ok(TrainStats {
+            critic_loss,
+            actor_loss: Some(actor_loss),
+            discrete_relabelled: self.relabeler.stats.discrete_relabelled,
+            continuous_relabelled: self.relabeler.stats.continuous_relabelled,
+        })
+    }
+}

@@ -1,0 +1,307 @@
+//! A run's full configuration: `data/configs/<env>.toml` (the CODE's per-env values, specs
+//! section 1 and 6) overlaid with command-line `--set key=value` overrides. Every key of the
+//! paper-vs-code list (specs 11) and every Table 8 ablation is a field here.
+
+use crate::agents::{DdpgConfig, Td3Config};
+use crate::envs::{EnvId, EnvOptions};
+use crate::error::{Error, Result};
+use crate::repr::{DynamicsHead, Fusion, LossWeights, Reduction};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::Path;
+use std::str::FromStr;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algo {
+    HyarTd3,
+    HyarDdpg,
+}
+
+impl Algo {
+    pub const ALL: [Algo; 2] = [Algo::HyarTd3, Algo::HyarDdpg];
+}
+
+impl fmt::Display for Algo {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Algo::HyarTd3 => "hyar-td3",
+            Algo::HyarDdpg => "hyar-ddpg",
+        })
+    }
+}
+
+impl FromStr for Algo {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s.to_ascii_lowercase().replace('_', "-").as_str() {
+            "hyar-td3" => Ok(Algo::HyarTd3),
+            "hyar-ddpg" => Ok(Algo::HyarDdpg),
+            other => Err(Error::config("algo", format!("unknown algorithm {other:?}; expected hyar-td3 or hyar-ddpg"))),
+        }
+    }
+}
+
+/// Where evaluation episodes run (specs 7).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EvalEnv {
+    /// A separate env seeded from the run seed (default).
+    Separate,
+    /// The CODE's behaviour: the training env; the interrupted training episode is finished
+    /// greedily (not stored, no updates) before evaluating, and then ends.
+    Shared,
+}
+
+/// The representation model's settings (sizes come from the env).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ReprSettings {
+    /// d1 (CODE 6; Catch Point 4). Table 8 ablation: 3 / 6 / 12.
+    pub embed_dim: usize,
+    /// d2 (CODE 6; Catch Point 4).
+    pub latent_dim: usize,
+    pub hidden: usize,
+    pub fusion: Fusion,
+    pub dynamics_head: DynamicsHead,
+    pub w_dynamics: f64,
+    pub w_reconstruction: f64,
+    pub w_kl: f64,
+    pub reduction: Reduction,
+    pub lr: f64,
+    /// Adam state reset before every VAE step (CODE quirk, specs 2.5).
+    pub adam_reset: bool,
+    pub batch_size: usize,
+    /// Pre-training: at least this many steps, then the early stop (specs 2.7).
+    pub pretrain_steps: u64,
+    /// One VAE step every this many training episodes (0: the representation stays fixed
+    /// after pre-training, the "fixed" ablation).
+    pub update_every_episodes: u64,
+    /// ... from this training episode on (CODE 1000).
+    pub update_start_episode: u64,
+    /// LSC: central range c in percent (96) over this many encoded samples (5000).
+    pub lsc_range_pct: f64,
+    pub lsc_samples: usize,
+}
+
+impl Default for ReprSettings {
+    fn default() -> Self {
+        let w = LossWeights::CODE;
+        ReprSettings {
+            embed_dim: 6,
+            latent_dim: 6,
+            hidden: 256,
+            fusion: Fusion::Product,
+            dynamics_head: DynamicsHead::Cascaded,
+            w_dynamics: w.dynamics,
+            w_reconstruction: w.reconstruction,
+            w_kl: w.kl,
+            reduction: w.reduction,
+            lr: 1e-4,
+            adam_reset: true,
+            batch_size: 64,
+            pretrain_steps: 5000,
+            update_every_episodes: 10,
+            update_start_episode: 1000,
+            lsc_range_pct: 96.0,
+            lsc_samples: 5000,
+        }
+    }
+}
+
+/// The training loop's settings (specs 2.6-2.8, 6.3, 7).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainSettings {
+    /// RL env steps (warm-up excluded).
+    pub total_steps: u64,
+    /// Uniform-random warm-up episodes filling the embedding buffer.
+    pub warmup_episodes: u64,
+    /// RL buffer capacity for HyAR-TD3 and for HyAR-DDPG (the CODE scripts differ).
+    pub rl_buffer: usize,
+    pub rl_buffer_ddpg: usize,
+    pub embed_buffer: usize,
+    pub batch_size: usize,
+    /// Updates start once this many RL env steps were taken (128).
+    pub learning_starts: u64,
+    /// The CODE's extra update at every episode start (1.33 updates per step on Platform).
+    pub update_at_episode_start: bool,
+    /// Exploration std: sigma_start -> sigma_end linearly over this many episodes (specs 6.3;
+    /// PAPER: constant 0.1, i.e. sigma_start = sigma_end = 0.1).
+    pub sigma_start: f64,
+    pub sigma_end: f64,
+    pub sigma_decay_episodes: u64,
+    pub eval_every: u64,
+    pub eval_episodes: usize,
+    pub eval_env: EvalEnv,
+    /// final.json: mean of the metric over the last this many evaluations.
+    pub final_evals: usize,
+    /// Checkpoint at the first episode end after this many seconds (0: only at the end).
+    pub checkpoint_secs: u64,
+    /// ... or after this many episodes (0: off); deterministic, used by tests.
+    pub checkpoint_episodes: u64,
+}
+
+impl Default for TrainSettings {
+    fn default() -> Self {
+        TrainSettings {
+            total_steps: 200_000,
+            warmup_episodes: 5000,
+            rl_buffer: 100_000,
+            rl_buffer_ddpg: 100_000,
+            embed_buffer: 1_000_000,
+            batch_size: 128,
+            learning_starts: 128,
+            update_at_episode_start: true,
+            sigma_start: 1.0,
+            sigma_end: 0.1,
+            sigma_decay_episodes: 1000,
+            eval_every: 500,
+            eval_episodes: 100,
+            eval_env: EvalEnv::Separate,
+            final_evals: 10,
+            checkpoint_secs: 300,
+            checkpoint_episodes: 0,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    pub env: EnvId,
+    pub algo: Algo,
+    pub seed: u64,
+    #[serde(default)]
+    pub env_options: EnvOptions,
+    #[serde(default)]
+    pub train: TrainSettings,
+    #[serde(default)]
+    pub repr: ReprSettings,
+    #[serde(default)]
+    pub td3: Td3Config,
+    #[serde(default)]
+    pub ddpg: DdpgConfig,
+}
+
+impl RunConfig {
+    /// Load `<dir>/<env stem>.toml`, set env/algo/seed, then apply `key=value` overrides
+    /// (dotted keys, TOML values; a bare word is taken as a string).
+    pub fn load(config_dir: &Path, env: EnvId, algo: Algo, seed: u64, overrides: &[String]) -> Result<Self> {
+        let path = config_dir.join(format!("{}.toml", env.config_stem()));
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| Error::config("config", format!("cannot read {}: {e}", path.display())))?;
+        let mut table: toml::Table = text
+            .parse()
+            .map_err(|e| Error::config("config", format!("{}: {e}", path.display())))?;
+        table.insert("env".into(), toml::Value::String(env.to_string()));
+        table.insert("algo".into(), toml::Value::String(algo.to_string()));
+        table.insert("seed".into(), toml::Value::Integer(seed as i64));
+        for o in overrides {
+            apply_override(&mut table, o)?;
+        }
+        Self::from_table(table)
+    }
+
+    pub fn from_toml(text: &str) -> Result<Self> {
+        let table = text
+            .parse::<toml::Table>()
+            .map_err(|e| Error::config("config.toml", e.to_string()))?;
+        Self::from_table(table)
+    }
+
+    fn from_table(table: toml::Table) -> Result<Self> {
+        let cfg: RunConfig = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| Error::config("config", e.message().to_string()))?;
+        cfg.check()?;
+        Ok(cfg)
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a run config always serialises")
+    }
+
+    pub fn rl_buffer(&self) -> usize {
+        match self.algo {
+            Algo::HyarTd3 => self.train.rl_buffer,
+            Algo::HyarDdpg => self.train.rl_buffer_ddpg,
+        }
+    }
+
+    pub fn loss_weights(&self) -> LossWeights {
+        LossWeights {
+            dynamics: self.repr.w_dynamics,
+            reconstruction: self.repr.w_reconstruction,
+            kl: self.repr.w_kl,
+            reduction: self.repr.reduction,
+        }
+    }
+
+    pub fn check(&self) -> Result<()> {
+        let t = &self.train;
+        let positive = [
+            ("train.total_steps", t.total_steps as f64),
+            ("train.rl_buffer", t.rl_buffer as f64),
+            ("train.rl_buffer_ddpg", t.rl_buffer_ddpg as f64),
+            ("train.embed_buffer", t.embed_buffer as f64),
+            ("train.batch_size", t.batch_size as f64),
+            ("train.eval_every", t.eval_every as f64),
+            ("train.eval_episodes", t.eval_episodes as f64),
+            ("train.final_evals", t.final_evals as f64),
+            ("repr.batch_size", self.repr.batch_size as f64),
+            ("repr.lsc_samples", self.repr.lsc_samples as f64),
+            ("repr.embed_dim", self.repr.embed_dim as f64),
+            ("repr.latent_dim", self.repr.latent_dim as f64),
+        ];
+        for (f, v) in positive {
+            if v <= 0.0 {
+                return Err(Error::config(f, "must be at least 1"));
+            }
+        }
+        if t.warmup_episodes == 0 {
+            return Err(Error::config(
+                "train.warmup_episodes",
+                "HyAR needs warm-up data to pre-train its representation",
+            ));
+        }
+        for (f, v) in [("train.sigma_start", t.sigma_start), ("train.sigma_end", t.sigma_end)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::config(f, format!("must be finite and >= 0, got {v}")));
+            }
+        }
+        let c = self.repr.lsc_range_pct;
+        if !(c > 0.0 && c <= 100.0) {
+            return Err(Error::config("repr.lsc_range_pct", format!("must lie in (0, 100], got {c}")));
+        }
+        self.td3.check()?;
+        self.ddpg.check()
+    }
+}
+
+/// `a.b.c=value`: value parsed as a TOML value, else taken as a string.
+fn apply_override(table: &mut toml::Table, spec: &str) -> Result<()> {
+    let (key, raw) = spec
+        .split_once('=')
+        .ok_or_else(|| Error::config("--set", format!("{spec:?} is not key=value")))?;
+    let key = key.trim();
+    let raw = raw.trim();
+    let value = match format!("v = {raw}").parse::<toml::Table>() {
+        Ok(mut t) => t.remove("v").expect("parsed"),
+        Err(_) => toml::Value::String(raw.to_string()),
+    };
+    let parts: Vec<&str> = key.split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err(Error::config("--set", format!("bad key {key:?}")));
+    }
+    let mut node = table;
+    for p in &parts[..parts.len() - 1] {
+        node = node
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            .as_table_mut()
+            .ok_or_else(|| Error::config("--set", format!("{key}: {p} is not a table")))?;
+    }
+    node.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}

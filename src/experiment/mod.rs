@@ -1,0 +1,9 @@
+//! Experiments: a run = (env, algorithm, config, seed) -> curve + final score, with run
+//! directories, checkpoints and resume; and the reproduction of the paper's Table 2.
+
+pub mod config;
+pub mod hyar;
+pub mod run_dir;
+
+pub use config::{Algo, EvalEnv, ReprSettings, RunConfig, TrainSettings};
+pub use hyar::{EpisodeRecord, EvalRecord, HyarRun};

@@ -1,0 +1,265 @@
+//! A run directory: `config.toml`, `progress.csv` (per episode), `eval.csv` (per evaluation),
+//! `final.json`, and `checkpoint.bin` (postcard). A killed run resumes from its last
+//! checkpoint and reproduces the uninterrupted curve: rows written after that checkpoint are
+//! cut off on resume, and the whole random state is part of the checkpoint.
+
+use super::config::RunConfig;
+use super::hyar::{EpisodeRecord, EvalRecord, HyarRun};
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::fs::{self, File, OpenOptions};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+const FORMAT: &str = "hyar-checkpoint-1";
+const PROGRESS_HEADER: &str = "episode,total_steps,length,return,success,sigma,updates,critic_loss,actor_loss,rsc_discrete,rsc_continuous,repr_loss,wall_s\n";
+const EVAL_HEADER: &str =
+    "total_steps,episode,score,mean_return,success_rate,mean_length,train_return_last100,wall_s\n";
+
+#[derive(Serialize, Deserialize)]
+struct Checkpoint {
+    format: String,
+    config_toml: String,
+    progress_bytes: u64,
+    eval_bytes: u64,
+    wall_s: f64,
+    run: HyarRun,
+}
+
+/// The end-of-training score (final.json).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FinalScore {
+    pub env: String,
+    pub algo: String,
+    pub seed: u64,
+    pub metric: String,
+    pub score: f64,
+    pub how: String,
+    pub evaluations: usize,
+    pub total_steps: u64,
+    pub episodes: u64,
+    pub wall_s: f64,
+}
+
+/// What a driver reports while a run goes on.
+pub trait Observer {
+    fn stage(&mut self, _what: &str, _done: u64, _total: u64) {}
+    fn episode(&mut self, _run: &HyarRun, _rec: &EpisodeRecord, _steps_per_s: f64) {}
+}
+
+pub struct Quiet;
+impl Observer for Quiet {}
+
+pub struct RunDir {
+    pub dir: PathBuf,
+}
+
+fn io(path: &Path, e: std::io::Error) -> Error {
+    Error::config("run directory", format!("{}: {e}", path.display()))
+}
+
+fn f(v: f64) -> String {
+    if v.is_finite() { format!("{v:.6}") } else { String::new() }
+}
+
+impl RunDir {
+    pub fn new(dir: impl Into<PathBuf>) -> Self {
+        RunDir { dir: dir.into() }
+    }
+
+    fn path(&self, name: &str) -> PathBuf {
+        self.dir.join(name)
+    }
+
+    pub fn final_path(&self) -> PathBuf {
+        self.path("final.json")
+    }
+
+    pub fn checkpoint_path(&self) -> PathBuf {
+        self.path("checkpoint.bin")
+    }
+
+    pub fn read_final(&self) -> Option<FinalScore> {
+        let text = fs::read_to_string(self.final_path()).ok()?;
+        serde_json::from_str(&text).ok()
+    }
+
+    /// Load the checkpoint, checking it belongs to `cfg`.
+    pub fn load_checkpoint(&self, cfg: Option<&RunConfig>) -> Result<(HyarRun, u64, u64, f64)> {
+        let path = self.checkpoint_path();
+        let bytes = fs::read(&path).map_err(|e| io(&path, e))?;
+        let ck: Checkpoint = postcard::from_bytes(&bytes).map_err(|e| {
+            Error::config(
+                "checkpoint",
+                format!("{} is corrupt or not a hyar checkpoint ({e})", path.display()),
+            )
+        })?;
+        if ck.format != FORMAT {
+            return Err(Error::config("checkpoint", format!("format {:?}, expected {FORMAT:?}", ck.format)));
+        }
+        if let Some(cfg) = cfg
+            && ck.run.cfg != *cfg
+        {
+            return Err(Error::config(
+                "checkpoint",
+                format!(
+                    "{} was written by a different configuration; use another --out or delete it",
+                    path.display()
+                ),
+            ));
+        }
+        let mut run = ck.run;
+        run.restore();
+        Ok((run, ck.progress_bytes, ck.eval_bytes, ck.wall_s))
+    }
+
+    fn save_checkpoint(&self, run: &HyarRun, wall_s: f64) -> Result<()> {
+        let progress_bytes = fs::metadata(self.path("progress.csv")).map(|m| m.len()).unwrap_or(0);
+        let eval_bytes = fs::metadata(self.path("eval.csv")).map(|m| m.len()).unwrap_or(0);
+        let ck = Checkpoint {
+            format: FORMAT.into(),
+            config_toml: run.cfg.to_toml(),
+            progress_bytes,
+            eval_bytes,
+            wall_s,
+            run: run.clone(),
+        };
+        let bytes = postcard::to_allocvec(&ck).map_err(|e| Error::config("checkpoint", e.to_string()))?;
+        // Write then rename, so a kill mid-write leaves the previous checkpoint intact.
+        let tmp = self.path("checkpoint.bin.tmp");
+        fs::write(&tmp, &bytes).map_err(|e| io(&tmp, e))?;
+        fs::rename(&tmp, self.checkpoint_path()).map_err(|e| io(&tmp, e))
+    }
+
+    fn truncate(&self, name: &str, len: u64, header: &str) -> Result<File> {
+        let path = self.path(name);
+        let mut file = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .map_err(|e| io(&path, e))?;
+        file.set_len(len).map_err(|e| io(&path, e))?;
+        if len == 0 {
+            file.write_all(header.as_bytes()).map_err(|e| io(&path, e))?;
+        }
+        Ok(file)
+    }
+
+    /// Train to the end (or resume), writing every file. Returns the final score.
+    pub fn train(&self, cfg: RunConfig, obs: &mut dyn Observer) -> Result<FinalScore> {
+        fs::create_dir_all(&self.dir).map_err(|e| io(&self.dir, e))?;
+        let config_path = self.path("config.toml");
+        let (mut run, progress_bytes, eval_bytes, wall0) = if self.checkpoint_path().exists() {
+            self.load_checkpoint(Some(&cfg))?
+        } else {
+            if config_path.exists() {
+                let old = fs::read_to_string(&config_path).map_err(|e| io(&config_path, e))?;
+                if RunConfig::from_toml(&old).ok().as_ref() != Some(&cfg) {
+                    return Err(Error::config(
+                        "run directory",
+                        format!("{} holds a different run; use another --out", self.dir.display()),
+                    ));
+                }
+            }
+            fs::write(&config_path, cfg.to_toml()).map_err(|e| io(&config_path, e))?;
+            (HyarRun::new(cfg)?, 0, 0, 0.0)
+        };
+        let mut progress = self.truncate("progress.csv", progress_bytes, PROGRESS_HEADER)?;
+        let mut evals = self.truncate("eval.csv", eval_bytes, EVAL_HEADER)?;
+        let start = Instant::now();
+        let wall = |start: &Instant| wall0 + start.elapsed().as_secs_f64();
+        if !run.prepared {
+            run.prepare(|w, d, t| obs.stage(w, d, t))?;
+            self.save_checkpoint(&run, wall(&start))?;
+        }
+        let t = run.cfg.train.clone();
+        let mut last_ck = Instant::now();
+        let mut episodes_since_ck = 0;
+        let mut rate_t = Instant::now();
+        let mut rate_steps = run.total_steps;
+        let mut rate = 0.0;
+        while !run.finished() {
+            let rec = run.train_episode()?;
+            let w = wall(&start);
+            let line = format!(
+                "{},{},{},{},{},{},{},{},{},{},{},{},{:.1}\n",
+                rec.episode,
+                rec.total_steps,
+                rec.length,
+                f(rec.ret),
+                u8::from(rec.success),
+                f(rec.sigma),
+                rec.updates,
+                f(rec.critic_loss),
+                f(rec.actor_loss),
+                f(rec.rsc_discrete),
+                f(rec.rsc_continuous),
+                rec.repr_loss.map(f).unwrap_or_default(),
+                w
+            );
+            progress.write_all(line.as_bytes()).map_err(|e| io(&self.path("progress.csv"), e))?;
+            for e in &rec.evals {
+                write_eval(&mut evals, e, w).map_err(|er| io(&self.path("eval.csv"), er))?;
+            }
+            let dt = rate_t.elapsed().as_secs_f64();
+            if dt > 2.0 {
+                rate = (run.total_steps - rate_steps) as f64 / dt;
+                rate_t = Instant::now();
+                rate_steps = run.total_steps;
+            }
+            obs.episode(&run, &rec, rate);
+            episodes_since_ck += 1;
+            let due_time = t.checkpoint_secs > 0 && last_ck.elapsed().as_secs() >= t.checkpoint_secs;
+            let due_eps = t.checkpoint_episodes > 0 && episodes_since_ck >= t.checkpoint_episodes;
+            if due_time || due_eps {
+                progress.flush().ok();
+                evals.flush().ok();
+                self.save_checkpoint(&run, w)?;
+                last_ck = Instant::now();
+                episodes_since_ck = 0;
+            }
+        }
+        let w = wall(&start);
+        self.save_checkpoint(&run, w)?;
+        let score = run
+            .final_score()
+            .ok_or_else(|| Error::config("train", "the run ended without an evaluation; lower train.eval_every"))?;
+        let k = run.cfg.train.final_evals.min(run.evals.len());
+        let fin = FinalScore {
+            env: run.cfg.env.to_string(),
+            algo: run.cfg.algo.to_string(),
+            seed: run.cfg.seed,
+            metric: run.metric().name().into(),
+            score,
+            how: format!(
+                "mean of the last {k} evaluations of the {} ({} greedy episodes each, every {} env steps)",
+                run.metric().name(),
+                t.eval_episodes,
+                t.eval_every
+            ),
+            evaluations: run.evals.len(),
+            total_steps: run.total_steps,
+            episodes: run.episodes,
+            wall_s: w,
+        };
+        let path = self.final_path();
+        fs::write(&path, serde_json::to_string_pretty(&fin).expect("serialises")).map_err(|e| io(&path, e))?;
+        Ok(fin)
+    }
+}
+
+fn write_eval(file: &mut File, e: &EvalRecord, wall: f64) -> std::io::Result<()> {
+    writeln!(
+        file,
+        "{},{},{},{},{},{},{},{:.1}",
+        e.total_steps,
+        e.episode,
+        f(e.score),
+        f(e.mean_return),
+        f(e.success_rate),
+        f(e.mean_length),
+        f(e.train_return_last100),
+        wall
+    )
+}
