@@ -1,5 +1,7 @@
 # hyar: the commands a user runs.
-.PHONY: test bench build fmt
+.PHONY: test bench build fmt reproduce reproduce-quick
+
+JOBS ?= $(shell nproc)
 
 build:
 	cargo build --release
@@ -16,3 +18,12 @@ bench:
 
 fmt:
 	cargo fmt --all
+
+# The paper's Table 2 (HyAR-TD3 and HyAR-DDPG, 8 envs x 5 seeds): runs/ and results/.
+# Resumable: rerun after an interruption. ALGOS= and ENVS= (comma-separated) select a subset.
+reproduce: build
+	./target/release/hyar reproduce --jobs $(JOBS) $(if $(ALGOS),--algos $(ALGOS)) $(if $(ENVS),--envs $(ENVS)) $(if $(SEEDS),--seeds $(SEEDS))
+
+# A reduced grid (4 envs, 1 seed, short budgets) in about 20 minutes on 2 cores.
+reproduce-quick: build
+	./target/release/hyar reproduce --quick --jobs $(JOBS) $(if $(ALGOS),--algos $(ALGOS))

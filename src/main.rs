@@ -2,6 +2,7 @@
 
 use clap::{Parser, Subcommand, ValueEnum};
 use hyar::envs::{Env, EnvId, EnvInit, EnvOptions, HybridEnv, Step};
+use hyar::experiment::reproduce::Grid;
 use hyar::experiment::run_dir::{Observer, RunDir};
 use hyar::experiment::{Algo, EpisodeRecord, HyarRun, RunConfig};
 use hyar::nn::gradcheck::REL_TOL;
@@ -33,6 +34,39 @@ enum Command {
     Train(TrainArgs),
     /// Evaluate a run directory's last checkpoint with the greedy policy.
     Eval(EvalArgs),
+    /// Run the HyAR columns of the paper's Table 2 (envs x algorithms x seeds) in parallel,
+    /// skipping finished runs and resuming interrupted ones, then write results/table2.md and
+    /// results/curves.{png,svg}.
+    Reproduce(ReproduceArgs),
+}
+
+#[derive(clap::Args)]
+struct ReproduceArgs {
+    /// Comma-separated algorithms (default: hyar-td3,hyar-ddpg).
+    #[arg(long, default_value = "hyar-td3,hyar-ddpg")]
+    algos: String,
+    /// Comma-separated envs (default: the paper's eight).
+    #[arg(long)]
+    envs: Option<String>,
+    /// Number of seeds (0..N).
+    #[arg(long, default_value_t = 5)]
+    seeds: u64,
+    /// Parallel runs (default: the number of cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// The reduced grid (Platform, Goal, Catch Point, Hard Move 4; one seed; short budgets),
+    /// about 20 minutes on 2 cores; runs under runs/quick, results under results/quick.
+    #[arg(long)]
+    quick: bool,
+    /// Only rewrite the table and curves from existing runs.
+    #[arg(long)]
+    summarise_only: bool,
+    #[arg(long, default_value = "runs")]
+    runs: std::path::PathBuf,
+    #[arg(long, default_value = "results")]
+    results: std::path::PathBuf,
+    #[arg(long, default_value = "data/configs")]
+    config_dir: std::path::PathBuf,
 }
 
 #[derive(clap::Args)]
@@ -427,6 +461,76 @@ fn eval(a: &EvalArgs) -> Result<bool, hyar::Error> {
     Ok(true)
 }
 
+fn quick_steps(env: EnvId) -> u64 {
+    match env {
+        EnvId::Platform | EnvId::Goal | EnvId::HardGoal => 20_000,
+        EnvId::CatchPoint | EnvId::HardMove(_) => 30_000,
+    }
+}
+
+fn list<T: std::str::FromStr>(text: &str) -> Result<Vec<T>, hyar::Error>
+where
+    hyar::Error: From<T::Err>,
+{
+    text.split(',')
+        .filter(|s| !s.trim().is_empty())
+        .map(|s| s.trim().parse::<T>().map_err(hyar::Error::from))
+        .collect()
+}
+
+fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
+    let algos: Vec<Algo> = list(&a.algos)?;
+    let mut grid = Grid {
+        envs: match &a.envs {
+            Some(e) => list(e)?,
+            None => EnvId::TABLE2.to_vec(),
+        },
+        algos,
+        seeds: (0..a.seeds).collect(),
+        overrides: Vec::new(),
+        steps: None,
+        config_dir: a.config_dir.clone(),
+        runs_dir: a.runs.clone(),
+        results_dir: a.results.clone(),
+        jobs: a
+            .jobs
+            .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)),
+    };
+    if grid.envs.is_empty() || grid.algos.is_empty() || grid.seeds.is_empty() {
+        return Err(hyar::Error::config("reproduce", "the grid is empty"));
+    }
+    if a.quick {
+        if a.envs.is_none() {
+            grid.envs = vec![EnvId::Platform, EnvId::Goal, EnvId::CatchPoint, EnvId::HardMove(4)];
+        }
+        if a.seeds == 5 {
+            grid.seeds = vec![0];
+        }
+        grid.steps = Some(quick_steps);
+        grid.overrides = vec![
+            "train.eval_every=1000".into(),
+            "train.eval_episodes=50".into(),
+            "train.final_evals=3".into(),
+        ];
+        grid.runs_dir = a.runs.join("quick");
+        grid.results_dir = a.results.join("quick");
+    }
+    let failed = if a.summarise_only {
+        0
+    } else {
+        let n = grid.jobs().len();
+        eprintln!("{} runs ({} parallel) under {}", n, grid.jobs, grid.runs_dir.display());
+        let t0 = std::time::Instant::now();
+        grid.run(&|line| eprintln!("[{:>6.0} s] {line}", t0.elapsed().as_secs_f64()))?
+    };
+    let table = grid.summarise()?;
+    println!("wrote {} and curves.{{png,svg}} beside it", table.display());
+    if failed > 0 {
+        eprintln!("error: {failed} run(s) failed; their directories keep the last good checkpoint");
+    }
+    Ok(failed == 0)
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
@@ -435,6 +539,7 @@ fn main() -> ExitCode {
         Command::Env(EnvCommand::Replay(a)) => env_replay(a),
         Command::Train(a) => train(a),
         Command::Eval(a) => eval(a),
+        Command::Reproduce(a) => reproduce(a),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,

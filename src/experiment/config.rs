@@ -37,7 +37,10 @@ impl FromStr for Algo {
         match s.to_ascii_lowercase().replace('_', "-").as_str() {
             "hyar-td3" => Ok(Algo::HyarTd3),
             "hyar-ddpg" => Ok(Algo::HyarDdpg),
-            other => Err(Error::config("algo", format!("unknown algorithm {other:?}; expected hyar-td3 or hyar-ddpg"))),
+            other => Err(Error::config(
+                "algo",
+                format!("unknown algorithm {other:?}; expected hyar-td3 or hyar-ddpg"),
+            )),
         }
     }
 }
@@ -272,7 +275,10 @@ impl RunConfig {
         }
         let c = self.repr.lsc_range_pct;
         if !(c > 0.0 && c <= 100.0) {
-            return Err(Error::config("repr.lsc_range_pct", format!("must lie in (0, 100], got {c}")));
+            return Err(Error::config(
+                "repr.lsc_range_pct",
+                format!("must lie in (0, 100], got {c}"),
+            ));
         }
         self.td3.check()?;
         self.ddpg.check()

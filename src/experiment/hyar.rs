@@ -9,7 +9,9 @@
 //!    step and new LSC bounds.
 
 use super::config::{Algo, EvalEnv, RunConfig};
-use crate::agents::{HyarDdpg, HyarTd3, LatentActor, LatentBatch, LatentDims, LatentReplay, LatentTransition, TrainStats};
+use crate::agents::{
+    HyarDdpg, HyarTd3, LatentActor, LatentBatch, LatentDims, LatentReplay, LatentTransition, TrainStats,
+};
 use crate::envs::{Env, HybridEnv, Metric};
 use crate::error::{Error, Result};
 use crate::nn::Module;
@@ -19,8 +21,9 @@ use ndarray::{Array1, Array2};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
-/// The latent policy learner.
+/// The latent policy learner. Held once per run, so the size difference does not matter.
 #[derive(Clone, Debug, Serialize, Deserialize)]
+#[allow(clippy::large_enum_variant)]
 pub enum LatentAgent {
     Td3(HyarTd3<f32>),
     Ddpg(HyarDdpg<f32>),
@@ -164,9 +167,13 @@ impl HyarRun {
         let repr = ActionRepr::new(rc, &mut init)?;
         let agent = match cfg.algo {
             Algo::HyarTd3 => LatentAgent::Td3(HyarTd3::new(cfg.td3.clone(), sd, r.embed_dim, r.latent_dim, &mut init)?),
-            Algo::HyarDdpg => {
-                LatentAgent::Ddpg(HyarDdpg::new(cfg.ddpg.clone(), sd, r.embed_dim, r.latent_dim, &mut init)?)
-            }
+            Algo::HyarDdpg => LatentAgent::Ddpg(HyarDdpg::new(
+                cfg.ddpg.clone(),
+                sd,
+                r.embed_dim,
+                r.latent_dim,
+                &mut init,
+            )?),
         };
         let dims = LatentDims {
             state: sd,
@@ -318,7 +325,9 @@ impl HyarRun {
             x: big.x.view(),
             delta: big.delta.view(),
         };
-        let (bounds, d_ref) = self.repr.latent_bounds(rb, self.cfg.repr.lsc_range_pct, &mut self.rng_repr)?;
+        let (bounds, d_ref) = self
+            .repr
+            .latent_bounds(rb, self.cfg.repr.lsc_range_pct, &mut self.rng_repr)?;
         self.bounds = bounds;
         self.d_ref = d_ref;
         Ok(())
@@ -349,7 +358,11 @@ impl HyarRun {
         }
         let out = self.agent.actor_mut().forward(a.s.view())?;
         let mut noisy = |v: f32| -> f32 {
-            let n = if sigma > 0.0 { self.rng_explore.normal() * sigma } else { 0.0 };
+            let n = if sigma > 0.0 {
+                self.rng_explore.normal() * sigma
+            } else {
+                0.0
+            };
             (v as f64 + n).clamp(-1.0, 1.0) as f32
         };
         for j in 0..d1 {
@@ -499,7 +512,11 @@ impl HyarRun {
             let env = if shared { &mut self.env } else { &mut self.eval_env };
             env.reset();
             loop {
-                let obs = if shared { self.env.obs().to_vec() } else { self.eval_env.obs().to_vec() };
+                let obs = if shared {
+                    self.env.obs().to_vec()
+                } else {
+                    self.eval_env.obs().to_vec()
+                };
                 let k = self.act(&obs, 0.0)?;
                 let env = if shared { &mut self.env } else { &mut self.eval_env };
                 let step = env.step(k, &self.act.x[..space.param_sizes[k]])?;

@@ -3,6 +3,8 @@
 
 pub mod config;
 pub mod hyar;
+pub mod paper;
+pub mod reproduce;
 pub mod run_dir;
 
 pub use config::{Algo, EvalEnv, ReprSettings, RunConfig, TrainSettings};

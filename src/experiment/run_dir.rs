@@ -60,7 +60,11 @@ fn io(path: &Path, e: std::io::Error) -> Error {
 }
 
 fn f(v: f64) -> String {
-    if v.is_finite() { format!("{v:.6}") } else { String::new() }
+    if v.is_finite() {
+        format!("{v:.6}")
+    } else {
+        String::new()
+    }
 }
 
 impl RunDir {
@@ -96,7 +100,10 @@ impl RunDir {
             )
         })?;
         if ck.format != FORMAT {
-            return Err(Error::config("checkpoint", format!("format {:?}, expected {FORMAT:?}", ck.format)));
+            return Err(Error::config(
+                "checkpoint",
+                format!("format {:?}, expected {FORMAT:?}", ck.format),
+            ));
         }
         if let Some(cfg) = cfg
             && ck.run.cfg != *cfg
@@ -198,7 +205,9 @@ impl RunDir {
                 rec.repr_loss.map(f).unwrap_or_default(),
                 w
             );
-            progress.write_all(line.as_bytes()).map_err(|e| io(&self.path("progress.csv"), e))?;
+            progress
+                .write_all(line.as_bytes())
+                .map_err(|e| io(&self.path("progress.csv"), e))?;
             for e in &rec.evals {
                 write_eval(&mut evals, e, w).map_err(|er| io(&self.path("eval.csv"), er))?;
             }

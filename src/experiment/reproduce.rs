@@ -1,0 +1,350 @@
+//! `make reproduce`: the HyAR columns of the paper's Table 2 over envs x algorithms x seeds,
+//! run in parallel by a pool of worker threads (one run per thread), resumable (finished runs
+//! are skipped, interrupted ones resume from their checkpoints), then summarised as
+//! `results/table2.md` and `results/curves.{png,svg}`.
+
+use super::config::{Algo, RunConfig};
+use super::paper;
+use super::run_dir::{FinalScore, Quiet, RunDir};
+use crate::envs::EnvId;
+use crate::error::{Error, Result};
+use plotters::prelude::*;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// What to run and where.
+#[derive(Clone, Debug)]
+pub struct Grid {
+    pub envs: Vec<EnvId>,
+    pub algos: Vec<Algo>,
+    pub seeds: Vec<u64>,
+    /// Extra `--set` overrides for every run (the quick grid's reduced budgets).
+    pub overrides: Vec<String>,
+    /// Per-env step budget override (quick grid).
+    pub steps: Option<fn(EnvId) -> u64>,
+    pub config_dir: PathBuf,
+    pub runs_dir: PathBuf,
+    pub results_dir: PathBuf,
+    pub jobs: usize,
+}
+
+#[derive(Clone, Debug)]
+pub struct Job {
+    pub env: EnvId,
+    pub algo: Algo,
+    pub seed: u64,
+}
+
+impl Grid {
+    pub fn run_dir(&self, j: &Job) -> PathBuf {
+        self.runs_dir
+            .join(j.env.to_string())
+            .join(j.algo.to_string())
+            .join(format!("seed{}", j.seed))
+    }
+
+    pub fn config(&self, j: &Job) -> Result<RunConfig> {
+        let mut set = self.overrides.clone();
+        if let Some(steps) = self.steps {
+            set.push(format!("train.total_steps={}", steps(j.env)));
+        }
+        RunConfig::load(&self.config_dir, j.env, j.algo, j.seed, &set)
+    }
+
+    pub fn jobs(&self) -> Vec<Job> {
+        let mut jobs = Vec::new();
+        for &env in &self.envs {
+            for &algo in &self.algos {
+                for &seed in &self.seeds {
+                    jobs.push(Job { env, algo, seed });
+                }
+            }
+        }
+        jobs
+    }
+
+    /// Run every unfinished job; `log` receives one line per start / finish / failure.
+    /// Returns the number of runs that failed.
+    pub fn run(&self, log: &(dyn Fn(&str) + Sync)) -> Result<usize> {
+        let mut todo = Vec::new();
+        for j in self.jobs() {
+            let cfg = self.config(&j)?;
+            let dir = RunDir::new(self.run_dir(&j));
+            match dir.read_final() {
+                Some(f) if f.total_steps >= cfg.train.total_steps => log(&format!(
+                    "skip {} {} seed {} (finished: {:.4})",
+                    j.env, j.algo, j.seed, f.score
+                )),
+                _ => todo.push((j, cfg)),
+            }
+        }
+        // Longest runs first, so the pool drains evenly.
+        todo.sort_by_key(|(_, c)| std::cmp::Reverse(c.train.total_steps));
+        let queue = Mutex::new(std::collections::VecDeque::from(todo));
+        let failures = Mutex::new(0usize);
+        std::thread::scope(|scope| {
+            for _ in 0..self.jobs.max(1) {
+                scope.spawn(|| {
+                    loop {
+                        let Some((j, cfg)) = queue.lock().unwrap().pop_front() else {
+                            break;
+                        };
+                        let dir = RunDir::new(self.run_dir(&j));
+                        let resumed = dir.checkpoint_path().exists();
+                        log(&format!(
+                            "{} {} {} seed {} ({} steps)",
+                            if resumed { "resume" } else { "start" },
+                            j.env,
+                            j.algo,
+                            j.seed,
+                            cfg.train.total_steps
+                        ));
+                        match dir.train(cfg, &mut Quiet) {
+                            Ok(f) => log(&format!(
+                                "done {} {} seed {}: {} {:.4} in {:.0} s",
+                                j.env, j.algo, j.seed, f.metric, f.score, f.wall_s
+                            )),
+                            Err(e) => {
+                                *failures.lock().unwrap() += 1;
+                                log(&format!("FAILED {} {} seed {}: {e}", j.env, j.algo, j.seed));
+                            }
+                        }
+                    }
+                });
+            }
+        });
+        Ok(failures.into_inner().unwrap())
+    }
+
+    /// Write table2.md and the curves from whatever runs exist.
+    pub fn summarise(&self) -> Result<PathBuf> {
+        std::fs::create_dir_all(&self.results_dir)
+            .map_err(|e| Error::config("results", format!("{}: {e}", self.results_dir.display())))?;
+        let mut md = String::new();
+        writeln!(md, "# Table 2, HyAR columns, reproduced\n").unwrap();
+        writeln!(
+            md,
+            "Written by `hyar reproduce` from the runs under `{}`. Each cell: mean +- std over seeds of the \
+             end-of-training score (mean of the last evaluations of each run, see a run's `final.json`), \
+             the number of finished seeds in brackets; the paper's value (5 runs) beside it. Metric: mean \
+             evaluation return on Platform, success rate elsewhere.\n",
+            self.runs_dir.display()
+        )
+        .unwrap();
+        let mut header = String::from("| env | steps |");
+        let mut rule = String::from("|---|---|");
+        for a in &self.algos {
+            write!(header, " {a} (ours) | {a} (paper) |").unwrap();
+            rule.push_str("---|---|");
+        }
+        writeln!(md, "{header}\n{rule}").unwrap();
+        let mut details = String::new();
+        for &env in &self.envs {
+            let steps = self
+                .config(&Job {
+                    env,
+                    algo: self.algos[0],
+                    seed: 0,
+                })?
+                .train
+                .total_steps;
+            let mut row = format!("| {env} | {steps} |");
+            for &algo in &self.algos {
+                let mut finals: Vec<FinalScore> = Vec::new();
+                let mut partial = Vec::new();
+                for &seed in &self.seeds {
+                    let j = Job { env, algo, seed };
+                    let dir = RunDir::new(self.run_dir(&j));
+                    match dir.read_final() {
+                        Some(f) if f.total_steps >= steps => finals.push(f),
+                        _ => {
+                            if let Some(last) = read_curve(&self.run_dir(&j)).last() {
+                                partial.push(format!("seed {seed} at {} steps: {:.3}", last.0, last.1));
+                            }
+                        }
+                    }
+                }
+                let ours = if finals.is_empty() {
+                    "-".to_string()
+                } else {
+                    let v: Vec<f64> = finals.iter().map(|f| f.score).collect();
+                    let (m, s) = mean_std(&v);
+                    format!("{m:.3} +- {s:.3} ({})", v.len())
+                };
+                let theirs = paper::table2(env, &algo.to_string())
+                    .map(|(m, s)| format!("{m:.2} +- {s:.2}"))
+                    .unwrap_or_else(|| "-".into());
+                write!(row, " {ours} | {theirs} |").unwrap();
+                for f in &finals {
+                    writeln!(
+                        details,
+                        "- {env} {algo} seed {}: {:.4} ({} steps, {} episodes, {:.0} s)",
+                        f.seed, f.score, f.total_steps, f.episodes, f.wall_s
+                    )
+                    .unwrap();
+                }
+                for p in partial {
+                    writeln!(details, "- {env} {algo} unfinished, {p}").unwrap();
+                }
+            }
+            writeln!(md, "{row}").unwrap();
+        }
+        writeln!(md, "\n## Runs\n\n{details}").unwrap();
+        let path = self.results_dir.join("table2.md");
+        std::fs::write(&path, md).map_err(|e| Error::config("results", format!("{}: {e}", path.display())))?;
+        self.plot_curves()?;
+        Ok(path)
+    }
+
+    /// One panel per env, one line per algorithm: the evaluation score against env steps,
+    /// mean over seeds with a +-1 std band (like the paper's Figure 6).
+    fn plot_curves(&self) -> Result<()> {
+        let mut panels = Vec::new();
+        for &env in &self.envs {
+            let mut lines = BTreeMap::new();
+            for &algo in &self.algos {
+                let curves: Vec<Vec<(u64, f64)>> = self
+                    .seeds
+                    .iter()
+                    .map(|&seed| read_curve(&self.run_dir(&Job { env, algo, seed })))
+                    .filter(|c| !c.is_empty())
+                    .collect();
+                if let Some(band) = band(&curves) {
+                    lines.insert(algo.to_string(), band);
+                }
+            }
+            panels.push((env, lines));
+        }
+        font();
+        let svg = self.results_dir.join("curves.svg");
+        let png = self.results_dir.join("curves.png");
+        draw(SVGBackend::new(&svg, (1400, 700)).into_drawing_area(), &panels)?;
+        draw(BitMapBackend::new(&png, (1400, 700)).into_drawing_area(), &panels)?;
+        Ok(())
+    }
+}
+
+fn mean_std(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / n;
+    (m, var.sqrt())
+}
+
+/// (total_steps, score) rows of a run's eval.csv.
+pub fn read_curve(dir: &Path) -> Vec<(u64, f64)> {
+    let Ok(text) = std::fs::read_to_string(dir.join("eval.csv")) else {
+        return Vec::new();
+    };
+    text.lines()
+        .skip(1)
+        .filter_map(|l| {
+            let mut it = l.split(',');
+            let steps = it.next()?.parse().ok()?;
+            let _episode = it.next()?;
+            let score = it.next()?.parse().ok()?;
+            Some((steps, score))
+        })
+        .collect()
+}
+
+/// Mean and std over seeds at the evaluation points all seeds reached.
+fn band(curves: &[Vec<(u64, f64)>]) -> Option<Vec<(f64, f64, f64)>> {
+    let n = curves.iter().map(Vec::len).min()?;
+    if n == 0 {
+        return None;
+    }
+    Some(
+        (0..n)
+            .map(|i| {
+                let v: Vec<f64> = curves.iter().map(|c| c[i].1).collect();
+                let (m, s) = mean_std(&v);
+                (curves[0][i].0 as f64, m, s)
+            })
+            .collect(),
+    )
+}
+
+fn font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // DejaVu Sans (Bitstream Vera licence, data/fonts/LICENSE-DejaVu.txt): text rendering
+        // must not depend on the machine's fonts.
+        let bytes: &'static [u8] = include_bytes!("../../data/fonts/DejaVuSans.ttf");
+        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+            .unwrap_or_else(|_| panic!("the bundled font parses"));
+    });
+}
+
+type Panel = (EnvId, BTreeMap<String, Vec<(f64, f64, f64)>>);
+
+fn draw<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>, panels: &[Panel]) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: &dyn std::fmt::Display| Error::config("curves", e.to_string());
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let cols = 4.min(panels.len().max(1));
+    let rows = panels.len().div_ceil(cols).max(1);
+    let areas = root.split_evenly((rows, cols));
+    let palette = [
+        RGBColor(31, 119, 180),
+        RGBColor(214, 39, 40),
+        RGBColor(44, 160, 44),
+        RGBColor(148, 103, 189),
+    ];
+    for ((env, lines), area) in panels.iter().zip(areas) {
+        let x_max = lines.values().flat_map(|l| l.iter().map(|p| p.0)).fold(1.0, f64::max);
+        // Both metrics (Platform's return, the others' success rate) lie in [0, 1].
+        let (y_lo, y_hi) = (0.0, 1.0);
+        let mut chart = ChartBuilder::on(&area)
+            .caption(env.to_string(), ("sans-serif", 18))
+            .margin(8)
+            .x_label_area_size(36)
+            .y_label_area_size(44)
+            .build_cartesian_2d(0.0..x_max, y_lo..y_hi)
+            .map_err(|e| err(&e))?;
+        chart
+            .configure_mesh()
+            .x_labels(4)
+            .y_labels(5)
+            .x_desc("env steps")
+            .y_desc(if *env == EnvId::Platform {
+                "eval return"
+            } else {
+                "eval success rate"
+            })
+            .x_label_formatter(&|v| format!("{:.0}k", v / 1000.0))
+            .label_style(("sans-serif", 11))
+            .draw()
+            .map_err(|e| err(&e))?;
+        for (i, (algo, pts)) in lines.iter().enumerate() {
+            let c = palette[i % palette.len()];
+            let upper: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, (p.1 + p.2).min(y_hi))).collect();
+            let lower: Vec<(f64, f64)> = pts.iter().rev().map(|p| (p.0, (p.1 - p.2).max(y_lo))).collect();
+            let poly: Vec<(f64, f64)> = upper.into_iter().chain(lower).collect();
+            chart
+                .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.2).filled())))
+                .map_err(|e| err(&e))?;
+            chart
+                .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), c.stroke_width(2)))
+                .map_err(|e| err(&e))?
+                .label(algo.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2)));
+        }
+        if !lines.is_empty() {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 11))
+                .position(SeriesLabelPosition::LowerRight)
+                .draw()
+                .map_err(|e| err(&e))?;
+        }
+    }
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}

@@ -1,0 +1,217 @@
+//! The training loop end to end at small scale: it learns, it is deterministic, a killed run
+//! resumes to exactly the uninterrupted curve, and bad configs and checkpoints are clear errors.
+
+use hyar::envs::EnvId;
+use hyar::experiment::run_dir::{Quiet, RunDir};
+use hyar::experiment::{Algo, RunConfig};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const CONFIGS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/configs");
+
+fn small(env: EnvId, algo: Algo, seed: u64, extra: &[&str]) -> RunConfig {
+    let mut set: Vec<String> = [
+        "train.warmup_episodes=60",
+        "repr.pretrain_steps=60",
+        "repr.lsc_samples=200",
+        "train.total_steps=400",
+        "train.eval_every=100",
+        "train.eval_episodes=5",
+        "train.checkpoint_secs=0",
+        "train.checkpoint_episodes=25",
+        "train.rl_buffer=5000",
+        "train.rl_buffer_ddpg=5000",
+        "train.embed_buffer=5000",
+        "td3.hidden=32",
+        "ddpg.hidden=32",
+        "repr.hidden=32",
+        "repr.update_start_episode=20",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    set.extend(extra.iter().map(|s| s.to_string()));
+    RunConfig::load(Path::new(CONFIGS), env, algo, seed, &set).unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hyar-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// CSV rows without the trailing wall-clock column.
+fn rows(path: &Path) -> Vec<String> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| l.rsplit_once(',').map(|(a, _)| a.to_string()).unwrap_or_default())
+        .collect()
+}
+
+#[test]
+fn hyar_td3_learns_platform_on_a_reduced_budget() {
+    // The uniform random policy's Platform return is 0.155 (spec 8); HyAR-TD3 must beat it
+    // clearly after 5000 env steps (500 warm-up episodes, 300 pre-training steps).
+    let mut scores = Vec::new();
+    for seed in [0, 1] {
+        let set = [
+            "train.warmup_episodes=500",
+            "repr.pretrain_steps=300",
+            "train.total_steps=5000",
+            "train.final_evals=3",
+            "train.checkpoint_secs=0",
+        ];
+        let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+        let cfg = RunConfig::load(Path::new(CONFIGS), EnvId::Platform, Algo::HyarTd3, seed, &set).unwrap();
+        let dir = tmp(&format!("learn{seed}"));
+        let fin = RunDir::new(&dir).train(cfg, &mut Quiet).unwrap();
+        eprintln!("seed {seed}: final score {:.3}", fin.score);
+        scores.push(fin.score);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    let mean = scores.iter().sum::<f64>() / scores.len() as f64;
+    assert!(
+        mean > 0.3,
+        "HyAR-TD3 Platform after 5000 steps: {scores:?} (random policy 0.155)"
+    );
+}
+
+#[test]
+fn same_seed_same_curve_other_seed_differs() {
+    for algo in Algo::ALL {
+        let run = |seed| {
+            let dir = tmp(&format!("det-{algo}-{seed}"));
+            RunDir::new(&dir)
+                .train(small(EnvId::HardMove(4), algo, seed, &[]), &mut Quiet)
+                .unwrap();
+            let r = rows(&dir.join("eval.csv"));
+            let p = rows(&dir.join("progress.csv"));
+            let _ = std::fs::remove_dir_all(&dir);
+            (r, p)
+        };
+        let a = run(3);
+        assert!(a.0.len() >= 4, "{algo}: evaluations were written");
+        assert_eq!(a, run(3), "{algo}: same seed, same curve");
+        assert_ne!(a.1, run(4).1, "{algo}: another seed gives another run");
+    }
+}
+
+#[test]
+fn killed_run_resumes_to_the_uninterrupted_curve() {
+    let bin = env!("CARGO_BIN_EXE_hyar");
+    let args = |out: &Path| -> Vec<String> {
+        let mut v: Vec<String> = ["train", "--env", "goal", "--algo", "hyar-td3", "--seed", "5", "--quiet"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        v.push("--config-dir".into());
+        v.push(CONFIGS.into());
+        v.push("--out".into());
+        v.push(out.display().to_string());
+        for s in [
+            "train.warmup_episodes=60",
+            "repr.pretrain_steps=60",
+            "repr.lsc_samples=200",
+            "train.total_steps=1200",
+            "train.eval_every=100",
+            "train.eval_episodes=5",
+            "train.checkpoint_secs=0",
+            "train.checkpoint_episodes=40",
+            "train.rl_buffer=5000",
+            "train.embed_buffer=5000",
+            "td3.hidden=32",
+            "repr.hidden=32",
+            "repr.update_start_episode=50",
+        ] {
+            v.push("--set".into());
+            v.push(s.into());
+        }
+        v
+    };
+    let whole = tmp("whole");
+    let st = Command::new(bin).args(args(&whole)).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+
+    let killed = tmp("killed");
+    let mut child = Command::new(bin).args(args(&killed)).spawn().unwrap();
+    // Kill it mid-run: after some progress rows exist beyond a checkpoint.
+    let progress = killed.join("progress.csv");
+    let t0 = std::time::Instant::now();
+    loop {
+        let n = std::fs::read_to_string(&progress)
+            .map(|s| s.lines().count())
+            .unwrap_or(0);
+        if n > 150 || t0.elapsed().as_secs() > 120 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(
+        !killed.join("final.json").exists(),
+        "the run was killed before it finished"
+    );
+    let st = Command::new(bin).args(args(&killed)).output().unwrap();
+    assert!(
+        st.status.success(),
+        "resume failed: {}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    for f in ["eval.csv", "progress.csv"] {
+        assert_eq!(rows(&whole.join(f)), rows(&killed.join(f)), "{f} differs after resume");
+    }
+    let fa: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(whole.join("final.json")).unwrap()).unwrap();
+    let fb: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(killed.join("final.json")).unwrap()).unwrap();
+    assert_eq!(fa["score"], fb["score"]);
+    let _ = std::fs::remove_dir_all(&whole);
+    let _ = std::fs::remove_dir_all(&killed);
+}
+
+#[test]
+fn bad_configs_and_checkpoints_are_clear_errors() {
+    let load = |set: &[&str]| {
+        let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+        RunConfig::load(Path::new(CONFIGS), EnvId::Platform, Algo::HyarTd3, 0, &set)
+    };
+    assert!(load(&[]).is_ok());
+    for bad in [
+        "train.no_such_key=1",
+        "train.total_steps=0",
+        "td3.gamma=1.5",
+        "repr.lsc_range_pct=0",
+        "repr.fusion=sideways",
+        "nonsense",
+        "train.eval_every=-3",
+    ] {
+        let e = load(&[bad]).unwrap_err().to_string();
+        assert!(!e.is_empty(), "{bad}");
+    }
+    assert!(
+        load(&[
+            "repr.fusion=concat",
+            "repr.dynamics_head=parallel",
+            "td3.rsc.enabled=false"
+        ])
+        .is_ok()
+    );
+    assert!("hyar-ppo".parse::<Algo>().is_err());
+
+    // A corrupt checkpoint and a checkpoint of another configuration are refused.
+    let dir = tmp("corrupt");
+    let cfg = small(EnvId::CatchPoint, Algo::HyarTd3, 0, &[]);
+    RunDir::new(&dir).train(cfg.clone(), &mut Quiet).unwrap();
+    let other = small(EnvId::CatchPoint, Algo::HyarTd3, 0, &["td3.tau=0.01"]);
+    let e = RunDir::new(&dir).train(other, &mut Quiet).unwrap_err().to_string();
+    assert!(e.contains("different configuration"), "{e}");
+    let ck = dir.join("checkpoint.bin");
+    let mut bytes = std::fs::read(&ck).unwrap();
+    bytes.truncate(bytes.len() / 2);
+    std::fs::write(&ck, &bytes).unwrap();
+    let e = RunDir::new(&dir).load_checkpoint(Some(&cfg)).unwrap_err().to_string();
+    assert!(e.contains("corrupt"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
