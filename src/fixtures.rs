@@ -1,7 +1,7 @@
 //! Ready-made models and filled buffers at the benchmark shapes, shared by the criterion
 //! benchmarks and the allocation test so they measure the same thing.
 
-use crate::agents::{HyarTd3, LatentBatch, LatentDims, LatentReplay, LatentTransition, Td3Config};
+use crate::agents::{LatentBatch, LatentDims, LatentReplay, LatentTransition, Rsc, Td3, Td3Config};
 use crate::float::Float;
 use crate::repr::{ActionRepr, LatentBounds, ReprBatch, ReprConfig};
 use crate::rng::Rng;
@@ -84,7 +84,7 @@ fn uniform<T: Float>(rng: &mut Rng, r: usize, c: usize) -> Array2<T> {
 /// Everything one HyAR-TD3 training call needs, with a replay buffer of random transitions.
 pub struct UpdateFixture<T: Float> {
     pub repr: ActionRepr<T>,
-    pub agent: HyarTd3<T>,
+    pub agent: Td3<T>,
     pub bounds: LatentBounds<T>,
     pub d_ref: f64,
     pub replay: LatentReplay<T>,
@@ -96,7 +96,7 @@ impl<T: Float> UpdateFixture<T> {
     pub fn new(shape: Shape, batch: usize, seed: u64) -> Self {
         let mut rng = Rng::new(seed);
         let repr = ActionRepr::new(shape.repr_config(), &mut rng).expect("valid shapes");
-        let agent = HyarTd3::new(
+        let agent = Td3::new(
             Td3Config::default(),
             shape.state_dim,
             shape.embed_dim,
@@ -152,7 +152,15 @@ impl<T: Float> UpdateFixture<T> {
     pub fn step(&mut self) {
         self.replay.sample(&mut self.rng, &mut self.batch).expect("non-empty");
         self.agent
-            .train(&self.batch, &mut self.repr, &self.bounds, self.d_ref, &mut self.rng)
+            .train(
+                &self.batch,
+                Some(Rsc {
+                    repr: &mut self.repr,
+                    bounds: &self.bounds,
+                    d_ref: self.d_ref,
+                }),
+                &mut self.rng,
+            )
             .expect("finite losses");
     }
 }

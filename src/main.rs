@@ -4,7 +4,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use hyar::envs::{Env, EnvId, EnvInit, EnvOptions, HybridEnv, Step};
 use hyar::experiment::reproduce::Grid;
 use hyar::experiment::run_dir::{Observer, RunDir};
-use hyar::experiment::{Algo, EpisodeRecord, HyarRun, RunConfig};
+use hyar::experiment::{Algo, EpisodeRecord, Run, RunConfig};
 use hyar::nn::gradcheck::REL_TOL;
 use hyar::repr::{ActionRepr, DynamicsHead, Fusion, LossWeights, ReprBatch, ReprConfig};
 use hyar::rng::Rng;
@@ -370,7 +370,7 @@ impl Observer for Bar {
             self.bar.set_message(format!("{what} {done}/{total}"));
         }
     }
-    fn episode(&mut self, run: &HyarRun, rec: &EpisodeRecord, steps_per_s: f64) {
+    fn episode(&mut self, run: &Run, rec: &EpisodeRecord, steps_per_s: f64) {
         if let Some(e) = rec.evals.last() {
             self.last_eval = format!("eval {:.3} @ {}", e.score, e.total_steps);
             if self.quiet {

@@ -3,7 +3,7 @@
 //! determinism.
 
 use hyar::Error;
-use hyar::agents::{HyarTd3, LatentBatch, Td3Config};
+use hyar::agents::{LatentBatch, Td3, Td3Config};
 use hyar::fixtures::{Shape, UpdateFixture};
 use hyar::nn::{Activation, Linear, Mlp, Module};
 use hyar::repr::{ActionRepr, LatentBounds, Relabeler, ReprBatch, ReprConfig, RscBatch, RscConfig};
@@ -65,7 +65,7 @@ fn constructors_reject_bad_sizes_and_options() {
         ..Td3Config::default()
     };
     assert!(
-        HyarTd3::<f32>::new(td3, 4, 6, 6, &mut rng)
+        Td3::<f32>::new(td3, 4, 6, 6, &mut rng)
             .unwrap_err()
             .to_string()
             .contains("policy_freq")
@@ -74,7 +74,7 @@ fn constructors_reject_bad_sizes_and_options() {
         gamma: 1.5,
         ..Td3Config::default()
     };
-    assert!(HyarTd3::<f32>::new(td3, 4, 6, 6, &mut rng).is_err());
+    assert!(Td3::<f32>::new(td3, 4, 6, 6, &mut rng).is_err());
     assert!(LatentBounds::<f32>::from_samples(Array2::zeros((10, 2)).view(), 0.0).is_err());
 }
 

@@ -1,11 +1,15 @@
-//! Agents: latent-policy networks, replay, and the HyAR update.
+//! Agents: one file per algorithm behind the `HybridAgent` surface, and their shared parts
+//! (latent-policy networks, replay, the TD3 / DDPG updates).
 
-pub mod hyar_ddpg;
-pub mod hyar_td3;
+pub mod agent;
+pub mod ddpg;
+pub mod hyar;
 pub mod networks;
 pub mod replay;
+pub mod td3;
 
-pub use hyar_ddpg::{DdpgConfig, HyarDdpg};
-pub use hyar_td3::{ActorUpdate, HyarTd3, Td3Config, TrainStats};
+pub use agent::{Experience, HybridAgent};
+pub use ddpg::{Ddpg, DdpgConfig};
 pub use networks::{Critic, LatentActor, TwinCritic};
 pub use replay::{LatentBatch, LatentDims, LatentReplay, LatentTransition};
+pub use td3::{ActorUpdate, Rsc, Td3, Td3Config, TrainStats};

@@ -2,10 +2,11 @@
 //! section 1 and 6) overlaid with command-line `--set key=value` overrides. Every key of the
 //! paper-vs-code list (specs 11) and every Table 8 ablation is a field here.
 
+pub use crate::agents::hyar::ReprSettings;
 use crate::agents::{DdpgConfig, Td3Config};
 use crate::envs::{EnvId, EnvOptions};
 use crate::error::{Error, Result};
-use crate::repr::{DynamicsHead, Fusion, LossWeights, Reduction};
+use crate::repr::LossWeights;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::Path;
@@ -54,62 +55,6 @@ pub enum EvalEnv {
     /// The CODE's behaviour: the training env; the interrupted training episode is finished
     /// greedily (not stored, no updates) before evaluating, and then ends.
     Shared,
-}
-
-/// The representation model's settings (sizes come from the env).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ReprSettings {
-    /// d1 (CODE 6; Catch Point 4). Table 8 ablation: 3 / 6 / 12.
-    pub embed_dim: usize,
-    /// d2 (CODE 6; Catch Point 4).
-    pub latent_dim: usize,
-    pub hidden: usize,
-    pub fusion: Fusion,
-    pub dynamics_head: DynamicsHead,
-    pub w_dynamics: f64,
-    pub w_reconstruction: f64,
-    pub w_kl: f64,
-    pub reduction: Reduction,
-    pub lr: f64,
-    /// Adam state reset before every VAE step (CODE quirk, specs 2.5).
-    pub adam_reset: bool,
-    pub batch_size: usize,
-    /// Pre-training: at least this many steps, then the early stop (specs 2.7).
-    pub pretrain_steps: u64,
-    /// One VAE step every this many training episodes (0: the representation stays fixed
-    /// after pre-training, the "fixed" ablation).
-    pub update_every_episodes: u64,
-    /// ... from this training episode on (CODE 1000).
-    pub update_start_episode: u64,
-    /// LSC: central range c in percent (96) over this many encoded samples (5000).
-    pub lsc_range_pct: f64,
-    pub lsc_samples: usize,
-}
-
-impl Default for ReprSettings {
-    fn default() -> Self {
-        let w = LossWeights::CODE;
-        ReprSettings {
-            embed_dim: 6,
-            latent_dim: 6,
-            hidden: 256,
-            fusion: Fusion::Product,
-            dynamics_head: DynamicsHead::Cascaded,
-            w_dynamics: w.dynamics,
-            w_reconstruction: w.reconstruction,
-            w_kl: w.kl,
-            reduction: w.reduction,
-            lr: 1e-4,
-            adam_reset: true,
-            batch_size: 64,
-            pretrain_steps: 5000,
-            update_every_episodes: 10,
-            update_start_episode: 1000,
-            lsc_range_pct: 96.0,
-            lsc_samples: 5000,
-        }
-    }
 }
 
 /// The training loop's settings (specs 2.6-2.8, 6.3, 7).

@@ -2,10 +2,10 @@
 //! directories, checkpoints and resume; and the reproduction of the paper's Table 2.
 
 pub mod config;
-pub mod hyar;
 pub mod paper;
 pub mod reproduce;
+pub mod run;
 pub mod run_dir;
 
 pub use config::{Algo, EvalEnv, ReprSettings, RunConfig, TrainSettings};
-pub use hyar::{EpisodeRecord, EvalRecord, HyarRun};
+pub use run::{AnyAgent, EpisodeRecord, EvalRecord, Run};

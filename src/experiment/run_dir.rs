@@ -4,7 +4,7 @@
 //! cut off on resume, and the whole random state is part of the checkpoint.
 
 use super::config::RunConfig;
-use super::hyar::{EpisodeRecord, EvalRecord, HyarRun};
+use super::run::{EpisodeRecord, EvalRecord, Run};
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::fs::{self, File, OpenOptions};
@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 const FORMAT: &str = "hyar-checkpoint-1";
-const PROGRESS_HEADER: &str = "episode,total_steps,length,return,success,sigma,updates,critic_loss,actor_loss,rsc_discrete,rsc_continuous,repr_loss,wall_s\n";
+const PROGRESS_HEADER: &str = "episode,total_steps,length,return,success,updates,critic_loss,actor_loss,rsc_discrete,rsc_continuous,repr_loss,wall_s\n";
 const EVAL_HEADER: &str =
     "total_steps,episode,score,mean_return,success_rate,mean_length,train_return_last100,wall_s\n";
 
@@ -24,7 +24,7 @@ struct Checkpoint {
     progress_bytes: u64,
     eval_bytes: u64,
     wall_s: f64,
-    run: HyarRun,
+    run: Run,
 }
 
 /// The end-of-training score (final.json).
@@ -45,7 +45,7 @@ pub struct FinalScore {
 /// What a driver reports while a run goes on.
 pub trait Observer {
     fn stage(&mut self, _what: &str, _done: u64, _total: u64) {}
-    fn episode(&mut self, _run: &HyarRun, _rec: &EpisodeRecord, _steps_per_s: f64) {}
+    fn episode(&mut self, _run: &Run, _rec: &EpisodeRecord, _steps_per_s: f64) {}
 }
 
 pub struct Quiet;
@@ -90,7 +90,7 @@ impl RunDir {
     }
 
     /// Load the checkpoint, checking it belongs to `cfg`.
-    pub fn load_checkpoint(&self, cfg: Option<&RunConfig>) -> Result<(HyarRun, u64, u64, f64)> {
+    pub fn load_checkpoint(&self, cfg: Option<&RunConfig>) -> Result<(Run, u64, u64, f64)> {
         let path = self.checkpoint_path();
         let bytes = fs::read(&path).map_err(|e| io(&path, e))?;
         let ck: Checkpoint = postcard::from_bytes(&bytes).map_err(|e| {
@@ -121,7 +121,7 @@ impl RunDir {
         Ok((run, ck.progress_bytes, ck.eval_bytes, ck.wall_s))
     }
 
-    fn save_checkpoint(&self, run: &HyarRun, wall_s: f64) -> Result<()> {
+    fn save_checkpoint(&self, run: &Run, wall_s: f64) -> Result<()> {
         let progress_bytes = fs::metadata(self.path("progress.csv")).map(|m| m.len()).unwrap_or(0);
         let eval_bytes = fs::metadata(self.path("eval.csv")).map(|m| m.len()).unwrap_or(0);
         let ck = Checkpoint {
@@ -170,14 +170,14 @@ impl RunDir {
                 }
             }
             fs::write(&config_path, cfg.to_toml()).map_err(|e| io(&config_path, e))?;
-            (HyarRun::new(cfg)?, 0, 0, 0.0)
+            (Run::new(cfg)?, 0, 0, 0.0)
         };
         let mut progress = self.truncate("progress.csv", progress_bytes, PROGRESS_HEADER)?;
         let mut evals = self.truncate("eval.csv", eval_bytes, EVAL_HEADER)?;
         let start = Instant::now();
         let wall = |start: &Instant| wall0 + start.elapsed().as_secs_f64();
         if !run.prepared {
-            run.prepare(|w, d, t| obs.stage(w, d, t))?;
+            run.prepare(&mut |w, d, t| obs.stage(w, d, t))?;
             self.save_checkpoint(&run, wall(&start))?;
         }
         let t = run.cfg.train.clone();
@@ -190,13 +190,12 @@ impl RunDir {
             let rec = run.train_episode()?;
             let w = wall(&start);
             let line = format!(
-                "{},{},{},{},{},{},{},{},{},{},{},{},{:.1}\n",
+                "{},{},{},{},{},{},{},{},{},{},{},{:.1}\n",
                 rec.episode,
                 rec.total_steps,
                 rec.length,
                 f(rec.ret),
                 u8::from(rec.success),
-                f(rec.sigma),
                 rec.updates,
                 f(rec.critic_loss),
                 f(rec.actor_loss),

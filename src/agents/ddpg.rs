@@ -3,13 +3,13 @@
 //! no twin, no delay), then the actor step with inverting gradients and norm clip 1, then soft
 //! target updates with separate rates.
 
-use crate::agents::hyar_td3::{ActorUpdate, TrainStats, latent_actor_step};
 use crate::agents::networks::{Critic, LatentActor};
 use crate::agents::replay::LatentBatch;
+use crate::agents::td3::{ActorUpdate, Rsc, TrainStats, latent_actor_step};
 use crate::error::{Error, Result};
 use crate::float::Float;
 use crate::nn::{Adam, Buf, Module, soft_update};
-use crate::repr::{ActionRepr, LatentBounds, Relabeler, RscBatch, RscConfig};
+use crate::repr::{Relabeler, RscBatch, RscConfig};
 use crate::rng::Rng;
 use ndarray::{Zip, s};
 use serde::{Deserialize, Serialize};
@@ -84,7 +84,7 @@ struct Scratch<T> {
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
-pub struct HyarDdpg<T: Float> {
+pub struct Ddpg<T: Float> {
     pub cfg: DdpgConfig,
     pub actor: LatentActor<T>,
     pub actor_target: LatentActor<T>,
@@ -99,12 +99,12 @@ pub struct HyarDdpg<T: Float> {
     scratch: Scratch<T>,
 }
 
-impl<T: Float> HyarDdpg<T> {
+impl<T: Float> Ddpg<T> {
     pub fn new(cfg: DdpgConfig, state_dim: usize, embed_dim: usize, latent_dim: usize, rng: &mut Rng) -> Result<Self> {
         cfg.check()?;
         let actor = LatentActor::new(state_dim, embed_dim, latent_dim, cfg.hidden, rng)?;
         let critic = Critic::new("q", state_dim, embed_dim + latent_dim, cfg.hidden, rng)?;
-        Ok(HyarDdpg {
+        Ok(Ddpg {
             actor_target: actor.clone(),
             critic_target: critic.clone(),
             actor,
@@ -119,32 +119,32 @@ impl<T: Float> HyarDdpg<T> {
     }
 
     /// One training call: critic step on relabelled latents, actor step, soft updates.
-    pub fn train(
-        &mut self,
-        batch: &LatentBatch<T>,
-        repr: &mut ActionRepr<T>,
-        bounds: &LatentBounds<T>,
-        d_ref: f64,
-        rng: &mut Rng,
-    ) -> Result<TrainStats> {
+    pub fn train(&mut self, batch: &LatentBatch<T>, rsc: Option<Rsc<'_, T>>, rng: &mut Rng) -> Result<TrainStats> {
         let n = batch.len();
         let (d1, d2) = (self.actor.embed_dim, self.actor.latent_dim);
         let sc = &mut self.scratch;
 
-        // Representation Shift Correction of the stored latents (App. A).
-        let rsc_batch = RscBatch {
-            s: batch.s.view(),
-            k: &batch.k,
-            x: batch.x.view(),
-            e: batch.e.view(),
-            z: batch.z.view(),
-            delta: batch.delta.view(),
-        };
-        self.relabeler
-            .relabel(&self.cfg.rsc, repr, bounds, d_ref, rsc_batch, rng)?;
+        // Representation Shift Correction of the stored latents (App. A); without a
+        // representation (the PATD3 / PADDPG baselines) the stored actions are used as they are.
         let mut a = sc.a_used.rows(n, d1 + d2);
-        a.slice_mut(s![.., ..d1]).assign(&self.relabeler.e());
-        a.slice_mut(s![.., d1..]).assign(&self.relabeler.z());
+        self.relabeler.stats = Default::default();
+        if let Some(rsc) = rsc {
+            let rsc_batch = RscBatch {
+                s: batch.s.view(),
+                k: &batch.k,
+                x: batch.x.view(),
+                e: batch.e.view(),
+                z: batch.z.view(),
+                delta: batch.delta.view(),
+            };
+            self.relabeler
+                .relabel(&self.cfg.rsc, rsc.repr, rsc.bounds, rsc.d_ref, rsc_batch, rng)?;
+            a.slice_mut(s![.., ..d1]).assign(&self.relabeler.e());
+            a.slice_mut(s![.., d1..]).assign(&self.relabeler.z());
+        } else {
+            a.slice_mut(s![.., ..d1]).assign(&batch.e);
+            a.slice_mut(s![.., d1..]).assign(&batch.z);
+        }
 
         // Compute the target Q value: y = r + gamma * not_done * Q'(s', actor'(s')).
         let a_next = self.actor_target.forward(batch.s_next.view())?;

@@ -94,6 +94,13 @@ impl Td3Config {
     }
 }
 
+/// What RSC needs: the current representation, LSC bounds and D_ref.
+pub struct Rsc<'a, T: Float> {
+    pub repr: &'a mut ActionRepr<T>,
+    pub bounds: &'a LatentBounds<T>,
+    pub d_ref: f64,
+}
+
 /// Losses of one training call.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct TrainStats {
@@ -118,7 +125,7 @@ struct Scratch<T> {
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
-pub struct HyarTd3<T: Float> {
+pub struct Td3<T: Float> {
     pub cfg: Td3Config,
     pub actor: LatentActor<T>,
     pub actor_target: LatentActor<T>,
@@ -134,12 +141,12 @@ pub struct HyarTd3<T: Float> {
     scratch: Scratch<T>,
 }
 
-impl<T: Float> HyarTd3<T> {
+impl<T: Float> Td3<T> {
     pub fn new(cfg: Td3Config, state_dim: usize, embed_dim: usize, latent_dim: usize, rng: &mut Rng) -> Result<Self> {
         cfg.check()?;
         let actor = LatentActor::new(state_dim, embed_dim, latent_dim, cfg.hidden, rng)?;
         let critic = TwinCritic::new(state_dim, embed_dim + latent_dim, cfg.hidden, rng)?;
-        Ok(HyarTd3 {
+        Ok(Td3 {
             actor_target: actor.clone(),
             critic_target: critic.clone(),
             actor,
@@ -155,33 +162,33 @@ impl<T: Float> HyarTd3<T> {
 
     /// One training call on a sampled batch: the critic step on RSC-relabelled latents and,
     /// every `policy_freq` calls, the actor step and the target updates.
-    pub fn train(
-        &mut self,
-        batch: &LatentBatch<T>,
-        repr: &mut ActionRepr<T>,
-        bounds: &LatentBounds<T>,
-        d_ref: f64,
-        rng: &mut Rng,
-    ) -> Result<TrainStats> {
+    pub fn train(&mut self, batch: &LatentBatch<T>, rsc: Option<Rsc<'_, T>>, rng: &mut Rng) -> Result<TrainStats> {
         let n = batch.len();
         let (d1, d2) = (self.actor.embed_dim, self.actor.latent_dim);
         let one = T::one();
         let sc = &mut self.scratch;
 
-        // Representation Shift Correction of the stored latents (App. A).
-        let rsc_batch = RscBatch {
-            s: batch.s.view(),
-            k: &batch.k,
-            x: batch.x.view(),
-            e: batch.e.view(),
-            z: batch.z.view(),
-            delta: batch.delta.view(),
-        };
-        self.relabeler
-            .relabel(&self.cfg.rsc, repr, bounds, d_ref, rsc_batch, rng)?;
+        // Representation Shift Correction of the stored latents (App. A); without a
+        // representation (the PATD3 / PADDPG baselines) the stored actions are used as they are.
         let mut a = sc.a_used.rows(n, d1 + d2);
-        a.slice_mut(s![.., ..d1]).assign(&self.relabeler.e());
-        a.slice_mut(s![.., d1..]).assign(&self.relabeler.z());
+        self.relabeler.stats = Default::default();
+        if let Some(rsc) = rsc {
+            let rsc_batch = RscBatch {
+                s: batch.s.view(),
+                k: &batch.k,
+                x: batch.x.view(),
+                e: batch.e.view(),
+                z: batch.z.view(),
+                delta: batch.delta.view(),
+            };
+            self.relabeler
+                .relabel(&self.cfg.rsc, rsc.repr, rsc.bounds, rsc.d_ref, rsc_batch, rng)?;
+            a.slice_mut(s![.., ..d1]).assign(&self.relabeler.e());
+            a.slice_mut(s![.., d1..]).assign(&self.relabeler.z());
+        } else {
+            a.slice_mut(s![.., ..d1]).assign(&batch.e);
+            a.slice_mut(s![.., d1..]).assign(&batch.z);
+        }
 
         // Compute the target Q value: smoothed target action, clipped double Q (Eq. 7).
         let a_next = self.actor_target.forward(batch.s_next.view())?;

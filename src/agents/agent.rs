@@ -1,0 +1,51 @@
+//! The surface every algorithm exposes to the one training loop (`experiment::run`):
+//! act -> observe -> update, with hooks at episode boundaries and an optional warm-up.
+
+use crate::agents::TrainStats;
+use crate::error::Result;
+
+/// One env step as the agent sees it. `x` holds the executed parameters of action `k`.
+#[derive(Clone, Copy, Debug)]
+pub struct Experience<'a> {
+    pub s: &'a [f64],
+    pub k: usize,
+    pub x: &'a [f64],
+    pub r: f64,
+    pub s_next: &'a [f64],
+    /// No bootstrapping through s' (terminal, or a truncation the CODE treats as terminal).
+    pub terminal: bool,
+    /// The episode ended here (terminal or truncated).
+    pub done: bool,
+}
+
+pub trait HybridAgent {
+    /// The hybrid action for an observation; `explore` adds the training-time noise (and lets
+    /// the next `observe` store what the agent needs about this action).
+    fn act(&mut self, obs: &[f64], explore: bool) -> Result<(usize, &[f64])>;
+    /// Store a transition of the last explored action.
+    fn observe(&mut self, e: &Experience) -> Result<()>;
+    /// Called after every env step with the RL step count; may train.
+    fn update(&mut self, total_steps: u64) -> Result<Option<TrainStats>>;
+    /// Called at every episode start, before the first step.
+    fn episode_start(&mut self, _total_steps: u64) -> Result<Option<TrainStats>> {
+        Ok(None)
+    }
+    /// Called after every training episode (with the count of finished episodes); returns a
+    /// representation loss if one was trained.
+    fn episode_end(&mut self, _episodes: u64) -> Result<Option<f64>> {
+        Ok(None)
+    }
+    /// Random-policy warm-up episodes the agent wants before RL (HyAR's embedding data).
+    fn warmup_episodes(&self) -> u64 {
+        0
+    }
+    fn observe_warmup(&mut self, _e: &Experience) -> Result<()> {
+        Ok(())
+    }
+    /// After the warm-up: HyAR pre-trains its representation here.
+    fn finish_warmup(&mut self, _progress: &mut dyn FnMut(&str, u64, u64)) -> Result<()> {
+        Ok(())
+    }
+    /// Rebuild what checkpoints do not store (gradient buffers, caches).
+    fn restore(&mut self);
+}

@@ -1,0 +1,460 @@
+//! The HyAR agent (paper Algorithms 1 and 2; specs/algorithms.md 2-7): a hybrid action
+//! representation (embedding table + conditional VAE with a dynamics head) and a latent TD3 or
+//! DDPG policy acting in its space.
+//!
+//! - warm-up transitions fill the embedding buffer; the representation is pre-trained with the
+//!   early stop, then LSC bounds and D_ref come from 5000 samples;
+//! - acting: actor output + N(0, sigma^2) (sigma 1.0 -> 0.1 over 1000 episodes), clipped, decoded
+//!   to (k, x_k) by the nearest embedding and the decoder (Eq. 6);
+//! - one latent TD3/DDPG update per env step plus one at every episode start, each critic batch
+//!   relabelled by RSC;
+//! - every 10 episodes from episode 1000: one VAE step and new LSC bounds.
+
+use crate::agents::agent::{Experience, HybridAgent};
+use crate::agents::{
+    Ddpg, DdpgConfig, LatentActor, LatentBatch, LatentDims, LatentReplay, LatentTransition, Rsc, Td3, Td3Config,
+    TrainStats,
+};
+use crate::error::{Error, Result};
+use crate::nn::Module;
+use crate::repr::{ActionRepr, DynamicsHead, Fusion, LatentBounds, LossWeights, Reduction, ReprBatch, ReprConfig};
+use crate::rng::Rng;
+use ndarray::{Array1, Array2};
+use serde::{Deserialize, Serialize};
+
+/// The representation model's settings (sizes come from the env).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ReprSettings {
+    /// d1 (CODE 6; Catch Point 4). Table 8 ablation: 3 / 6 / 12.
+    pub embed_dim: usize,
+    /// d2 (CODE 6; Catch Point 4).
+    pub latent_dim: usize,
+    pub hidden: usize,
+    pub fusion: Fusion,
+    pub dynamics_head: DynamicsHead,
+    pub w_dynamics: f64,
+    pub w_reconstruction: f64,
+    pub w_kl: f64,
+    pub reduction: Reduction,
+    pub lr: f64,
+    /// Adam state reset before every VAE step (CODE quirk, specs 2.5).
+    pub adam_reset: bool,
+    pub batch_size: usize,
+    /// Pre-training: at least this many steps, then the early stop (specs 2.7).
+    pub pretrain_steps: u64,
+    /// One VAE step every this many training episodes (0: the representation stays fixed
+    /// after pre-training, the "fixed" ablation).
+    pub update_every_episodes: u64,
+    /// ... from this training episode on (CODE 1000).
+    pub update_start_episode: u64,
+    /// LSC: central range c in percent (96) over this many encoded samples (5000).
+    pub lsc_range_pct: f64,
+    pub lsc_samples: usize,
+}
+
+impl Default for ReprSettings {
+    fn default() -> Self {
+        let w = LossWeights::CODE;
+        ReprSettings {
+            embed_dim: 6,
+            latent_dim: 6,
+            hidden: 256,
+            fusion: Fusion::Product,
+            dynamics_head: DynamicsHead::Cascaded,
+            w_dynamics: w.dynamics,
+            w_reconstruction: w.reconstruction,
+            w_kl: w.kl,
+            reduction: w.reduction,
+            lr: 1e-4,
+            adam_reset: true,
+            batch_size: 64,
+            pretrain_steps: 5000,
+            update_every_episodes: 10,
+            update_start_episode: 1000,
+            lsc_range_pct: 96.0,
+            lsc_samples: 5000,
+        }
+    }
+}
+
+/// The latent policy learner.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum LearnerConfig {
+    Td3(Td3Config),
+    Ddpg(DdpgConfig),
+}
+
+/// Everything the HyAR agent needs besides the env's sizes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HyarParams {
+    pub repr: ReprSettings,
+    pub learner: LearnerConfig,
+    pub batch_size: usize,
+    /// Updates start once this many RL env steps were taken (128).
+    pub learning_starts: u64,
+    /// The CODE's extra update at every episode start.
+    pub update_at_episode_start: bool,
+    pub sigma_start: f64,
+    pub sigma_end: f64,
+    pub sigma_decay_episodes: u64,
+    pub rl_buffer: usize,
+    pub embed_buffer: usize,
+    pub warmup_episodes: u64,
+}
+
+/// The latent policy learner.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[allow(clippy::large_enum_variant)]
+enum LatentAgent {
+    Td3(Td3<f32>),
+    Ddpg(Ddpg<f32>),
+}
+
+impl LatentAgent {
+    fn actor_mut(&mut self) -> &mut LatentActor<f32> {
+        match self {
+            LatentAgent::Td3(a) => &mut a.actor,
+            LatentAgent::Ddpg(a) => &mut a.actor,
+        }
+    }
+
+    fn train(&mut self, batch: &LatentBatch<f32>, rsc: Rsc<'_, f32>, rng: &mut Rng) -> Result<TrainStats> {
+        match self {
+            LatentAgent::Td3(a) => a.train(batch, Some(rsc), rng),
+            LatentAgent::Ddpg(a) => a.train(batch, Some(rsc), rng),
+        }
+    }
+
+    fn restore(&mut self) {
+        let mut f = |p: &mut crate::nn::Param<f32>| p.restore_grad();
+        match self {
+            LatentAgent::Td3(a) => {
+                a.actor.visit_mut(&mut f);
+                a.actor_target.visit_mut(&mut f);
+                a.critic.visit_mut(&mut f);
+                a.critic_target.visit_mut(&mut f);
+            }
+            LatentAgent::Ddpg(a) => {
+                a.actor.visit_mut(&mut f);
+                a.actor_target.visit_mut(&mut f);
+                a.critic.visit_mut(&mut f);
+                a.critic_target.visit_mut(&mut f);
+            }
+        }
+    }
+}
+
+/// Batch-1 acting buffers.
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    s: Array2<f32>,
+    e: Array2<f32>,
+    z: Array2<f32>,
+    x: Vec<f64>,
+    k: [usize; 1],
+    x32: Array1<f32>,
+    s32: Array1<f32>,
+    s_next32: Array1<f32>,
+    /// The latents of the last explored action, which `observe` stores. Greedy acting
+    /// (evaluation in the middle of a training episode) must not overwrite them.
+    pending_e: Array1<f32>,
+    pending_z: Array1<f32>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct HyarAgent {
+    p: HyarParams,
+    param_sizes: Vec<usize>,
+    repr: ActionRepr<f32>,
+    learner: LatentAgent,
+    bounds: LatentBounds<f32>,
+    d_ref: f64,
+    rl: LatentReplay<f32>,
+    embed: LatentReplay<f32>,
+    rng_explore: Rng,
+    rng_train: Rng,
+    rng_repr: Rng,
+    episodes: u64,
+    /// Pre-training steps taken (5000..5010 with the CODE's early stop).
+    pub pretrain_steps: u64,
+    #[serde(skip)]
+    sc: Scratch,
+    #[serde(skip)]
+    batch: Option<LatentBatch<f32>>,
+    #[serde(skip)]
+    repr_batch: Option<LatentBatch<f32>>,
+}
+
+impl HyarAgent {
+    pub fn new(p: HyarParams, state_dim: usize, param_sizes: Vec<usize>, seed: u64) -> Result<Self> {
+        let k = param_sizes.len();
+        let x = param_sizes.iter().copied().max().unwrap_or(0).max(1);
+        let r = &p.repr;
+        let mut rc = ReprConfig::new(state_dim, k, x, r.embed_dim, r.latent_dim);
+        rc.hidden = r.hidden;
+        rc.fusion = r.fusion;
+        rc.dynamics_head = r.dynamics_head;
+        rc.loss = LossWeights {
+            dynamics: r.w_dynamics,
+            reconstruction: r.w_reconstruction,
+            kl: r.w_kl,
+            reduction: r.reduction,
+        };
+        rc.lr = r.lr;
+        rc.adam_reset = r.adam_reset;
+        let mut init = Rng::derive(seed, 3);
+        let repr = ActionRepr::new(rc, &mut init)?;
+        let (d1, d2) = (r.embed_dim, r.latent_dim);
+        let learner = match &p.learner {
+            LearnerConfig::Td3(c) => LatentAgent::Td3(Td3::new(c.clone(), state_dim, d1, d2, &mut init)?),
+            LearnerConfig::Ddpg(c) => LatentAgent::Ddpg(Ddpg::new(c.clone(), state_dim, d1, d2, &mut init)?),
+        };
+        let dims = LatentDims {
+            state: state_dim,
+            param: x,
+            embed: d1,
+            latent: d2,
+        };
+        let embed_dims = LatentDims {
+            embed: 0,
+            latent: 0,
+            ..dims
+        };
+        Ok(HyarAgent {
+            rl: LatentReplay::new(p.rl_buffer, dims)?,
+            embed: LatentReplay::new(p.embed_buffer, embed_dims)?,
+            bounds: LatentBounds::identity(d2),
+            d_ref: 0.0,
+            rng_explore: Rng::derive(seed, 4),
+            rng_train: Rng::derive(seed, 5),
+            rng_repr: Rng::derive(seed, 6),
+            p,
+            param_sizes,
+            repr,
+            learner,
+            episodes: 0,
+            pretrain_steps: 0,
+            sc: Scratch::default(),
+            batch: None,
+            repr_batch: None,
+        })
+    }
+
+    /// Exploration std for the current episode (specs 6.3).
+    fn sigma(&self) -> f64 {
+        let p = &self.p;
+        if self.episodes >= p.sigma_decay_episodes {
+            p.sigma_end
+        } else {
+            p.sigma_start - (p.sigma_start - p.sigma_end) * self.episodes as f64 / p.sigma_decay_episodes as f64
+        }
+    }
+
+    /// s, s' and the zero-padded executed x in f32 scratch rows.
+    fn stage(&mut self, e: &Experience) {
+        let x_dim = self.rl.dims().param;
+        let sc = &mut self.sc;
+        sc.s32 = Array1::from_iter(e.s.iter().map(|&v| v as f32));
+        sc.s_next32 = Array1::from_iter(e.s_next.iter().map(|&v| v as f32));
+        if sc.x32.len() != x_dim {
+            sc.x32 = Array1::zeros(x_dim);
+        }
+        for (i, v) in sc.x32.iter_mut().enumerate() {
+            *v = e.x.get(i).map_or(0.0, |&x| x as f32);
+        }
+    }
+
+    /// One VAE step on a batch from the embedding buffer; returns the total loss.
+    fn repr_step(&mut self) -> Result<f64> {
+        let b = self.p.repr.batch_size;
+        let dims = self.embed.dims();
+        let batch = self.repr_batch.get_or_insert_with(|| LatentBatch::zeros(b, dims));
+        self.embed.sample(&mut self.rng_repr, batch)?;
+        let rb = ReprBatch {
+            s: batch.s.view(),
+            k: &batch.k,
+            x: batch.x.view(),
+            delta: batch.delta.view(),
+        };
+        Ok(self.repr.train_step(rb, &mut self.rng_repr)?.total)
+    }
+
+    /// LSC bounds and D_ref from fresh samples (specs 4).
+    fn refresh_bounds(&mut self) -> Result<()> {
+        let m = self.p.repr.lsc_samples;
+        let mut big = LatentBatch::zeros(m, self.embed.dims());
+        self.embed.sample(&mut self.rng_repr, &mut big)?;
+        let rb = ReprBatch {
+            s: big.s.view(),
+            k: &big.k,
+            x: big.x.view(),
+            delta: big.delta.view(),
+        };
+        let (bounds, d_ref) = self
+            .repr
+            .latent_bounds(rb, self.p.repr.lsc_range_pct, &mut self.rng_repr)?;
+        self.bounds = bounds;
+        self.d_ref = d_ref;
+        Ok(())
+    }
+
+    fn train_once(&mut self) -> Result<TrainStats> {
+        let b = self.p.batch_size;
+        let dims = self.rl.dims();
+        let batch = self.batch.get_or_insert_with(|| LatentBatch::zeros(b, dims));
+        self.rl.sample(&mut self.rng_train, batch)?;
+        let rsc = Rsc {
+            repr: &mut self.repr,
+            bounds: &self.bounds,
+            d_ref: self.d_ref,
+        };
+        self.learner.train(batch, rsc, &mut self.rng_train)
+    }
+}
+
+impl HybridAgent for HyarAgent {
+    /// Actor output + N(0, sigma^2) noise, clipped to [-1, 1], decoded (specs 3).
+    fn act(&mut self, obs: &[f64], explore: bool) -> Result<(usize, &[f64])> {
+        let sigma = if explore { self.sigma() } else { 0.0 };
+        let (d1, d2) = (self.p.repr.embed_dim, self.p.repr.latent_dim);
+        let sc = &mut self.sc;
+        if sc.s.ncols() != obs.len() {
+            sc.s = Array2::zeros((1, obs.len()));
+            sc.e = Array2::zeros((1, d1));
+            sc.z = Array2::zeros((1, d2));
+        }
+        for (d, &v) in sc.s.iter_mut().zip(obs) {
+            *d = v as f32;
+        }
+        let out = self.learner.actor_mut().forward(sc.s.view())?;
+        let rng = &mut self.rng_explore;
+        let mut noisy = |v: f32| -> f32 {
+            let n = if sigma > 0.0 { rng.normal() * sigma } else { 0.0 };
+            (v as f64 + n).clamp(-1.0, 1.0) as f32
+        };
+        for j in 0..d1 {
+            sc.e[[0, j]] = noisy(out[[0, j]]);
+        }
+        for j in 0..d2 {
+            sc.z[[0, j]] = noisy(out[[0, d1 + j]]);
+        }
+        let x = self
+            .repr
+            .decode(sc.s.view(), sc.e.view(), sc.z.view(), &self.bounds, &mut sc.k)?;
+        sc.x.clear();
+        sc.x.extend(x.row(0).iter().map(|&v| v as f64));
+        if explore {
+            sc.pending_e = sc.e.row(0).to_owned();
+            sc.pending_z = sc.z.row(0).to_owned();
+        }
+        let k = sc.k[0];
+        Ok((k, &sc.x[..self.param_sizes[k]]))
+    }
+
+    /// Both buffers: the RL buffer with the actor-space latents, the embedding buffer with
+    /// (s, k, x, s' - s) (specs 2.6).
+    fn observe(&mut self, e: &Experience) -> Result<()> {
+        self.stage(e);
+        let sc = &self.sc;
+        let (ev, zv) = (sc.pending_e.view(), sc.pending_z.view());
+        self.rl.push(LatentTransition {
+            s: sc.s32.view(),
+            k: e.k,
+            x: sc.x32.view(),
+            e: ev,
+            z: zv,
+            r: e.r as f32,
+            s_next: sc.s_next32.view(),
+            terminal: e.terminal,
+        })?;
+        self.push_embed_k(e.k)
+    }
+
+    fn update(&mut self, total_steps: u64) -> Result<Option<TrainStats>> {
+        if total_steps < self.p.learning_starts {
+            return Ok(None);
+        }
+        self.train_once().map(Some)
+    }
+
+    fn episode_start(&mut self, total_steps: u64) -> Result<Option<TrainStats>> {
+        if self.p.update_at_episode_start {
+            self.update(total_steps)
+        } else {
+            Ok(None)
+        }
+    }
+
+    /// Stage 2 representation updates (specs 2.8).
+    fn episode_end(&mut self, episodes: u64) -> Result<Option<f64>> {
+        self.episodes = episodes;
+        let r = &self.p.repr;
+        if r.update_every_episodes > 0
+            && episodes.is_multiple_of(r.update_every_episodes)
+            && episodes >= r.update_start_episode
+        {
+            let loss = self.repr_step()?;
+            self.refresh_bounds()?;
+            return Ok(Some(loss));
+        }
+        Ok(None)
+    }
+
+    fn warmup_episodes(&self) -> u64 {
+        self.p.warmup_episodes
+    }
+
+    fn observe_warmup(&mut self, e: &Experience) -> Result<()> {
+        self.stage(e);
+        self.push_embed_k(e.k)
+    }
+
+    /// Pre-train: at least `pretrain_steps`, then stop once the mean of the last 5 losses no
+    /// longer improves on the mean of the last 10 (specs 2.7); then LSC bounds and D_ref.
+    fn finish_warmup(&mut self, progress: &mut dyn FnMut(&str, u64, u64)) -> Result<()> {
+        if self.embed.is_empty() {
+            return Err(Error::config("hyar", "the warm-up collected no transitions"));
+        }
+        let min_steps = self.p.repr.pretrain_steps;
+        let mut losses: Vec<f64> = Vec::new();
+        for i in 0..min_steps + 10 {
+            losses.push(self.repr_step()?);
+            let l = losses.len();
+            if (i + 1) % 250 == 0 {
+                progress("representation pre-training", i + 1, min_steps);
+            }
+            if l as u64 >= min_steps.max(10) {
+                let m5 = losses[l - 5..].iter().sum::<f64>() / 5.0;
+                let m10 = losses[l - 10..].iter().sum::<f64>() / 10.0;
+                if m5 + 1e-5 >= m10 {
+                    break;
+                }
+            }
+        }
+        self.pretrain_steps = losses.len() as u64;
+        self.refresh_bounds()
+    }
+
+    fn restore(&mut self) {
+        self.repr.restore();
+        self.learner.restore();
+    }
+}
+
+impl HyarAgent {
+    fn push_embed_k(&mut self, k: usize) -> Result<()> {
+        let empty = Array1::<f32>::zeros(0);
+        let sc = &self.sc;
+        self.embed.push(LatentTransition {
+            s: sc.s32.view(),
+            k,
+            x: sc.x32.view(),
+            e: empty.view(),
+            z: empty.view(),
+            r: 0.0,
+            s_next: sc.s_next32.view(),
+            terminal: false,
+        })
+    }
+}

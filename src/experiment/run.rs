@@ -1,0 +1,341 @@
+//! One run = (env, algorithm, config, seed), advanced one training episode at a time so a
+//! driver can log, checkpoint and resume between episodes. The loop is the CODE's (specs 7),
+//! written once for every algorithm:
+//!
+//! ```text
+//! warm-up episodes with the uniform random policy (if the agent wants them), then prepare
+//! per episode: reset; act; [episode-start update]
+//!   per step: env step -> observe -> act on s' -> update; every `eval_every` steps evaluate
+//! after the episode: the agent's episode-end hook (HyAR: VAE step + new LSC bounds)
+//! ```
+
+use super::config::{Algo, EvalEnv, RunConfig};
+use crate::agents::hyar::{HyarAgent, HyarParams, LearnerConfig};
+use crate::agents::{Experience, HybridAgent, TrainStats};
+use crate::envs::{Env, HybridEnv, Metric};
+use crate::error::{Error, Result};
+use crate::rng::Rng;
+use rand::RngCore;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+/// Every algorithm, for checkpoints and static dispatch.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub enum AnyAgent {
+    Hyar(HyarAgent),
+}
+
+impl AnyAgent {
+    pub fn new(cfg: &RunConfig, state_dim: usize, param_sizes: Vec<usize>) -> Result<Self> {
+        let t = &cfg.train;
+        let seed = cfg.seed;
+        Ok(match cfg.algo {
+            Algo::HyarTd3 | Algo::HyarDdpg => {
+                let learner = match cfg.algo {
+                    Algo::HyarTd3 => LearnerConfig::Td3(cfg.td3.clone()),
+                    _ => LearnerConfig::Ddpg(cfg.ddpg.clone()),
+                };
+                let p = HyarParams {
+                    repr: cfg.repr.clone(),
+                    learner,
+                    batch_size: t.batch_size,
+                    learning_starts: t.learning_starts,
+                    update_at_episode_start: t.update_at_episode_start,
+                    sigma_start: t.sigma_start,
+                    sigma_end: t.sigma_end,
+                    sigma_decay_episodes: t.sigma_decay_episodes,
+                    rl_buffer: cfg.rl_buffer(),
+                    embed_buffer: t.embed_buffer,
+                    warmup_episodes: t.warmup_episodes,
+                };
+                AnyAgent::Hyar(HyarAgent::new(p, state_dim, param_sizes, seed)?)
+            }
+        })
+    }
+
+    fn inner(&mut self) -> &mut dyn HybridAgent {
+        match self {
+            AnyAgent::Hyar(a) => a,
+        }
+    }
+}
+
+/// One evaluation (specs 7): greedy policy, `eval_episodes` episodes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EvalRecord {
+    pub total_steps: u64,
+    pub episode: u64,
+    pub mean_return: f64,
+    pub success_rate: f64,
+    pub mean_length: f64,
+    /// Mean return of the last 100 training episodes (the paper's curve quantity).
+    pub train_return_last100: f64,
+    /// The env's metric: mean return (Platform) or success rate.
+    pub score: f64,
+}
+
+/// What one training episode did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EpisodeRecord {
+    pub episode: u64,
+    pub total_steps: u64,
+    pub length: u64,
+    pub ret: f64,
+    pub success: bool,
+    pub updates: u64,
+    pub critic_loss: f64,
+    pub actor_loss: f64,
+    /// Fraction of relabelled discrete / continuous latents over this episode's updates.
+    pub rsc_discrete: f64,
+    pub rsc_continuous: f64,
+    pub repr_loss: Option<f64>,
+    pub evals: Vec<EvalRecord>,
+}
+
+impl EpisodeRecord {
+    fn add(&mut self, st: Option<TrainStats>, batch: usize) {
+        if let Some(st) = st {
+            self.updates += 1;
+            self.critic_loss += st.critic_loss;
+            self.actor_loss += st.actor_loss.unwrap_or(0.0);
+            self.rsc_discrete += st.discrete_relabelled as f64 / batch as f64;
+            self.rsc_continuous += st.continuous_relabelled as f64 / batch as f64;
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Run {
+    pub cfg: RunConfig,
+    env: Env,
+    eval_env: Env,
+    agent: AnyAgent,
+    pub total_steps: u64,
+    pub episodes: u64,
+    pub evals: Vec<EvalRecord>,
+    recent: VecDeque<f64>,
+    /// Warm-up and preparation done.
+    pub prepared: bool,
+}
+
+impl Run {
+    pub fn new(cfg: RunConfig) -> Result<Self> {
+        cfg.check()?;
+        let env = Env::new(cfg.env, &cfg.env_options, Rng::derive(cfg.seed, 1).next_u64())?;
+        let eval_env = Env::new(cfg.env, &cfg.env_options, Rng::derive(cfg.seed, 2).next_u64())?;
+        let agent = AnyAgent::new(&cfg, env.obs_dim(), env.action_space().param_sizes.clone())?;
+        Ok(Run {
+            cfg,
+            env,
+            eval_env,
+            agent,
+            total_steps: 0,
+            episodes: 0,
+            evals: Vec::new(),
+            recent: VecDeque::new(),
+            prepared: false,
+        })
+    }
+
+    /// After loading from a checkpoint.
+    pub fn restore(&mut self) {
+        self.agent.inner().restore();
+    }
+
+    pub fn metric(&self) -> Metric {
+        self.env.metric()
+    }
+
+    pub fn finished(&self) -> bool {
+        self.total_steps >= self.cfg.train.total_steps
+    }
+
+    pub fn agent(&self) -> &AnyAgent {
+        &self.agent
+    }
+
+    /// The agent's warm-up (specs 2.7: uniform k, every parameter U(-1, 1), not counted in the
+    /// RL budget) and preparation. Returns the number of warm-up env steps.
+    pub fn prepare(&mut self, progress: &mut dyn FnMut(&str, u64, u64)) -> Result<u64> {
+        let mut rng = Rng::derive(self.cfg.seed, 7);
+        let sizes = self.env.action_space().param_sizes.clone();
+        let mut x = vec![0.0f64; sizes.iter().copied().max().unwrap_or(0)];
+        let agent = self.agent.inner();
+        let n = agent.warmup_episodes();
+        let mut warm_steps = 0;
+        for ep in 0..n {
+            let mut s = self.env.reset().to_vec();
+            loop {
+                let k = rng.below(sizes.len());
+                for v in x.iter_mut() {
+                    *v = rng.uniform() * 2.0 - 1.0;
+                }
+                let step = self.env.step(k, &x[..sizes[k]])?;
+                warm_steps += 1;
+                let s_next = self.env.obs();
+                agent.observe_warmup(&Experience {
+                    s: &s,
+                    k,
+                    x: &x[..sizes[k]],
+                    r: step.reward,
+                    s_next,
+                    terminal: step.terminated,
+                    done: step.done(),
+                })?;
+                s.clear();
+                s.extend_from_slice(s_next);
+                if step.done() {
+                    break;
+                }
+            }
+            if (ep + 1) % 500 == 0 || ep + 1 == n {
+                progress("warm-up episodes", ep + 1, n);
+            }
+        }
+        agent.finish_warmup(progress)?;
+        self.prepared = true;
+        Ok(warm_steps)
+    }
+
+    /// One training episode.
+    pub fn train_episode(&mut self) -> Result<EpisodeRecord> {
+        if !self.prepared {
+            return Err(Error::config("run", "prepare() must run before training"));
+        }
+        let t = self.cfg.train.clone();
+        let mut rec = EpisodeRecord {
+            episode: self.episodes + 1,
+            ..Default::default()
+        };
+        let mut s = self.env.reset().to_vec();
+        let agent = self.agent.inner();
+        let (mut k, x) = agent.act(&s, true)?;
+        let mut x = x.to_vec();
+        rec.add(agent.episode_start(self.total_steps)?, t.batch_size);
+        loop {
+            self.total_steps += 1;
+            let step = self.env.step(k, &x)?;
+            rec.length += 1;
+            rec.ret += step.reward;
+            rec.success |= step.success;
+            // Platform's time limit counts as terminal for the learner, as in the CODE (spec 2.3).
+            let terminal = step.terminated || (step.truncated && self.env.truncation_is_terminal());
+            let agent = self.agent.inner();
+            agent.observe(&Experience {
+                s: &s,
+                k,
+                x: &x,
+                r: step.reward,
+                s_next: self.env.obs(),
+                terminal,
+                done: step.done(),
+            })?;
+            s.clear();
+            s.extend_from_slice(self.env.obs());
+            if !step.done() {
+                let (k2, x2) = agent.act(&s, true)?;
+                k = k2;
+                x.clear();
+                x.extend_from_slice(x2);
+            }
+            rec.add(agent.update(self.total_steps)?, t.batch_size);
+            if self.total_steps.is_multiple_of(t.eval_every) {
+                let shared = t.eval_env == EvalEnv::Shared;
+                if shared && !step.done() {
+                    self.finish_greedily(&mut rec)?;
+                }
+                let ev = self.evaluate(shared)?;
+                rec.evals.push(ev);
+                if shared {
+                    break;
+                }
+            }
+            if step.done() || self.finished() {
+                break;
+            }
+        }
+        self.episodes += 1;
+        rec.total_steps = self.total_steps;
+        if self.recent.len() == 100 {
+            self.recent.pop_front();
+        }
+        self.recent.push_back(rec.ret);
+        if rec.updates > 0 {
+            let u = rec.updates as f64;
+            rec.critic_loss /= u;
+            rec.actor_loss /= u;
+            rec.rsc_discrete /= u;
+            rec.rsc_continuous /= u;
+        }
+        rec.repr_loss = self.agent.inner().episode_end(self.episodes)?;
+        Ok(rec)
+    }
+
+    /// The CODE's shared-env evaluation first plays the interrupted episode out greedily
+    /// (nothing stored, no updates).
+    fn finish_greedily(&mut self, rec: &mut EpisodeRecord) -> Result<()> {
+        while !self.env.episode_over() {
+            let (k, x) = self.agent.inner().act(self.env.obs(), false)?;
+            let x = x.to_vec();
+            let step = self.env.step(k, &x)?;
+            rec.ret += step.reward;
+            rec.success |= step.success;
+        }
+        Ok(())
+    }
+
+    /// Greedy evaluation (specs 7) on the eval env (or the training env when shared).
+    pub fn evaluate(&mut self, shared: bool) -> Result<EvalRecord> {
+        let n = self.cfg.train.eval_episodes;
+        let (mut ret_sum, mut wins, mut steps) = (0.0, 0usize, 0u64);
+        let env = if shared { &mut self.env } else { &mut self.eval_env };
+        let agent = self.agent.inner();
+        let mut obs = Vec::new();
+        for _ in 0..n {
+            obs.clear();
+            obs.extend_from_slice(env.reset());
+            loop {
+                let (k, x) = agent.act(&obs, false)?;
+                let step = env.step(k, x)?;
+                obs.clear();
+                obs.extend_from_slice(env.obs());
+                ret_sum += step.reward;
+                steps += 1;
+                if step.done() {
+                    wins += usize::from(step.success);
+                    break;
+                }
+            }
+        }
+        let nf = n as f64;
+        let mean_return = ret_sum / nf;
+        let success_rate = wins as f64 / nf;
+        let rec = EvalRecord {
+            total_steps: self.total_steps,
+            episode: self.episodes,
+            mean_return,
+            success_rate,
+            mean_length: steps as f64 / nf,
+            train_return_last100: if self.recent.is_empty() {
+                f64::NAN
+            } else {
+                self.recent.iter().sum::<f64>() / self.recent.len() as f64
+            },
+            score: match self.env.metric() {
+                Metric::MeanReturn => mean_return,
+                Metric::SuccessRate => success_rate,
+            },
+        };
+        self.evals.push(rec.clone());
+        Ok(rec)
+    }
+
+    /// Mean score of the last `final_evals` evaluations.
+    pub fn final_score(&self) -> Option<f64> {
+        let k = self.cfg.train.final_evals.min(self.evals.len());
+        if k == 0 {
+            return None;
+        }
+        Some(self.evals[self.evals.len() - k..].iter().map(|e| e.score).sum::<f64>() / k as f64)
+    }
+}
