@@ -3,7 +3,7 @@
 //! determinism.
 
 use hyar::Error;
-use hyar::agents::{LatentBatch, Td3, Td3Config};
+use hyar::agents::{LatentBatch, Rsc, Td3, Td3Config};
 use hyar::fixtures::{Shape, UpdateFixture};
 use hyar::nn::{Activation, Linear, Mlp, Module};
 use hyar::repr::{ActionRepr, LatentBounds, Relabeler, ReprBatch, ReprConfig, RscBatch, RscConfig};
@@ -135,7 +135,15 @@ fn bad_actions_in_a_batch_are_errors_and_nan_loss_is_reported() {
     let before = fx.agent.critic.q1.net.layers[1].w.value.clone();
     let e = fx
         .agent
-        .train(&fx.batch, &mut fx.repr, &fx.bounds, fx.d_ref, &mut fx.rng)
+        .train(
+            &fx.batch,
+            Some(Rsc {
+                repr: &mut fx.repr,
+                bounds: &fx.bounds,
+                d_ref: fx.d_ref,
+            }),
+            &mut fx.rng,
+        )
         .unwrap_err();
     assert!(
         matches!(
@@ -334,7 +342,15 @@ fn td3_update_moves_the_critic_towards_its_targets() {
     for _ in 0..200 {
         let st = fx
             .agent
-            .train(&batch, &mut fx.repr, &fx.bounds, fx.d_ref, &mut fx.rng)
+            .train(
+                &batch,
+                Some(Rsc {
+                    repr: &mut fx.repr,
+                    bounds: &fx.bounds,
+                    d_ref: fx.d_ref,
+                }),
+                &mut fx.rng,
+            )
             .unwrap();
         losses.push(st.critic_loss);
     }

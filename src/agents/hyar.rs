@@ -345,8 +345,12 @@ impl HybridAgent for HyarAgent {
         sc.x.clear();
         sc.x.extend(x.row(0).iter().map(|&v| v as f64));
         if explore {
-            sc.pending_e = sc.e.row(0).to_owned();
-            sc.pending_z = sc.z.row(0).to_owned();
+            if sc.pending_e.len() != d1 || sc.pending_z.len() != d2 {
+                sc.pending_e = Array1::zeros(d1);
+                sc.pending_z = Array1::zeros(d2);
+            }
+            sc.pending_e.assign(&sc.e.row(0));
+            sc.pending_z.assign(&sc.z.row(0));
         }
         let k = sc.k[0];
         Ok((k, &sc.x[..self.param_sizes[k]]))
