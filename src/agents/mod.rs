@@ -5,6 +5,7 @@ pub mod agent;
 pub mod ddpg;
 pub mod hyar;
 pub mod networks;
+pub mod pa;
 pub mod replay;
 pub mod td3;
 

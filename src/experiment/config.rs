@@ -3,6 +3,7 @@
 //! paper-vs-code list (specs 11) and every Table 8 ablation is a field here.
 
 pub use crate::agents::hyar::ReprSettings;
+use crate::agents::pa::{PaConfig, paddpg_default, patd3_default};
 use crate::agents::{DdpgConfig, Td3Config};
 use crate::envs::{EnvId, EnvOptions};
 use crate::error::{Error, Result};
@@ -17,10 +18,18 @@ use std::str::FromStr;
 pub enum Algo {
     HyarTd3,
     HyarDdpg,
+    Paddpg,
+    Patd3,
 }
 
 impl Algo {
-    pub const ALL: [Algo; 2] = [Algo::HyarTd3, Algo::HyarDdpg];
+    pub const ALL: [Algo; 4] = [Algo::HyarTd3, Algo::HyarDdpg, Algo::Paddpg, Algo::Patd3];
+    pub const HYAR: [Algo; 2] = [Algo::HyarTd3, Algo::HyarDdpg];
+
+    /// Whether the algorithm learns a hybrid action representation (and wants a warm-up).
+    pub fn is_hyar(self) -> bool {
+        matches!(self, Algo::HyarTd3 | Algo::HyarDdpg)
+    }
 }
 
 impl fmt::Display for Algo {
@@ -28,6 +37,8 @@ impl fmt::Display for Algo {
         f.write_str(match self {
             Algo::HyarTd3 => "hyar-td3",
             Algo::HyarDdpg => "hyar-ddpg",
+            Algo::Paddpg => "paddpg",
+            Algo::Patd3 => "patd3",
         })
     }
 }
@@ -38,9 +49,11 @@ impl FromStr for Algo {
         match s.to_ascii_lowercase().replace('_', "-").as_str() {
             "hyar-td3" => Ok(Algo::HyarTd3),
             "hyar-ddpg" => Ok(Algo::HyarDdpg),
+            "paddpg" => Ok(Algo::Paddpg),
+            "patd3" => Ok(Algo::Patd3),
             other => Err(Error::config(
                 "algo",
-                format!("unknown algorithm {other:?}; expected hyar-td3 or hyar-ddpg"),
+                format!("unknown algorithm {other:?}; expected hyar-td3, hyar-ddpg, paddpg or patd3"),
             )),
         }
     }
@@ -130,6 +143,13 @@ pub struct RunConfig {
     pub td3: Td3Config,
     #[serde(default)]
     pub ddpg: DdpgConfig,
+    /// The off-policy baselines' loop settings (exploration noise, batch, buffer).
+    #[serde(default)]
+    pub baseline: PaConfig,
+    #[serde(default = "paddpg_default")]
+    pub paddpg: DdpgConfig,
+    #[serde(default = "patd3_default")]
+    pub patd3: Td3Config,
 }
 
 impl RunConfig {
@@ -174,6 +194,7 @@ impl RunConfig {
         match self.algo {
             Algo::HyarTd3 => self.train.rl_buffer,
             Algo::HyarDdpg => self.train.rl_buffer_ddpg,
+            Algo::Paddpg | Algo::Patd3 => self.baseline.rl_buffer,
         }
     }
 
@@ -207,7 +228,7 @@ impl RunConfig {
                 return Err(Error::config(f, "must be at least 1"));
             }
         }
-        if t.warmup_episodes == 0 {
+        if self.algo.is_hyar() && t.warmup_episodes == 0 {
             return Err(Error::config(
                 "train.warmup_episodes",
                 "HyAR needs warm-up data to pre-train its representation",
@@ -226,7 +247,10 @@ impl RunConfig {
             ));
         }
         self.td3.check()?;
-        self.ddpg.check()
+        self.ddpg.check()?;
+        self.baseline.check()?;
+        self.paddpg.check()?;
+        self.patd3.check()
     }
 }
 

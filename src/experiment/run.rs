@@ -11,6 +11,7 @@
 
 use super::config::{Algo, EvalEnv, RunConfig};
 use crate::agents::hyar::{HyarAgent, HyarParams, LearnerConfig};
+use crate::agents::pa::PaAgent;
 use crate::agents::{Experience, HybridAgent, TrainStats};
 use crate::envs::{Env, HybridEnv, Metric};
 use crate::error::{Error, Result};
@@ -21,8 +22,10 @@ use std::collections::VecDeque;
 
 /// Every algorithm, for checkpoints and static dispatch.
 #[derive(Clone, Debug, Serialize, Deserialize)]
+#[allow(clippy::large_enum_variant)]
 pub enum AnyAgent {
     Hyar(HyarAgent),
+    Pa(PaAgent),
 }
 
 impl AnyAgent {
@@ -50,12 +53,27 @@ impl AnyAgent {
                 };
                 AnyAgent::Hyar(HyarAgent::new(p, state_dim, param_sizes, seed)?)
             }
+            Algo::Paddpg => AnyAgent::Pa(PaAgent::paddpg(
+                cfg.baseline.clone(),
+                cfg.paddpg.clone(),
+                state_dim,
+                param_sizes,
+                seed,
+            )?),
+            Algo::Patd3 => AnyAgent::Pa(PaAgent::patd3(
+                cfg.baseline.clone(),
+                cfg.patd3.clone(),
+                state_dim,
+                param_sizes,
+                seed,
+            )?),
         })
     }
 
     fn inner(&mut self) -> &mut dyn HybridAgent {
         match self {
             AnyAgent::Hyar(a) => a,
+            AnyAgent::Pa(a) => a,
         }
     }
 }
