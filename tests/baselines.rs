@@ -34,3 +34,40 @@ fn paddpg_learns_platform() {
     let s = platform_score(Algo::Paddpg, 5000, 0);
     assert!(s > 0.25, "PADDPG Platform score {s} (random 0.155)");
 }
+
+#[test]
+fn pdqn_family_learns_platform() {
+    for algo in [Algo::Pdqn, Algo::PdqnTd3, Algo::Mpdqn] {
+        let s = platform_score(algo, 5000, 0);
+        assert!(s > 0.3, "{algo} Platform score {s} (random 0.155)");
+    }
+}
+
+#[test]
+fn release_bug_flags_change_behaviour() {
+    // The release's `rnd < 1.0` test makes PDQN a random policy during training, so its
+    // greedy evaluations follow an untrained parameter net's initial behaviour.
+    let run = |algo: Algo, flag: &str| {
+        let set = vec![
+            "train.total_steps=1500".to_string(),
+            "train.final_evals=1".to_string(),
+            "train.checkpoint_secs=0".to_string(),
+            format!("pdqn.{flag}=true"),
+        ];
+        let cfg = RunConfig::load(Path::new(CONFIGS), EnvId::Platform, algo, 0, &set).unwrap();
+        let dir = std::env::temp_dir().join(format!("hyar-bug-{}-{algo}-{flag}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        RunDir::new(&dir).train(cfg, &mut Quiet).unwrap();
+        let p = std::fs::read_to_string(dir.join("progress.csv")).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        p.lines()
+            .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+            .collect::<Vec<_>>()
+    };
+    let fixed = run(Algo::Pdqn, "release_bug_shared_q2_head"); // no effect without a Q2
+    let bug = run(Algo::Pdqn, "release_bug_always_random");
+    assert_ne!(fixed, bug);
+    let twin = run(Algo::PdqnTd3, "release_bug_always_random");
+    let shared = run(Algo::PdqnTd3, "release_bug_shared_q2_head");
+    assert_ne!(twin, shared);
+}

@@ -6,6 +6,7 @@ pub mod ddpg;
 pub mod hyar;
 pub mod networks;
 pub mod pa;
+pub mod pdqn;
 pub mod replay;
 pub mod td3;
 

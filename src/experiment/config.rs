@@ -4,6 +4,7 @@
 
 pub use crate::agents::hyar::ReprSettings;
 use crate::agents::pa::{PaConfig, paddpg_default, patd3_default};
+use crate::agents::pdqn::PdqnConfig;
 use crate::agents::{DdpgConfig, Td3Config};
 use crate::envs::{EnvId, EnvOptions};
 use crate::error::{Error, Result};
@@ -20,10 +21,21 @@ pub enum Algo {
     HyarDdpg,
     Paddpg,
     Patd3,
+    Pdqn,
+    PdqnTd3,
+    Mpdqn,
 }
 
 impl Algo {
-    pub const ALL: [Algo; 4] = [Algo::HyarTd3, Algo::HyarDdpg, Algo::Paddpg, Algo::Patd3];
+    pub const ALL: [Algo; 7] = [
+        Algo::HyarTd3,
+        Algo::HyarDdpg,
+        Algo::Paddpg,
+        Algo::Patd3,
+        Algo::Pdqn,
+        Algo::PdqnTd3,
+        Algo::Mpdqn,
+    ];
     pub const HYAR: [Algo; 2] = [Algo::HyarTd3, Algo::HyarDdpg];
 
     /// Whether the algorithm learns a hybrid action representation (and wants a warm-up).
@@ -39,6 +51,9 @@ impl fmt::Display for Algo {
             Algo::HyarDdpg => "hyar-ddpg",
             Algo::Paddpg => "paddpg",
             Algo::Patd3 => "patd3",
+            Algo::Pdqn => "pdqn",
+            Algo::PdqnTd3 => "pdqn-td3",
+            Algo::Mpdqn => "mpdqn",
         })
     }
 }
@@ -51,9 +66,14 @@ impl FromStr for Algo {
             "hyar-ddpg" => Ok(Algo::HyarDdpg),
             "paddpg" => Ok(Algo::Paddpg),
             "patd3" => Ok(Algo::Patd3),
+            "pdqn" => Ok(Algo::Pdqn),
+            "pdqn-td3" => Ok(Algo::PdqnTd3),
+            "mpdqn" | "mp-dqn" => Ok(Algo::Mpdqn),
             other => Err(Error::config(
                 "algo",
-                format!("unknown algorithm {other:?}; expected hyar-td3, hyar-ddpg, paddpg or patd3"),
+                format!(
+                    "unknown algorithm {other:?}; expected one of hyar-td3, hyar-ddpg, paddpg, patd3, pdqn, pdqn-td3, mpdqn"
+                ),
             )),
         }
     }
@@ -150,6 +170,9 @@ pub struct RunConfig {
     pub paddpg: DdpgConfig,
     #[serde(default = "patd3_default")]
     pub patd3: Td3Config,
+    /// PDQN, PDQN-TD3 and MP-DQN.
+    #[serde(default)]
+    pub pdqn: PdqnConfig,
 }
 
 impl RunConfig {
@@ -195,6 +218,7 @@ impl RunConfig {
             Algo::HyarTd3 => self.train.rl_buffer,
             Algo::HyarDdpg => self.train.rl_buffer_ddpg,
             Algo::Paddpg | Algo::Patd3 => self.baseline.rl_buffer,
+            Algo::Pdqn | Algo::PdqnTd3 | Algo::Mpdqn => self.pdqn.rl_buffer,
         }
     }
 

@@ -12,6 +12,7 @@
 use super::config::{Algo, EvalEnv, RunConfig};
 use crate::agents::hyar::{HyarAgent, HyarParams, LearnerConfig};
 use crate::agents::pa::PaAgent;
+use crate::agents::pdqn::{Pdqn, PdqnVariant};
 use crate::agents::{Experience, HybridAgent, TrainStats};
 use crate::envs::{Env, HybridEnv, Metric};
 use crate::error::{Error, Result};
@@ -26,6 +27,7 @@ use std::collections::VecDeque;
 pub enum AnyAgent {
     Hyar(HyarAgent),
     Pa(PaAgent),
+    Pdqn(Pdqn),
 }
 
 impl AnyAgent {
@@ -67,6 +69,14 @@ impl AnyAgent {
                 param_sizes,
                 seed,
             )?),
+            Algo::Pdqn | Algo::PdqnTd3 | Algo::Mpdqn => {
+                let variant = match cfg.algo {
+                    Algo::Pdqn => PdqnVariant::Pdqn,
+                    Algo::PdqnTd3 => PdqnVariant::PdqnTd3,
+                    _ => PdqnVariant::MpDqn,
+                };
+                AnyAgent::Pdqn(Pdqn::new(cfg.pdqn.clone(), variant, state_dim, param_sizes, seed)?)
+            }
         })
     }
 
@@ -74,6 +84,7 @@ impl AnyAgent {
         match self {
             AnyAgent::Hyar(a) => a,
             AnyAgent::Pa(a) => a,
+            AnyAgent::Pdqn(a) => a,
         }
     }
 }

@@ -1,0 +1,605 @@
+//! P-DQN (Xiong et al. 2018), its TD3-style twin variant PDQN-TD3, and MP-DQN (Bester et al.
+//! 2019), as specs/algorithms.md 8.3-8.5 describe the code behind the paper's numbers.
+//!
+//! A parameter network x(s) (s -> 256 -> 256 -> P, linear, plus a frozen passthrough that adds
+//! hand-made initial parameters) proposes every action's parameters; a Q network on [s, x]
+//! scores the K discrete actions. MP-DQN evaluates the Q network K times, pass k seeing only
+//! x_k (the other slices zeroed), and keeps output k of pass k.
+//!
+//! - act: epsilon-greedy over k (epsilon 1 -> 0.01 over 1000 episodes), x(s) plus a tiny OU
+//!   noise on the chosen action's parameters;
+//! - Q step: y = r + gamma * not_done * max_k Q'(s', x'(s')) (PDQN-TD3: the min over two Q
+//!   trunks), loss MSE(Q(s, x_stored)[k], y), global norm clip;
+//! - x step: ascend mean_n sum_k Q(s_n, x(s_n))_k through dQ/dx with inverting gradients on the
+//!   unsquashed outputs, norm clip; soft updates of both targets every step.
+
+use crate::agents::TrainStats;
+use crate::agents::agent::{Experience, HybridAgent};
+use crate::agents::{LatentBatch, LatentDims, LatentReplay, LatentTransition};
+use crate::error::{Error, Result};
+use crate::float::Float;
+use crate::nn::{Activation, Adam, Mlp, Module, Param, clip_grad_norm, invert_gradients, soft_update};
+use crate::rng::Rng;
+use ndarray::{Array1, Array2, ArrayView2, s};
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PdqnVariant {
+    Pdqn,
+    PdqnTd3,
+    MpDqn,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PdqnConfig {
+    pub hidden: usize,
+    /// Q network and parameter network learning rates.
+    pub q_lr: f64,
+    pub x_lr: f64,
+    pub tau_q: f64,
+    pub tau_x: f64,
+    pub gamma: f64,
+    pub batch_size: usize,
+    pub rl_buffer: usize,
+    /// Updates start at max(batch_size, this) env steps.
+    pub learning_starts: u64,
+    /// Global gradient-norm clip of both networks.
+    pub clip_norm: f64,
+    pub epsilon_start: f64,
+    pub epsilon_end: f64,
+    pub epsilon_episodes: u64,
+    /// OU noise on the chosen parameters (theta 0.15, sigma 1e-4, never reset).
+    pub ou_theta: f64,
+    pub ou_sigma: f64,
+    /// The passthrough's constant initial parameters in [-1, 1] (length P; empty: zeros).
+    pub initial_params: Vec<f64>,
+    /// The release's `rnd < 1.0` epsilon test (Platform / Goal / Hard Goal scripts): every
+    /// action is random.
+    pub release_bug_always_random: bool,
+    /// PDQN-TD3: Q2's output layer is Q1's (the release computes layers_1[-1](trunk_2)).
+    pub release_bug_shared_q2_head: bool,
+}
+
+impl Default for PdqnConfig {
+    /// The CODE's Catch Point / Hard Move values (specs 8.3).
+    fn default() -> Self {
+        PdqnConfig {
+            hidden: 256,
+            q_lr: 1e-3,
+            x_lr: 1e-4,
+            tau_q: 0.01,
+            tau_x: 0.001,
+            gamma: 0.95,
+            batch_size: 128,
+            rl_buffer: 100_000,
+            learning_starts: 128,
+            clip_norm: 1.0,
+            epsilon_start: 1.0,
+            epsilon_end: 0.01,
+            epsilon_episodes: 1000,
+            ou_theta: 0.15,
+            ou_sigma: 1e-4,
+            initial_params: Vec::new(),
+            release_bug_always_random: false,
+            release_bug_shared_q2_head: false,
+        }
+    }
+}
+
+impl PdqnConfig {
+    pub fn check(&self, total_params: usize) -> Result<()> {
+        for (f, v) in [
+            ("pdqn.q_lr", self.q_lr),
+            ("pdqn.x_lr", self.x_lr),
+            ("pdqn.clip_norm", self.clip_norm),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::config(f, format!("must be positive, got {v}")));
+            }
+        }
+        for (f, v) in [
+            ("pdqn.tau_q", self.tau_q),
+            ("pdqn.tau_x", self.tau_x),
+            ("pdqn.gamma", self.gamma),
+            ("pdqn.epsilon_start", self.epsilon_start),
+            ("pdqn.epsilon_end", self.epsilon_end),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(Error::config(f, format!("must lie in [0, 1], got {v}")));
+            }
+        }
+        if self.hidden == 0 || self.batch_size == 0 || self.rl_buffer == 0 {
+            return Err(Error::config(
+                "pdqn",
+                "hidden, batch_size and rl_buffer must be at least 1",
+            ));
+        }
+        if !self.initial_params.is_empty() && self.initial_params.len() != total_params {
+            return Err(Error::config(
+                "pdqn.initial_params",
+                format!(
+                    "needs {total_params} values (one per parameter), got {}",
+                    self.initial_params.len()
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The Q network(s) on [s, x]: K outputs each.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct QNets<T: Float> {
+    pub q1: Mlp<T>,
+    pub q2: Option<Mlp<T>>,
+}
+
+impl<T: Float> Module<T> for QNets<T> {
+    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
+        self.q1.visit(f);
+        if let Some(q) = &self.q2 {
+            q.visit(f);
+        }
+    }
+    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
+        self.q1.visit_mut(f);
+        if let Some(q) = &mut self.q2 {
+            q.visit_mut(f);
+        }
+    }
+    fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
+        self.q1.visit_pair(&o.q1, f);
+        if let (Some(a), Some(b)) = (&mut self.q2, &o.q2) {
+            a.visit_pair(b, f);
+        }
+    }
+}
+
+/// The parameter network with its frozen passthrough (a constant: its weights are zero).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct ParamNet<T: Float> {
+    pub net: Mlp<T>,
+    pub passthrough: Vec<T>,
+}
+
+impl<T: Float> Module<T> for ParamNet<T> {
+    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
+        self.net.visit(f);
+    }
+    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
+        self.net.visit_mut(f);
+    }
+    fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
+        self.net.visit_pair(&o.net, f);
+    }
+}
+
+impl<T: Float> ParamNet<T> {
+    /// x(s) = net(s) + passthrough (B x P).
+    pub fn forward(&mut self, s: ArrayView2<T>) -> Result<Array2<T>> {
+        let mut x = self.net.forward(s)?.to_owned();
+        for mut row in x.rows_mut() {
+            for (v, &b) in row.iter_mut().zip(&self.passthrough) {
+                *v += b;
+            }
+        }
+        Ok(x)
+    }
+}
+
+/// The action layout and how the Q network sees x.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Layout {
+    pub state_dim: usize,
+    pub sizes: Vec<usize>,
+    pub offsets: Vec<usize>,
+    pub multipass: bool,
+}
+
+impl Layout {
+    pub fn new(state_dim: usize, sizes: Vec<usize>, multipass: bool) -> Self {
+        let mut offsets = Vec::with_capacity(sizes.len());
+        let mut acc = 0;
+        for &n in &sizes {
+            offsets.push(acc);
+            acc += n;
+        }
+        Layout {
+            state_dim,
+            sizes,
+            offsets,
+            multipass,
+        }
+    }
+    pub fn k(&self) -> usize {
+        self.sizes.len()
+    }
+    pub fn p(&self) -> usize {
+        self.sizes.iter().sum::<usize>().max(1)
+    }
+
+    /// The Q network's input rows: [s, x] (B rows), or for MP-DQN K rows per sample, row
+    /// (n, k) = [s_n, x_n with every slice but k zeroed].
+    pub fn q_input<T: Float>(&self, s: ArrayView2<T>, x: ArrayView2<T>) -> Array2<T> {
+        let (b, sd, p, k) = (s.nrows(), self.state_dim, self.p(), self.k());
+        if !self.multipass {
+            let mut inp = Array2::zeros((b, sd + p));
+            inp.slice_mut(s![.., ..sd]).assign(&s);
+            inp.slice_mut(s![.., sd..]).assign(&x);
+            return inp;
+        }
+        let mut inp = Array2::zeros((b * k, sd + p));
+        for n in 0..b {
+            for j in 0..k {
+                let r = n * k + j;
+                inp.slice_mut(s![r, ..sd]).assign(&s.row(n));
+                let (o, w) = (self.offsets[j], self.sizes[j]);
+                inp.slice_mut(s![r, sd + o..sd + o + w])
+                    .assign(&x.slice(s![n, o..o + w]));
+            }
+        }
+        inp
+    }
+
+    /// Q values (B x K) from the network output on `q_input` rows.
+    pub fn q_values<T: Float>(&self, out: ArrayView2<T>, b: usize) -> Array2<T> {
+        if !self.multipass {
+            return out.to_owned();
+        }
+        let k = self.k();
+        Array2::from_shape_fn((b, k), |(n, j)| out[[n * k + j, j]])
+    }
+
+    /// dL/d(network output) from dL/dQ (B x K).
+    pub fn q_out_grad<T: Float>(&self, dq: ArrayView2<T>) -> Array2<T> {
+        if !self.multipass {
+            return dq.to_owned();
+        }
+        let (b, k) = dq.dim();
+        let mut g = Array2::zeros((b * k, k));
+        for n in 0..b {
+            for j in 0..k {
+                g[[n * k + j, j]] = dq[[n, j]];
+            }
+        }
+        g
+    }
+
+    /// dL/dx (B x P) from dL/d(input rows): pass k contributes only to slice k.
+    pub fn x_grad<T: Float>(&self, d_in: ArrayView2<T>, b: usize) -> Array2<T> {
+        let sd = self.state_dim;
+        if !self.multipass {
+            return d_in.slice(s![.., sd..]).to_owned();
+        }
+        let k = self.k();
+        let mut g = Array2::zeros((b, self.p()));
+        for n in 0..b {
+            for j in 0..k {
+                let (o, w) = (self.offsets[j], self.sizes[j]);
+                g.slice_mut(s![n, o..o + w])
+                    .assign(&d_in.slice(s![n * k + j, sd + o..sd + o + w]));
+            }
+        }
+        g
+    }
+}
+
+/// Q(s, x) of one trunk (B x K).
+pub fn q_forward<T: Float>(net: &mut Mlp<T>, layout: &Layout, s: ArrayView2<T>, x: ArrayView2<T>) -> Result<Array2<T>> {
+    let inp = layout.q_input(s, x);
+    let out = net.forward(inp.view())?;
+    Ok(layout.q_values(out, s.nrows()))
+}
+
+/// The parameter network's objective mean_n sum_k Q(s_n, x(s_n))_k: returns (value, dL/dx),
+/// leaving the Q network's parameter gradients untouched (specs 8.3).
+pub fn param_objective<T: Float>(
+    q: &mut Mlp<T>,
+    layout: &Layout,
+    s: ArrayView2<T>,
+    x: ArrayView2<T>,
+) -> Result<(f64, Array2<T>)> {
+    let b = s.nrows();
+    let qv = q_forward(q, layout, s, x)?;
+    let value = qv.iter().map(|v| v.to_f64()).sum::<f64>() / b as f64;
+    let dq = Array2::from_elem(qv.raw_dim(), T::from_f64(1.0 / b as f64));
+    let g_out = layout.q_out_grad(dq.view());
+    let d_in = q.backward_input(g_out.view())?;
+    Ok((value, layout.x_grad(d_in, b)))
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Pdqn {
+    cfg: PdqnConfig,
+    variant: PdqnVariant,
+    layout: Layout,
+    q: QNets<f32>,
+    q_target: QNets<f32>,
+    x: ParamNet<f32>,
+    x_target: ParamNet<f32>,
+    q_opt: Adam<f32>,
+    x_opt: Adam<f32>,
+    replay: LatentReplay<f32>,
+    rng_explore: Rng,
+    rng_train: Rng,
+    ou: Vec<f64>,
+    episodes: u64,
+    #[serde(skip)]
+    act_x: Vec<f64>,
+    #[serde(skip)]
+    pending: Vec<f64>,
+    #[serde(skip)]
+    batch: Option<LatentBatch<f32>>,
+}
+
+impl Pdqn {
+    pub fn new(cfg: PdqnConfig, variant: PdqnVariant, state_dim: usize, sizes: Vec<usize>, seed: u64) -> Result<Self> {
+        let layout = Layout::new(state_dim, sizes, variant == PdqnVariant::MpDqn);
+        cfg.check(layout.p())?;
+        let (k, p, h) = (layout.k(), layout.p(), cfg.hidden);
+        let mut init = Rng::derive(seed, 3);
+        let q1 = Mlp::new("q1", &[state_dim + p, h, h, k], Activation::Identity, &mut init)?;
+        let q2 = match variant {
+            PdqnVariant::PdqnTd3 => Some(Mlp::new(
+                "q2",
+                &[state_dim + p, h, h, k],
+                Activation::Identity,
+                &mut init,
+            )?),
+            _ => None,
+        };
+        let q = QNets { q1, q2 };
+        let passthrough = if cfg.initial_params.is_empty() {
+            vec![0.0; p]
+        } else {
+            cfg.initial_params.iter().map(|&v| v as f32).collect()
+        };
+        let x = ParamNet {
+            net: Mlp::new("x", &[state_dim, h, h, p], Activation::Identity, &mut init)?,
+            passthrough,
+        };
+        let dims = LatentDims {
+            state: state_dim,
+            param: p,
+            embed: 0,
+            latent: 0,
+        };
+        let mut agent = Pdqn {
+            q_target: q.clone(),
+            x_target: x.clone(),
+            q,
+            x,
+            q_opt: Adam::new(cfg.q_lr)?,
+            x_opt: Adam::new(cfg.x_lr)?,
+            replay: LatentReplay::new(cfg.rl_buffer, dims)?,
+            rng_explore: Rng::derive(seed, 4),
+            rng_train: Rng::derive(seed, 5),
+            ou: vec![0.0; p],
+            episodes: 0,
+            act_x: Vec::new(),
+            pending: Vec::new(),
+            batch: None,
+            layout,
+            variant,
+            cfg,
+        };
+        agent.sync_shared_head();
+        Ok(agent)
+    }
+
+    fn epsilon(&self) -> f64 {
+        let c = &self.cfg;
+        if self.episodes >= c.epsilon_episodes {
+            c.epsilon_end
+        } else {
+            c.epsilon_start - (c.epsilon_start - c.epsilon_end) * self.episodes as f64 / c.epsilon_episodes as f64
+        }
+    }
+
+    fn sync_shared_head(&mut self) {
+        sync_shared_head(self.cfg.release_bug_shared_q2_head, &mut self.q, &mut self.q_target);
+    }
+
+    fn train_once(&mut self) -> Result<TrainStats> {
+        let bug = self.cfg.release_bug_shared_q2_head;
+        let b = self.cfg.batch_size;
+        let dims = self.replay.dims();
+        let batch = self.batch.get_or_insert_with(|| LatentBatch::zeros(b, dims));
+        self.replay.sample(&mut self.rng_train, batch)?;
+        let lay = &self.layout;
+        sync_shared_head(bug, &mut self.q, &mut self.q_target);
+
+        // Compute the target: max_k Q'(s', x'(s')) (twin: the min of the two maxima).
+        let xn = self.x_target.forward(batch.s_next.view())?;
+        let max_k = |q: Array2<f32>| -> Vec<f32> {
+            q.rows()
+                .into_iter()
+                .map(|r| r.iter().copied().fold(f32::NEG_INFINITY, f32::max))
+                .collect()
+        };
+        let mut next = max_k(q_forward(&mut self.q_target.q1, lay, batch.s_next.view(), xn.view())?);
+        if let Some(q2) = &mut self.q_target.q2 {
+            let n2 = max_k(q_forward(q2, lay, batch.s_next.view(), xn.view())?);
+            next.iter_mut().zip(n2).for_each(|(a, b)| *a = a.min(b));
+        }
+        let gamma = self.cfg.gamma as f32;
+        let y: Vec<f32> = (0..b)
+            .map(|n| batch.r[[n, 0]] + batch.not_done[[n, 0]] * gamma * next[n])
+            .collect();
+
+        // Q step: MSE(Q(s, x_stored)[k], y) for each trunk.
+        self.q.zero_grad();
+        let mut q_loss = 0.0;
+        let trunks: Vec<&mut Mlp<f32>> = match &mut self.q.q2 {
+            Some(q2) => vec![&mut self.q.q1, q2],
+            None => vec![&mut self.q.q1],
+        };
+        for net in trunks {
+            let qv = q_forward(net, lay, batch.s.view(), batch.x.view())?;
+            let mut dq = Array2::<f32>::zeros(qv.raw_dim());
+            for n in 0..b {
+                let d = qv[[n, batch.k[n]]] - y[n];
+                q_loss += (d as f64) * (d as f64) / b as f64;
+                dq[[n, batch.k[n]]] = 2.0 * d / b as f32;
+            }
+            let g_out = lay.q_out_grad(dq.view());
+            net.backward_params(g_out.view())?;
+        }
+        if !q_loss.is_finite() {
+            return Err(Error::NonFinite {
+                what: "Q loss",
+                value: q_loss,
+                step: self.q_opt.steps(),
+            });
+        }
+        if self.cfg.release_bug_shared_q2_head
+            && let Some(q2) = &mut self.q.q2
+        {
+            // The shared head learns from both losses; Q2's copy carries no state of its own.
+            let last = q2.layers.len() - 1;
+            let (gw, gb) = (q2.layers[last].w.grad.clone(), q2.layers[last].b.grad.clone());
+            self.q.q1.layers[last].w.grad += &gw;
+            self.q.q1.layers[last].b.grad += &gb;
+            q2.layers[last].w.grad.fill(0.0);
+            q2.layers[last].b.grad.fill(0.0);
+        }
+        clip_grad_norm(&mut self.q, self.cfg.clip_norm);
+        self.q_opt.step(&mut self.q);
+        sync_shared_head(bug, &mut self.q, &mut self.q_target);
+
+        // Parameter step: ascend mean_n sum_k Q1(s_n, x(s_n))_k with inverting gradients.
+        let x = self.x.forward(batch.s.view())?;
+        let (value, mut g) = param_objective(&mut self.q.q1, lay, batch.s.view(), x.view())?;
+        if !value.is_finite() {
+            return Err(Error::NonFinite {
+                what: "parameter objective",
+                value,
+                step: self.x_opt.steps(),
+            });
+        }
+        invert_gradients(g.view_mut(), x.view(), -1.0, 1.0);
+        g.mapv_inplace(|v| -v);
+        self.x.zero_grad();
+        self.x.net.backward_params(g.view())?;
+        clip_grad_norm(&mut self.x, self.cfg.clip_norm);
+        self.x_opt.step(&mut self.x);
+
+        soft_update(&mut self.q_target, &self.q, self.cfg.tau_q);
+        soft_update(&mut self.x_target, &self.x, self.cfg.tau_x);
+        sync_shared_head(bug, &mut self.q, &mut self.q_target);
+        Ok(TrainStats {
+            critic_loss: q_loss,
+            actor_loss: Some(-value),
+            discrete_relabelled: 0,
+            continuous_relabelled: 0,
+        })
+    }
+}
+
+impl HybridAgent for Pdqn {
+    fn act(&mut self, obs: &[f64], explore: bool) -> Result<(usize, &[f64])> {
+        let s = Array2::from_shape_fn((1, obs.len()), |(_, j)| obs[j] as f32);
+        let x = self.x.forward(s.view())?;
+        let lay = &self.layout;
+        let random = explore && (self.cfg.release_bug_always_random || self.rng_explore.uniform() < self.epsilon());
+        let k = if random {
+            self.rng_explore.below(lay.k())
+        } else {
+            let q = q_forward(&mut self.q.q1, lay, s.view(), x.view())?;
+            let mut best = 0;
+            for j in 1..lay.k() {
+                if q[[0, j]] > q[[0, best]] {
+                    best = j;
+                }
+            }
+            best
+        };
+        self.pending.clear();
+        self.pending.extend(x.row(0).iter().map(|&v| v as f64));
+        if explore {
+            // OU noise on the chosen action's parameters (state kept across episodes).
+            let (o, w) = (lay.offsets[k], lay.sizes[k]);
+            for i in o..o + w {
+                let dx = self.cfg.ou_theta * (0.0 - self.ou[i]) + self.cfg.ou_sigma * self.rng_explore.normal();
+                self.ou[i] += dx;
+                self.pending[i] += self.ou[i];
+            }
+        }
+        // The envs take parameters in [-1, 1] (they clip raw values to the same range).
+        let (o, w) = (lay.offsets[k], lay.sizes[k]);
+        self.act_x.clear();
+        self.act_x
+            .extend(self.pending[o..o + w].iter().map(|v| v.clamp(-1.0, 1.0)));
+        Ok((k, &self.act_x))
+    }
+
+    /// Stores the whole parameter vector x(s) (+ noise), as the CODE does.
+    fn observe(&mut self, e: &Experience) -> Result<()> {
+        let s = Array1::from_iter(e.s.iter().map(|&v| v as f32));
+        let s2 = Array1::from_iter(e.s_next.iter().map(|&v| v as f32));
+        let p = self.layout.p();
+        let x = Array1::from_iter((0..p).map(|i| self.pending.get(i).map_or(0.0, |&v| v as f32)));
+        let empty = Array1::<f32>::zeros(0);
+        self.replay.push(LatentTransition {
+            s: s.view(),
+            k: e.k,
+            x: x.view(),
+            e: empty.view(),
+            z: empty.view(),
+            r: e.r as f32,
+            s_next: s2.view(),
+            terminal: e.terminal,
+        })
+    }
+
+    fn update(&mut self, total_steps: u64) -> Result<Option<TrainStats>> {
+        if total_steps < self.cfg.learning_starts.max(self.cfg.batch_size as u64) {
+            return Ok(None);
+        }
+        self.train_once().map(Some)
+    }
+
+    fn episode_end(&mut self, episodes: u64) -> Result<Option<f64>> {
+        self.episodes = episodes;
+        Ok(None)
+    }
+
+    fn restore(&mut self) {
+        let mut f = |p: &mut Param<f32>| p.restore_grad();
+        self.q.visit_mut(&mut f);
+        self.q_target.visit_mut(&mut f);
+        self.x.visit_mut(&mut f);
+        self.x_target.visit_mut(&mut f);
+    }
+}
+
+/// The release bug: Q2's head is Q1's. Kept as a copy refreshed before every use.
+fn sync_shared_head(bug: bool, q: &mut QNets<f32>, q_target: &mut QNets<f32>) {
+    if !bug {
+        return;
+    }
+    for q in [q, q_target] {
+        if let Some(q2) = &mut q.q2 {
+            let last = q.q1.layers.len() - 1;
+            q2.layers[last].w.value.assign(&q.q1.layers[last].w.value);
+            q2.layers[last].b.value.assign(&q.q1.layers[last].b.value);
+        }
+    }
+}
+
+/// For the gradient audit: the parameter objective as a function of the parameter network.
+pub fn param_loss_and_grad<T: Float>(
+    xnet: &mut ParamNet<T>,
+    q: &mut Mlp<T>,
+    layout: &Layout,
+    s: ArrayView2<T>,
+) -> Result<f64> {
+    let x = xnet.forward(s)?;
+    let (value, g) = param_objective(q, layout, s, x.view())?;
+    xnet.net.backward_params(g.view())?;
+    Ok(value)
+}
