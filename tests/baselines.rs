@@ -71,3 +71,11 @@ fn release_bug_flags_change_behaviour() {
     let shared = run(Algo::PdqnTd3, "release_bug_shared_q2_head");
     assert_ne!(twin, shared);
 }
+
+#[test]
+fn hhqn_family_learns_platform() {
+    for algo in [Algo::Hhqn, Algo::HhqnTd3] {
+        let s = platform_score(algo, 5000, 0);
+        assert!(s > 0.25, "{algo} Platform score {s} (random 0.155)");
+    }
+}

@@ -116,3 +116,40 @@ fn chosen_action_q_loss_gradient() {
         assert_all_pass(&check_params(&mut q, STEP, loss));
     }
 }
+
+#[test]
+fn hhqn_joint_actor_gradient_reaches_the_high_level_through_the_low_level() {
+    use hyar::agents::hhqn::Hierarchy;
+    let mut rng = Rng::new(21);
+    let (sd, k, p) = (4, 3, 4);
+    let mut h = Hierarchy::<f64>::new(sd, k, p, 10, &mut rng).unwrap();
+    let s = randn(&mut rng, 5, sd, 1.0);
+    // Fixed output weights c: L = -sum(c_a * a_K) - sum(c_x * x_P), the actor step's loss
+    // once the (inverted) critic gradient is held fixed.
+    let ca = randn(&mut rng, 5, k, 1.0);
+    let cx = randn(&mut rng, 5, p, 1.0);
+    let loss = |h: &mut Hierarchy<f64>| {
+        let (a, x) = h.forward(s.view()).unwrap();
+        -(&a * &ca).sum() - (&x * &cx).sum()
+    };
+    h.forward(s.view()).unwrap();
+    h.zero_grad();
+    h.backward((-&ca).view(), (-&cx).view()).unwrap();
+    let reports = check_params(&mut h, STEP, loss);
+    assert_eq!(reports.len(), 12);
+    assert_all_pass(&reports);
+    // Without the low level's contribution the high level's gradient is wrong.
+    let mut broken = h.clone();
+    broken.forward(s.view()).unwrap();
+    broken.zero_grad();
+    broken.hi.backward_params((-&ca).view()).unwrap();
+    let r = check_params(&mut broken.hi, STEP, |hi| {
+        let mut full = h.clone();
+        full.hi = hi.clone();
+        loss(&mut full)
+    });
+    assert!(
+        r.iter().any(|r| !r.passes()),
+        "the audit must see the missing chain-rule term"
+    );
+}

@@ -3,6 +3,7 @@
 
 pub mod agent;
 pub mod ddpg;
+pub mod hhqn;
 pub mod hyar;
 pub mod networks;
 pub mod pa;

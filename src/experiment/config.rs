@@ -2,6 +2,7 @@
 //! section 1 and 6) overlaid with command-line `--set key=value` overrides. Every key of the
 //! paper-vs-code list (specs 11) and every Table 8 ablation is a field here.
 
+use crate::agents::hhqn::HhqnConfig;
 pub use crate::agents::hyar::ReprSettings;
 use crate::agents::pa::{PaConfig, paddpg_default, patd3_default};
 use crate::agents::pdqn::PdqnConfig;
@@ -24,10 +25,12 @@ pub enum Algo {
     Pdqn,
     PdqnTd3,
     Mpdqn,
+    Hhqn,
+    HhqnTd3,
 }
 
 impl Algo {
-    pub const ALL: [Algo; 7] = [
+    pub const ALL: [Algo; 9] = [
         Algo::HyarTd3,
         Algo::HyarDdpg,
         Algo::Paddpg,
@@ -35,6 +38,8 @@ impl Algo {
         Algo::Pdqn,
         Algo::PdqnTd3,
         Algo::Mpdqn,
+        Algo::Hhqn,
+        Algo::HhqnTd3,
     ];
     pub const HYAR: [Algo; 2] = [Algo::HyarTd3, Algo::HyarDdpg];
 
@@ -54,6 +59,8 @@ impl fmt::Display for Algo {
             Algo::Pdqn => "pdqn",
             Algo::PdqnTd3 => "pdqn-td3",
             Algo::Mpdqn => "mpdqn",
+            Algo::Hhqn => "hhqn",
+            Algo::HhqnTd3 => "hhqn-td3",
         })
     }
 }
@@ -69,10 +76,12 @@ impl FromStr for Algo {
             "pdqn" => Ok(Algo::Pdqn),
             "pdqn-td3" => Ok(Algo::PdqnTd3),
             "mpdqn" | "mp-dqn" => Ok(Algo::Mpdqn),
+            "hhqn" => Ok(Algo::Hhqn),
+            "hhqn-td3" => Ok(Algo::HhqnTd3),
             other => Err(Error::config(
                 "algo",
                 format!(
-                    "unknown algorithm {other:?}; expected one of hyar-td3, hyar-ddpg, paddpg, patd3, pdqn, pdqn-td3, mpdqn"
+                    "unknown algorithm {other:?}; expected one of hyar-td3, hyar-ddpg, paddpg, patd3, pdqn, pdqn-td3, mpdqn, hhqn, hhqn-td3"
                 ),
             )),
         }
@@ -173,6 +182,9 @@ pub struct RunConfig {
     /// PDQN, PDQN-TD3 and MP-DQN.
     #[serde(default)]
     pub pdqn: PdqnConfig,
+    /// HHQN and HHQN-TD3.
+    #[serde(default)]
+    pub hhqn: HhqnConfig,
 }
 
 impl RunConfig {
@@ -219,6 +231,7 @@ impl RunConfig {
             Algo::HyarDdpg => self.train.rl_buffer_ddpg,
             Algo::Paddpg | Algo::Patd3 => self.baseline.rl_buffer,
             Algo::Pdqn | Algo::PdqnTd3 | Algo::Mpdqn => self.pdqn.rl_buffer,
+            Algo::Hhqn | Algo::HhqnTd3 => self.hhqn.rl_buffer,
         }
     }
 
@@ -274,7 +287,8 @@ impl RunConfig {
         self.ddpg.check()?;
         self.baseline.check()?;
         self.paddpg.check()?;
-        self.patd3.check()
+        self.patd3.check()?;
+        self.hhqn.check()
     }
 }
 

@@ -10,6 +10,7 @@
 //! ```
 
 use super::config::{Algo, EvalEnv, RunConfig};
+use crate::agents::hhqn::Hhqn;
 use crate::agents::hyar::{HyarAgent, HyarParams, LearnerConfig};
 use crate::agents::pa::PaAgent;
 use crate::agents::pdqn::{Pdqn, PdqnVariant};
@@ -28,6 +29,7 @@ pub enum AnyAgent {
     Hyar(HyarAgent),
     Pa(PaAgent),
     Pdqn(Pdqn),
+    Hhqn(Hhqn),
 }
 
 impl AnyAgent {
@@ -77,6 +79,13 @@ impl AnyAgent {
                 };
                 AnyAgent::Pdqn(Pdqn::new(cfg.pdqn.clone(), variant, state_dim, param_sizes, seed)?)
             }
+            Algo::Hhqn | Algo::HhqnTd3 => AnyAgent::Hhqn(Hhqn::new(
+                cfg.hhqn.clone(),
+                cfg.algo == Algo::HhqnTd3,
+                state_dim,
+                param_sizes,
+                seed,
+            )?),
         })
     }
 
@@ -85,6 +94,7 @@ impl AnyAgent {
             AnyAgent::Hyar(a) => a,
             AnyAgent::Pa(a) => a,
             AnyAgent::Pdqn(a) => a,
+            AnyAgent::Hhqn(a) => a,
         }
     }
 }
