@@ -79,3 +79,9 @@ fn hhqn_family_learns_platform() {
         assert!(s > 0.25, "{algo} Platform score {s} (random 0.155)");
     }
 }
+
+#[test]
+fn hppo_learns_platform() {
+    let s = platform_score(Algo::Hppo, 20_000, 0);
+    assert!(s > 0.25, "HPPO Platform score {s} (random 0.155)");
+}

@@ -153,3 +153,112 @@ fn hhqn_joint_actor_gradient_reaches_the_high_level_through_the_low_level() {
         "the audit must see the missing chain-rule term"
     );
 }
+
+mod hppo {
+    use super::*;
+    use hyar::agents::hppo::{SurrogateBatch, gae, surrogate};
+
+    /// A batch where some ratios fall inside the clip range and some outside on each side, so
+    /// both branches of the clipped objective are audited (and the clipped ones give zero).
+    fn case(
+        bug: bool,
+    ) -> (
+        Array2<f64>,
+        Array2<f64>,
+        Vec<f64>,
+        Vec<usize>,
+        Array2<f64>,
+        Vec<f64>,
+        Vec<f64>,
+        Vec<f64>,
+    ) {
+        let mut rng = Rng::new(31 + bug as u64);
+        let (n, k, p) = (8, 3, 2);
+        let logits = randn(&mut rng, n, k, 1.0);
+        let mu = randn(&mut rng, n, p, 0.5).mapv(f64::tanh);
+        let ls = vec![-0.4, -0.7];
+        let kk: Vec<usize> = (0..n).map(|i| i % k).collect();
+        let pi = Array2::from_shape_fn((n, p), |(i, j)| {
+            (mu[[i, j]] + 0.3 * ((i * 3 + j) as f64).sin()).clamp(-1.0, 1.0)
+        });
+        let probs = hyar::agents::hppo::softmax(logits.view());
+        // Old log-probabilities shifted so that r spreads over [0.5, 1.6].
+        let shift = [0.0, 0.35, -0.4, 0.1, 0.6, -0.05, -0.3, 0.45];
+        let old_d: Vec<f64> = (0..n)
+            .map(|i| {
+                let new = if bug { probs[[i, kk[i]]] } else { probs[[i, kk[i]]].ln() };
+                new + shift[i]
+            })
+            .collect();
+        let old_c: Vec<f64> = (0..n)
+            .map(|i| hyar::agents::hppo::gauss_logp(&pi.row(i).to_vec(), &mu.row(i).to_vec(), &ls) - shift[7 - i])
+            .collect();
+        // Signs chosen so that rows 0, 1 and 6 take the clipped branch of the continuous head
+        // (A > 0 with r > 1.2, or A < 0 with r < 0.8) and the others the unclipped one.
+        let adv = vec![0.8, -0.6, 0.5, -1.0, -0.7, 0.9, 0.4, 0.3];
+        (logits, mu, ls, kk, pi, old_d, old_c, adv)
+    }
+
+    #[test]
+    fn clipped_surrogate_gradients() {
+        for bug in [false, true] {
+            let (logits, mu, ls, k, pi, old_d, old_c, adv) = case(bug);
+            let b = SurrogateBatch {
+                k: &k,
+                pi: pi.view(),
+                old_d: &old_d,
+                old_c: &old_c,
+                adv: &adv,
+            };
+            let (_, dl, dmu, dls) = surrogate(logits.view(), mu.view(), &ls, &b, 0.2, bug);
+            let f = |l: &Array2<f64>, m: &Array2<f64>, s: &[f64]| surrogate(l.view(), m.view(), s, &b, 0.2, bug).0;
+            let r1 = check_input("d/dlogits", &logits, &dl, STEP, |lp| f(lp, &mu, &ls));
+            let r2 = check_input("d/dmu", &mu, &dmu, STEP, |mp| f(&logits, mp, &ls));
+            let lsa = Array2::from_shape_vec((1, 2), ls.clone()).unwrap();
+            let dlsa = Array2::from_shape_vec((1, 2), dls.clone()).unwrap();
+            let r3 = check_input("d/dlog_std", &lsa, &dlsa, STEP, |sp| {
+                f(&logits, &mu, sp.as_slice().unwrap())
+            });
+            assert!(r1.max_abs_grad > 1e-3 && r2.max_abs_grad > 1e-3 && r3.max_abs_grad > 1e-3);
+            // Clipped samples contribute nothing: some rows of dmu are exactly zero.
+            let zero_rows = dmu.rows().into_iter().filter(|r| r.iter().all(|&v| v == 0.0)).count();
+            assert!(
+                zero_rows > 0 && zero_rows < dmu.nrows(),
+                "bug {bug}: {zero_rows} clipped rows"
+            );
+            assert_all_pass(&[r1, r2, r3]);
+        }
+    }
+
+    #[test]
+    fn value_loss_gradient() {
+        let mut rng = Rng::new(41);
+        let mut v = Mlp::<f64>::new("v", &[4, 10, 10, 1], Activation::Identity, &mut rng).unwrap();
+        let s = randn(&mut rng, 6, 4, 1.0);
+        let ret: Vec<f64> = (0..6).map(|i| i as f64 * 0.3 - 0.5).collect();
+        let loss = |v: &mut Mlp<f64>| {
+            let out = v.forward(s.view()).unwrap();
+            (0..6).map(|i| (out[[i, 0]] - ret[i]).powi(2)).sum::<f64>() / 6.0
+        };
+        let out = v.forward(s.view()).unwrap().to_owned();
+        let g = Array2::from_shape_fn((6, 1), |(i, _)| 2.0 * (out[[i, 0]] - ret[i]) / 6.0);
+        v.zero_grad();
+        v.backward_params(g.view()).unwrap();
+        assert_all_pass(&check_params(&mut v, STEP, loss));
+    }
+
+    #[test]
+    fn gae_by_hand() {
+        // gamma 0.5, lambda 0.5, three steps, last value 2.
+        let (adv, ret) = gae(&[1.0, 0.0, 2.0], &[0.5, 1.0, 1.5], 2.0, 0.5, 0.5);
+        // deltas: 1 + 0.5*1 - 0.5 = 1; 0 + 0.5*1.5 - 1 = -0.25; 2 + 0.5*2 - 1.5 = 1.5
+        // A2 = 1.5; A1 = -0.25 + 0.25*1.5 = 0.125; A0 = 1 + 0.25*0.125 = 1.03125
+        let want_adv = [1.03125, 0.125, 1.5];
+        // returns: R2 = 2 + 0.5*2 = 3; R1 = 0 + 0.5*3 = 1.5; R0 = 1 + 0.5*1.5 = 1.75
+        let want_ret = [1.75, 1.5, 3.0];
+        for i in 0..3 {
+            assert!((adv[i] - want_adv[i]).abs() < 1e-12, "A{i} = {}", adv[i]);
+            assert!((ret[i] - want_ret[i]).abs() < 1e-12, "R{i} = {}", ret[i]);
+        }
+    }
+}

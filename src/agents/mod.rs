@@ -4,6 +4,7 @@
 pub mod agent;
 pub mod ddpg;
 pub mod hhqn;
+pub mod hppo;
 pub mod hyar;
 pub mod networks;
 pub mod pa;

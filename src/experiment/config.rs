@@ -3,6 +3,7 @@
 //! paper-vs-code list (specs 11) and every Table 8 ablation is a field here.
 
 use crate::agents::hhqn::HhqnConfig;
+use crate::agents::hppo::HppoConfig;
 pub use crate::agents::hyar::ReprSettings;
 use crate::agents::pa::{PaConfig, paddpg_default, patd3_default};
 use crate::agents::pdqn::PdqnConfig;
@@ -27,10 +28,11 @@ pub enum Algo {
     Mpdqn,
     Hhqn,
     HhqnTd3,
+    Hppo,
 }
 
 impl Algo {
-    pub const ALL: [Algo; 9] = [
+    pub const ALL: [Algo; 10] = [
         Algo::HyarTd3,
         Algo::HyarDdpg,
         Algo::Paddpg,
@@ -40,6 +42,7 @@ impl Algo {
         Algo::Mpdqn,
         Algo::Hhqn,
         Algo::HhqnTd3,
+        Algo::Hppo,
     ];
     pub const HYAR: [Algo; 2] = [Algo::HyarTd3, Algo::HyarDdpg];
 
@@ -61,6 +64,7 @@ impl fmt::Display for Algo {
             Algo::Mpdqn => "mpdqn",
             Algo::Hhqn => "hhqn",
             Algo::HhqnTd3 => "hhqn-td3",
+            Algo::Hppo => "hppo",
         })
     }
 }
@@ -78,10 +82,11 @@ impl FromStr for Algo {
             "mpdqn" | "mp-dqn" => Ok(Algo::Mpdqn),
             "hhqn" => Ok(Algo::Hhqn),
             "hhqn-td3" => Ok(Algo::HhqnTd3),
+            "hppo" => Ok(Algo::Hppo),
             other => Err(Error::config(
                 "algo",
                 format!(
-                    "unknown algorithm {other:?}; expected one of hyar-td3, hyar-ddpg, paddpg, patd3, pdqn, pdqn-td3, mpdqn, hhqn, hhqn-td3"
+                    "unknown algorithm {other:?}; expected one of hyar-td3, hyar-ddpg, paddpg, patd3, pdqn, pdqn-td3, mpdqn, hhqn, hhqn-td3, hppo"
                 ),
             )),
         }
@@ -185,6 +190,8 @@ pub struct RunConfig {
     /// HHQN and HHQN-TD3.
     #[serde(default)]
     pub hhqn: HhqnConfig,
+    #[serde(default)]
+    pub hppo: HppoConfig,
 }
 
 impl RunConfig {
@@ -232,6 +239,7 @@ impl RunConfig {
             Algo::Paddpg | Algo::Patd3 => self.baseline.rl_buffer,
             Algo::Pdqn | Algo::PdqnTd3 | Algo::Mpdqn => self.pdqn.rl_buffer,
             Algo::Hhqn | Algo::HhqnTd3 => self.hhqn.rl_buffer,
+            Algo::Hppo => self.hppo.rollout_steps,
         }
     }
 
@@ -288,7 +296,8 @@ impl RunConfig {
         self.baseline.check()?;
         self.paddpg.check()?;
         self.patd3.check()?;
-        self.hhqn.check()
+        self.hhqn.check()?;
+        self.hppo.check()
     }
 }
 

@@ -11,6 +11,7 @@
 
 use super::config::{Algo, EvalEnv, RunConfig};
 use crate::agents::hhqn::Hhqn;
+use crate::agents::hppo::Hppo;
 use crate::agents::hyar::{HyarAgent, HyarParams, LearnerConfig};
 use crate::agents::pa::PaAgent;
 use crate::agents::pdqn::{Pdqn, PdqnVariant};
@@ -30,6 +31,7 @@ pub enum AnyAgent {
     Pa(PaAgent),
     Pdqn(Pdqn),
     Hhqn(Hhqn),
+    Hppo(Hppo),
 }
 
 impl AnyAgent {
@@ -86,6 +88,7 @@ impl AnyAgent {
                 param_sizes,
                 seed,
             )?),
+            Algo::Hppo => AnyAgent::Hppo(Hppo::new(cfg.hppo.clone(), state_dim, param_sizes, seed)?),
         })
     }
 
@@ -95,6 +98,7 @@ impl AnyAgent {
             AnyAgent::Pa(a) => a,
             AnyAgent::Pdqn(a) => a,
             AnyAgent::Hhqn(a) => a,
+            AnyAgent::Hppo(a) => a,
         }
     }
 }

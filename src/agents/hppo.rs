@@ -1,0 +1,514 @@
+//! H-PPO (Fan et al. 2019) as the released code runs it (specs/algorithms.md 8.8): PPO with a
+//! categorical head over k and a Gaussian over every parameter.
+//!
+//! - actor: discrete branch s -> 256 -> 256 -> softmax(K); continuous branch
+//!   s -> 256 -> 256 -> tanh(P) = mu, log_std = column sums of a zero-initialised 10 x P
+//!   parameter minus 0.5; critic V: s -> 256 -> 256 -> 1;
+//! - act: k ~ Cat(p), pi = clamp(mu + std * N(0, 1), -1, 1), log-prob of the clamped pi under
+//!   N(mu, std) summed over all P dimensions; evaluation samples the same way (CODE);
+//! - every 50 env steps (and at each episode end) GAE(0.99, 0.95) closes the path; after 50
+//!   steps: 10 critic epochs on the value targets, then 2 actor epochs of the clipped surrogate
+//!   -min(r A, clip(r, 0.8, 1.2) A) for each head, advantages normalised over the batch.
+
+use crate::agents::TrainStats;
+use crate::agents::agent::{Experience, HybridAgent};
+use crate::error::{Error, Result};
+use crate::nn::{Activation, Adam, Mlp, Module, Param};
+use crate::rng::Rng;
+use ndarray::{Array2, ArrayView2};
+use serde::{Deserialize, Serialize};
+
+const LOG_2PI: f64 = 1.837_877_066_409_345_3;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct HppoConfig {
+    pub hidden: usize,
+    pub actor_lr: f64,
+    pub critic_lr: f64,
+    pub gamma: f64,
+    pub lambda: f64,
+    pub clip: f64,
+    /// Env steps per update (the CODE's epoch-steps).
+    pub rollout_steps: usize,
+    pub critic_epochs: usize,
+    pub actor_epochs: usize,
+    /// Evaluate with sampled actions, as the CODE does (false: argmax k, mean parameters).
+    pub stochastic_eval: bool,
+    /// The release's discrete ratio exp(p_new(k) - max_j p_old(j)) of probabilities.
+    pub release_bug_discrete_ratio: bool,
+    /// The release bootstraps a terminal path end with the last reward instead of 0.
+    pub release_bug_terminal_bootstrap: bool,
+}
+
+impl Default for HppoConfig {
+    fn default() -> Self {
+        HppoConfig {
+            hidden: 256,
+            actor_lr: 1e-4,
+            critic_lr: 1e-3,
+            gamma: 0.99,
+            lambda: 0.95,
+            clip: 0.2,
+            rollout_steps: 50,
+            critic_epochs: 10,
+            actor_epochs: 2,
+            stochastic_eval: true,
+            release_bug_discrete_ratio: false,
+            release_bug_terminal_bootstrap: false,
+        }
+    }
+}
+
+impl HppoConfig {
+    pub fn check(&self) -> Result<()> {
+        for (f, v) in [("hppo.actor_lr", self.actor_lr), ("hppo.critic_lr", self.critic_lr)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::config(f, format!("must be positive, got {v}")));
+            }
+        }
+        for (f, v) in [
+            ("hppo.gamma", self.gamma),
+            ("hppo.lambda", self.lambda),
+            ("hppo.clip", self.clip),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(Error::config(f, format!("must lie in [0, 1], got {v}")));
+            }
+        }
+        if self.hidden == 0 || self.rollout_steps == 0 {
+            return Err(Error::config("hppo", "hidden and rollout_steps must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+/// Generalised advantage estimation over one path (rewards r_t, values V_t, and the value
+/// after the last step): delta_t = r_t + gamma V_{t+1} - V_t, A_t = sum_l (gamma lambda)^l
+/// delta_{t+l}; value targets are the discounted rewards-to-go with `last_val` appended.
+pub fn gae(r: &[f64], v: &[f64], last_val: f64, gamma: f64, lambda: f64) -> (Vec<f64>, Vec<f64>) {
+    let n = r.len();
+    let (mut adv, mut ret) = (vec![0.0; n], vec![0.0; n]);
+    let (mut a, mut g) = (0.0, last_val);
+    for t in (0..n).rev() {
+        let v_next = if t + 1 < n { v[t + 1] } else { last_val };
+        a = r[t] + gamma * v_next - v[t] + gamma * lambda * a;
+        g = r[t] + gamma * g;
+        adv[t] = a;
+        ret[t] = g;
+    }
+    (adv, ret)
+}
+
+/// Softmax of each row.
+pub fn softmax<T: crate::float::Float>(logits: ArrayView2<T>) -> Array2<f64> {
+    let mut p = logits.mapv(|v| v.to_f64());
+    for mut row in p.rows_mut() {
+        let m = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        row.mapv_inplace(|v| (v - m).exp());
+        let s = row.sum();
+        row.mapv_inplace(|v| v / s);
+    }
+    p
+}
+
+/// Gaussian log-density of `pi` under N(mu, exp(log_std)^2), summed over the row.
+pub fn gauss_logp(pi: &[f64], mu: &[f64], log_std: &[f64]) -> f64 {
+    pi.iter()
+        .zip(mu)
+        .zip(log_std)
+        .map(|((&x, &m), &ls)| {
+            let z = (x - m) / ls.exp();
+            -0.5 * z * z - ls - 0.5 * LOG_2PI
+        })
+        .sum()
+}
+
+/// One PPO batch for the surrogate.
+pub struct SurrogateBatch<'a> {
+    pub k: &'a [usize],
+    pub pi: ArrayView2<'a, f64>,
+    /// Old log-probabilities of the stored k (the bug variant: the old maximum probability).
+    pub old_d: &'a [f64],
+    pub old_c: &'a [f64],
+    pub adv: &'a [f64],
+}
+
+/// -mean_n [min(r_d A, clip(r_d) A) + min(r_c A, clip(r_c) A)] and its gradients with respect
+/// to the logits (B x K), mu (B x P) and log_std (P).
+pub fn surrogate(
+    logits: ArrayView2<f64>,
+    mu: ArrayView2<f64>,
+    log_std: &[f64],
+    b: &SurrogateBatch,
+    clip: f64,
+    bug_ratio: bool,
+) -> (f64, Array2<f64>, Array2<f64>, Vec<f64>) {
+    let n = logits.nrows();
+    let p = softmax(logits);
+    let mut dlogits = Array2::zeros(logits.raw_dim());
+    let mut dmu = Array2::zeros(mu.raw_dim());
+    let mut dls = vec![0.0; log_std.len()];
+    let mut loss = 0.0;
+    // d(-min(r A, clip(r) A))/dr: -A where the unclipped term is the smaller (or clip inactive).
+    let term = |r: f64, a: f64| -> (f64, f64) {
+        let rc = r.clamp(1.0 - clip, 1.0 + clip);
+        let (u, c) = (r * a, rc * a);
+        let grad = if u <= c || (r > 1.0 - clip && r < 1.0 + clip) {
+            -a
+        } else {
+            0.0
+        };
+        (-u.min(c), grad)
+    };
+    for i in 0..n {
+        let (k, a) = (b.k[i], b.adv[i]);
+        // Discrete head.
+        let (new, dnew_dlogit): (f64, Box<dyn Fn(usize) -> f64>) = if bug_ratio {
+            let pk = p[[i, k]];
+            let pr = p.row(i).to_owned();
+            (pk, Box::new(move |j| pk * (f64::from(u8::from(j == k)) - pr[j])))
+        } else {
+            let pr = p.row(i).to_owned();
+            (p[[i, k]].ln(), Box::new(move |j| f64::from(u8::from(j == k)) - pr[j]))
+        };
+        let r_d = (new - b.old_d[i]).exp();
+        let (l_d, g_d) = term(r_d, a);
+        for j in 0..logits.ncols() {
+            dlogits[[i, j]] = g_d * r_d * dnew_dlogit(j) / n as f64;
+        }
+        // Continuous head over all P dimensions.
+        let pi = b.pi.row(i);
+        let mut lp = 0.0;
+        for j in 0..mu.ncols() {
+            let s = log_std[j].exp();
+            let z = (pi[j] - mu[[i, j]]) / s;
+            lp += -0.5 * z * z - log_std[j] - 0.5 * LOG_2PI;
+        }
+        let r_c = (lp - b.old_c[i]).exp();
+        let (l_c, g_c) = term(r_c, a);
+        for j in 0..mu.ncols() {
+            let s = log_std[j].exp();
+            let z = (pi[j] - mu[[i, j]]) / s;
+            let w = g_c * r_c / n as f64;
+            dmu[[i, j]] = w * z / s;
+            dls[j] += w * (z * z - 1.0);
+        }
+        loss += (l_d + l_c) / n as f64;
+    }
+    (loss, dlogits, dmu, dls)
+}
+
+/// log_std as column sums of a 10 x P parameter, minus 0.5.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LogStd {
+    pub p: Param<f32>,
+}
+
+impl LogStd {
+    fn values(&self) -> Vec<f64> {
+        self.p
+            .value
+            .columns()
+            .into_iter()
+            .map(|c| c.iter().map(|&v| v as f64).sum::<f64>() - 0.5)
+            .collect()
+    }
+}
+
+impl Module<f32> for LogStd {
+    fn visit(&self, f: &mut dyn FnMut(&Param<f32>)) {
+        f(&self.p)
+    }
+    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<f32>)) {
+        f(&mut self.p)
+    }
+    fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut Param<f32>, &Param<f32>)) {
+        f(&mut self.p, &o.p)
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct Sample {
+    s: Vec<f32>,
+    k: usize,
+    pi: Vec<f64>,
+    old_d: f64,
+    old_c: f64,
+    r: f64,
+    v: f64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Hppo {
+    cfg: HppoConfig,
+    sizes: Vec<usize>,
+    offsets: Vec<usize>,
+    disc: Mlp<f32>,
+    cont: Mlp<f32>,
+    log_std: LogStd,
+    value: Mlp<f32>,
+    opt_disc: Adam<f32>,
+    opt_cont: Adam<f32>,
+    opt_std: Adam<f32>,
+    opt_value: Adam<f32>,
+    rollout: Vec<Sample>,
+    adv: Vec<f64>,
+    ret: Vec<f64>,
+    /// Start of the open path within the rollout.
+    path_start: usize,
+    last_s_next: Vec<f64>,
+    rng_explore: Rng,
+    rng_eval: Rng,
+    #[serde(skip)]
+    pending: Option<Sample>,
+    #[serde(skip)]
+    act_x: Vec<f64>,
+}
+
+impl Hppo {
+    pub fn new(cfg: HppoConfig, state_dim: usize, sizes: Vec<usize>, seed: u64) -> Result<Self> {
+        cfg.check()?;
+        let (k, p, h) = (sizes.len(), sizes.iter().sum::<usize>().max(1), cfg.hidden);
+        let mut init = Rng::derive(seed, 3);
+        let mut offsets = Vec::new();
+        let mut acc = 0;
+        for &n in &sizes {
+            offsets.push(acc);
+            acc += n;
+        }
+        Ok(Hppo {
+            disc: Mlp::new("disc", &[state_dim, h, h, k], Activation::Identity, &mut init)?,
+            cont: Mlp::new("cont", &[state_dim, h, h, p], Activation::Tanh, &mut init)?,
+            log_std: LogStd {
+                p: Param::new("log_std", Array2::zeros((10, p))),
+            },
+            value: Mlp::new("v", &[state_dim, h, h, 1], Activation::Identity, &mut init)?,
+            opt_disc: Adam::new(cfg.actor_lr)?,
+            opt_cont: Adam::new(cfg.actor_lr)?,
+            opt_std: Adam::new(cfg.actor_lr)?,
+            opt_value: Adam::new(cfg.critic_lr)?,
+            rollout: Vec::new(),
+            adv: Vec::new(),
+            ret: Vec::new(),
+            path_start: 0,
+            last_s_next: Vec::new(),
+            rng_explore: Rng::derive(seed, 4),
+            rng_eval: Rng::derive(seed, 8),
+            pending: None,
+            act_x: Vec::new(),
+            sizes,
+            offsets,
+            cfg,
+        })
+    }
+
+    fn v_of(&mut self, s: &[f64]) -> Result<f64> {
+        let s1 = Array2::from_shape_fn((1, s.len()), |(_, j)| s[j] as f32);
+        Ok(self.value.forward(s1.view())?[[0, 0]] as f64)
+    }
+
+    /// Close the open path with the value after its last step.
+    fn finish_path(&mut self, last_val: f64) {
+        let path = &self.rollout[self.path_start..];
+        let r: Vec<f64> = path.iter().map(|x| x.r).collect();
+        let v: Vec<f64> = path.iter().map(|x| x.v).collect();
+        let (a, g) = gae(&r, &v, last_val, self.cfg.gamma, self.cfg.lambda);
+        self.adv.extend(a);
+        self.ret.extend(g);
+        self.path_start = self.rollout.len();
+    }
+
+    fn ppo_update(&mut self) -> Result<TrainStats> {
+        let n = self.rollout.len();
+        let sd = self.rollout[0].s.len();
+        let s = Array2::from_shape_fn((n, sd), |(i, j)| self.rollout[i].s[j]);
+        // Value epochs: MSE to the value targets.
+        let mut v_loss = 0.0;
+        for _ in 0..self.cfg.critic_epochs {
+            let v = self.value.forward(s.view())?.to_owned();
+            let mut g = Array2::zeros((n, 1));
+            v_loss = 0.0;
+            for i in 0..n {
+                let d = v[[i, 0]] as f64 - self.ret[i];
+                v_loss += d * d / n as f64;
+                g[[i, 0]] = (2.0 * d / n as f64) as f32;
+            }
+            if !v_loss.is_finite() {
+                return Err(Error::NonFinite {
+                    what: "value loss",
+                    value: v_loss,
+                    step: self.opt_value.steps(),
+                });
+            }
+            self.value.zero_grad();
+            self.value.backward_params(g.view())?;
+            self.opt_value.step(&mut self.value);
+        }
+        // Advantages normalised over the batch.
+        let m = self.adv.iter().sum::<f64>() / n as f64;
+        let sdv = (self.adv.iter().map(|a| (a - m) * (a - m)).sum::<f64>() / n as f64).sqrt();
+        let adv: Vec<f64> = self.adv.iter().map(|a| (a - m) / (sdv + 1e-8)).collect();
+        let k: Vec<usize> = self.rollout.iter().map(|x| x.k).collect();
+        let p = self.log_std.p.value.ncols();
+        let pi = Array2::from_shape_fn((n, p), |(i, j)| self.rollout[i].pi[j]);
+        let old_d: Vec<f64> = self.rollout.iter().map(|x| x.old_d).collect();
+        let old_c: Vec<f64> = self.rollout.iter().map(|x| x.old_c).collect();
+        let batch = SurrogateBatch {
+            k: &k,
+            pi: pi.view(),
+            old_d: &old_d,
+            old_c: &old_c,
+            adv: &adv,
+        };
+        let mut pi_loss = 0.0;
+        for _ in 0..self.cfg.actor_epochs {
+            let logits = self.disc.forward(s.view())?.mapv(|v| v as f64);
+            let mu = self.cont.forward(s.view())?.mapv(|v| v as f64);
+            let ls = self.log_std.values();
+            let (loss, dl, dmu, dls) = surrogate(
+                logits.view(),
+                mu.view(),
+                &ls,
+                &batch,
+                self.cfg.clip,
+                self.cfg.release_bug_discrete_ratio,
+            );
+            if !loss.is_finite() {
+                return Err(Error::NonFinite {
+                    what: "policy loss",
+                    value: loss,
+                    step: self.opt_disc.steps(),
+                });
+            }
+            pi_loss = loss;
+            self.disc.zero_grad();
+            self.disc.backward_params(dl.mapv(|v| v as f32).view())?;
+            self.opt_disc.step(&mut self.disc);
+            self.cont.zero_grad();
+            self.cont.backward_params(dmu.mapv(|v| v as f32).view())?;
+            self.opt_cont.step(&mut self.cont);
+            // Every row of the 10 x P matrix receives d loss / d log_std of its column.
+            for mut row in self.log_std.p.grad.rows_mut() {
+                for (g, &d) in row.iter_mut().zip(&dls) {
+                    *g = d as f32;
+                }
+            }
+            self.opt_std.step(&mut self.log_std);
+        }
+        self.rollout.clear();
+        self.adv.clear();
+        self.ret.clear();
+        self.path_start = 0;
+        Ok(TrainStats {
+            critic_loss: v_loss,
+            actor_loss: Some(pi_loss),
+            discrete_relabelled: 0,
+            continuous_relabelled: 0,
+        })
+    }
+}
+
+impl HybridAgent for Hppo {
+    fn act(&mut self, obs: &[f64], explore: bool) -> Result<(usize, &[f64])> {
+        let s1 = Array2::from_shape_fn((1, obs.len()), |(_, j)| obs[j] as f32);
+        let probs = softmax(self.disc.forward(s1.view())?);
+        let mu: Vec<f64> = self.cont.forward(s1.view())?.iter().map(|&v| v as f64).collect();
+        let ls = self.log_std.values();
+        let sample = explore || self.cfg.stochastic_eval;
+        // Evaluation draws from its own stream so it never shifts the training noise.
+        let rng = if explore {
+            &mut self.rng_explore
+        } else {
+            &mut self.rng_eval
+        };
+        let k = if sample {
+            let u = rng.uniform();
+            let mut acc = 0.0;
+            let mut k = probs.ncols() - 1;
+            for j in 0..probs.ncols() {
+                acc += probs[[0, j]];
+                if u < acc {
+                    k = j;
+                    break;
+                }
+            }
+            k
+        } else {
+            (0..probs.ncols()).fold(0, |b, j| if probs[[0, j]] > probs[[0, b]] { j } else { b })
+        };
+        let pi: Vec<f64> = if sample {
+            mu.iter()
+                .zip(&ls)
+                .map(|(&m, &l)| (m + l.exp() * rng.normal()).clamp(-1.0, 1.0))
+                .collect()
+        } else {
+            mu.clone()
+        };
+        if explore {
+            let old_d = if self.cfg.release_bug_discrete_ratio {
+                probs.row(0).iter().copied().fold(0.0, f64::max)
+            } else {
+                probs[[0, k]].ln()
+            };
+            let v = self.v_of(obs)?;
+            self.pending = Some(Sample {
+                s: obs.iter().map(|&v| v as f32).collect(),
+                k,
+                old_c: gauss_logp(&pi, &mu, &ls),
+                pi: pi.clone(),
+                old_d,
+                r: 0.0,
+                v,
+            });
+        }
+        let (o, w) = (self.offsets[k], self.sizes[k]);
+        self.act_x.clear();
+        self.act_x.extend_from_slice(&pi[o..o + w]);
+        Ok((k, &self.act_x))
+    }
+
+    fn observe(&mut self, e: &Experience) -> Result<()> {
+        let mut smp = self
+            .pending
+            .take()
+            .ok_or_else(|| Error::config("hppo", "observe without an explored action"))?;
+        smp.r = e.r;
+        self.rollout.push(smp);
+        self.last_s_next.clear();
+        self.last_s_next.extend_from_slice(e.s_next);
+        if e.done {
+            let last = if e.terminal {
+                if self.cfg.release_bug_terminal_bootstrap {
+                    e.r
+                } else {
+                    0.0
+                }
+            } else {
+                self.v_of(e.s_next)?
+            };
+            self.finish_path(last);
+        }
+        Ok(())
+    }
+
+    fn update(&mut self, _total_steps: u64) -> Result<Option<TrainStats>> {
+        if self.rollout.len() < self.cfg.rollout_steps {
+            return Ok(None);
+        }
+        if self.path_start < self.rollout.len() {
+            let s = self.last_s_next.clone();
+            let last = self.v_of(&s)?;
+            self.finish_path(last);
+        }
+        self.ppo_update().map(Some)
+    }
+
+    fn restore(&mut self) {
+        let mut f = |p: &mut Param<f32>| p.restore_grad();
+        self.disc.visit_mut(&mut f);
+        self.cont.visit_mut(&mut f);
+        self.log_std.visit_mut(&mut f);
+        self.value.visit_mut(&mut f);
+    }
+}
