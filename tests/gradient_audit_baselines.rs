@@ -158,11 +158,8 @@ mod hppo {
     use super::*;
     use hyar::agents::hppo::{SurrogateBatch, gae, surrogate};
 
-    /// A batch where some ratios fall inside the clip range and some outside on each side, so
-    /// both branches of the clipped objective are audited (and the clipped ones give zero).
-    fn case(
-        bug: bool,
-    ) -> (
+    /// (logits, mu, log_std, k, pi, old discrete, old continuous log-probs, advantages).
+    type Case = (
         Array2<f64>,
         Array2<f64>,
         Vec<f64>,
@@ -171,7 +168,11 @@ mod hppo {
         Vec<f64>,
         Vec<f64>,
         Vec<f64>,
-    ) {
+    );
+
+    /// A batch where some ratios fall inside the clip range and some outside on each side, so
+    /// both branches of the clipped objective are audited (and the clipped ones give zero).
+    fn case(bug: bool) -> Case {
         let mut rng = Rng::new(31 + bug as u64);
         let (n, k, p) = (8, 3, 2);
         let logits = randn(&mut rng, n, k, 1.0);
