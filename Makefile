@@ -19,10 +19,11 @@ bench:
 fmt:
 	cargo fmt --all
 
-# The paper's Table 2 (HyAR-TD3 and HyAR-DDPG, 8 envs x 5 seeds): runs/ and results/.
-# Resumable: rerun after an interruption. ALGOS= and ENVS= (comma-separated) select a subset.
+# The paper's Table 2 (all nine algorithms and MP-DQN, 8 envs x 5 seeds): runs/ and results/.
+# Resumable: rerun after an interruption. ALGOS= and ENVS= (comma-separated) select a subset,
+# PROFILE=paper uses the paper's hyperparameter table.
 reproduce: build
-	./target/release/hyar reproduce --jobs $(JOBS) $(if $(ALGOS),--algos $(ALGOS)) $(if $(ENVS),--envs $(ENVS)) $(if $(SEEDS),--seeds $(SEEDS))
+	./target/release/hyar reproduce --jobs $(JOBS) $(if $(ALGOS),--algos $(ALGOS)) $(if $(ENVS),--envs $(ENVS)) $(if $(SEEDS),--seeds $(SEEDS)) $(if $(PROFILE),--profile $(PROFILE))
 
 # A reduced grid (4 envs, 1 seed, short budgets) in about 20 minutes on 2 cores.
 reproduce-quick: build

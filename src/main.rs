@@ -29,12 +29,12 @@ enum Command {
     /// Inspect and drive the benchmark environments.
     #[command(subcommand)]
     Env(EnvCommand),
-    /// Train HyAR-TD3 or HyAR-DDPG on one env and seed; resumes if the run directory holds a
+    /// Train one algorithm on one env and seed; resumes if the run directory holds a
     /// checkpoint of the same configuration.
     Train(TrainArgs),
     /// Evaluate a run directory's last checkpoint with the greedy policy.
     Eval(EvalArgs),
-    /// Run the HyAR columns of the paper's Table 2 (envs x algorithms x seeds) in parallel,
+    /// Run the paper's Table 2 (every algorithm, envs x algorithms x seeds) in parallel,
     /// skipping finished runs and resuming interrupted ones, then write results/table2.md and
     /// results/curves.{png,svg}.
     Reproduce(ReproduceArgs),
@@ -42,9 +42,15 @@ enum Command {
 
 #[derive(clap::Args)]
 struct ReproduceArgs {
-    /// Comma-separated algorithms (default: hyar-td3,hyar-ddpg).
-    #[arg(long, default_value = "hyar-td3,hyar-ddpg")]
+    /// Comma-separated algorithms (default: all nine of Table 2 and MP-DQN).
+    #[arg(
+        long,
+        default_value = "hppo,paddpg,pdqn,hhqn,hyar-ddpg,patd3,pdqn-td3,hhqn-td3,hyar-td3,mpdqn"
+    )]
     algos: String,
+    /// A config profile for every run (e.g. `paper`); runs then go under runs/<profile>/.
+    #[arg(long)]
+    profile: Option<String>,
     /// Comma-separated envs (default: the paper's eight).
     #[arg(long)]
     envs: Option<String>,
@@ -74,7 +80,7 @@ struct TrainArgs {
     /// platform, goal, hard-goal, catch-point or hard-move-N.
     #[arg(long)]
     env: String,
-    /// hyar-td3 or hyar-ddpg.
+    /// hyar-td3, hyar-ddpg, paddpg, patd3, pdqn, pdqn-td3, mpdqn, hhqn, hhqn-td3 or hppo.
     #[arg(long, default_value = "hyar-td3")]
     algo: String,
     #[arg(long, default_value_t = 0)]
@@ -85,6 +91,10 @@ struct TrainArgs {
     /// Override any config key, e.g. --set td3.policy_noise=0.2 --set repr.fusion=concat.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
+    /// A config profile merged before the --set overrides: `paper` uses the paper's table
+    /// values where they differ from the official code's.
+    #[arg(long)]
+    profile: Option<String>,
     /// Run directory (default runs/<env>/<algo>/seed<seed>).
     #[arg(long)]
     out: Option<std::path::PathBuf>,
@@ -392,6 +402,9 @@ fn train(a: &TrainArgs) -> Result<bool, hyar::Error> {
     let env: EnvId = a.env.parse()?;
     let algo: Algo = a.algo.parse()?;
     let mut set = a.set.clone();
+    if let Some(p) = &a.profile {
+        set.insert(0, format!("profile={p}"));
+    }
     if let Some(n) = a.steps {
         set.push(format!("train.total_steps={n}"));
     }
@@ -499,6 +512,11 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
     if grid.envs.is_empty() || grid.algos.is_empty() || grid.seeds.is_empty() {
         return Err(hyar::Error::config("reproduce", "the grid is empty"));
     }
+    if let Some(p) = &a.profile {
+        grid.overrides.push(format!("profile={p}"));
+        grid.runs_dir = a.runs.join(p);
+        grid.results_dir = a.results.join(p);
+    }
     if a.quick {
         if a.envs.is_none() {
             grid.envs = vec![EnvId::Platform, EnvId::Goal, EnvId::CatchPoint, EnvId::HardMove(4)];
@@ -507,13 +525,13 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
             grid.seeds = vec![0];
         }
         grid.steps = Some(quick_steps);
-        grid.overrides = vec![
+        grid.overrides.extend([
             "train.eval_every=1000".into(),
             "train.eval_episodes=50".into(),
             "train.final_evals=3".into(),
-        ];
-        grid.runs_dir = a.runs.join("quick");
-        grid.results_dir = a.results.join("quick");
+        ]);
+        grid.runs_dir = grid.runs_dir.join("quick");
+        grid.results_dir = grid.results_dir.join("quick");
     }
     let failed = if a.summarise_only {
         0

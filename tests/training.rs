@@ -235,3 +235,60 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
     assert!(e.contains("corrupt"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
+    use hyar::experiment::reproduce::Grid;
+    let root = tmp("grid");
+    let overrides: Vec<String> = [
+        "train.warmup_episodes=40",
+        "repr.pretrain_steps=40",
+        "repr.lsc_samples=100",
+        "train.total_steps=300",
+        "train.eval_every=100",
+        "train.eval_episodes=5",
+        "train.final_evals=2",
+        "train.checkpoint_secs=0",
+        "td3.hidden=16",
+        "repr.hidden=16",
+        "pdqn.hidden=16",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let grid = Grid {
+        envs: vec![EnvId::Platform, EnvId::HardMove(4)],
+        algos: vec![Algo::HyarTd3, Algo::Pdqn],
+        seeds: vec![0, 1],
+        overrides,
+        steps: None,
+        config_dir: CONFIGS.into(),
+        runs_dir: root.join("runs"),
+        results_dir: root.join("results"),
+        jobs: 2,
+    };
+    let lines = std::sync::Mutex::new(Vec::new());
+    let failed = grid.run(&|l| lines.lock().unwrap().push(l.to_string())).unwrap();
+    assert_eq!(failed, 0, "{:?}", lines.lock().unwrap());
+    assert_eq!(
+        lines.lock().unwrap().iter().filter(|l| l.starts_with("done")).count(),
+        8
+    );
+    let again = std::sync::Mutex::new(Vec::new());
+    grid.run(&|l| again.lock().unwrap().push(l.to_string())).unwrap();
+    assert!(
+        again.lock().unwrap().iter().all(|l| l.starts_with("skip")),
+        "finished runs are skipped"
+    );
+    let table = std::fs::read_to_string(grid.summarise().unwrap()).unwrap();
+    assert!(table.contains("| platform | 300 |"), "{table}");
+    assert!(
+        table.contains("0.98 +- 0.01") && table.contains("0.93 +- 0.05"),
+        "paper values beside ours:\n{table}"
+    );
+    assert!(table.contains("(2) |"), "two finished seeds per cell:\n{table}");
+    for f in ["curves.png", "curves.svg"] {
+        assert!(std::fs::metadata(root.join("results").join(f)).unwrap().len() > 1000);
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}

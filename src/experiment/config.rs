@@ -196,7 +196,9 @@ pub struct RunConfig {
 
 impl RunConfig {
     /// Load `<dir>/<env stem>.toml`, set env/algo/seed, then apply `key=value` overrides
-    /// (dotted keys, TOML values; a bare word is taken as a string).
+    /// (dotted keys, TOML values; a bare word is taken as a string). The override
+    /// `profile=NAME` first merges `<dir>/profiles/NAME/<algo>.toml` (e.g. `paper`: the paper's
+    /// table values where they differ from the code's).
     pub fn load(config_dir: &Path, env: EnvId, algo: Algo, seed: u64, overrides: &[String]) -> Result<Self> {
         let path = config_dir.join(format!("{}.toml", env.config_stem()));
         let text = std::fs::read_to_string(&path)
@@ -207,6 +209,25 @@ impl RunConfig {
         table.insert("env".into(), toml::Value::String(env.to_string()));
         table.insert("algo".into(), toml::Value::String(algo.to_string()));
         table.insert("seed".into(), toml::Value::Integer(seed as i64));
+        let (profiles, overrides): (Vec<&String>, Vec<&String>) =
+            overrides.iter().partition(|o| o.trim_start().starts_with("profile="));
+        for p in profiles {
+            let name = p.trim_start()["profile=".len()..].trim();
+            let dir = config_dir.join("profiles").join(name);
+            if name.is_empty() || !dir.is_dir() {
+                return Err(Error::config(
+                    "profile",
+                    format!("no profile {name:?} under {}", dir.display()),
+                ));
+            }
+            let file = dir.join(format!("{algo}.toml"));
+            if let Ok(text) = std::fs::read_to_string(&file) {
+                let extra: toml::Table = text
+                    .parse()
+                    .map_err(|e| Error::config("profile", format!("{}: {e}", file.display())))?;
+                merge(&mut table, extra);
+            }
+        }
         for o in overrides {
             apply_override(&mut table, o)?;
         }
@@ -298,6 +319,18 @@ impl RunConfig {
         self.patd3.check()?;
         self.hhqn.check()?;
         self.hppo.check()
+    }
+}
+
+/// Deep merge: tables merge key by key, anything else is replaced.
+fn merge(into: &mut toml::Table, from: toml::Table) {
+    for (k, v) in from {
+        match (into.get_mut(&k), v) {
+            (Some(toml::Value::Table(a)), toml::Value::Table(b)) => merge(a, b),
+            (_, v) => {
+                into.insert(k, v);
+            }
+        }
     }
 }
 

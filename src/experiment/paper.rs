@@ -131,6 +131,24 @@ const ROWS: [(EnvId, [(f64, f64); 9]); 8] = [
     ),
 ];
 
+/// MP-DQN is not in the HyAR paper; its own paper (Bester et al. 2019) reports Platform
+/// 0.987 and Goal 0.789 (no std given here).
+pub fn mpdqn(env: EnvId) -> Option<f64> {
+    match env {
+        EnvId::Platform => Some(0.987),
+        EnvId::Goal => Some(0.789),
+        _ => None,
+    }
+}
+
+/// The reference value to print beside ours: Table 2's mean +- std, or MP-DQN's paper.
+pub fn reference(env: EnvId, algo: &str) -> Option<String> {
+    if algo == "mpdqn" {
+        return mpdqn(env).map(|m| format!("{m:.3} (MP-DQN paper)"));
+    }
+    table2(env, algo).map(|(m, s)| format!("{m:.2} +- {s:.2}"))
+}
+
 /// The paper's (mean, std) for an env and algorithm name, if Table 2 has it.
 pub fn table2(env: EnvId, algo: &str) -> Option<(f64, f64)> {
     let col = COLUMNS.iter().position(|&c| c == algo)?;

@@ -1,4 +1,4 @@
-//! `make reproduce`: the HyAR columns of the paper's Table 2 over envs x algorithms x seeds,
+//! `make reproduce`: the paper's Table 2 (every column, plus MP-DQN) over envs x algorithms x seeds,
 //! run in parallel by a pool of worker threads (one run per thread), resumable (finished runs
 //! are skipped, interrupted ones resume from their checkpoints), then summarised as
 //! `results/table2.md` and `results/curves.{png,svg}`.
@@ -123,7 +123,7 @@ impl Grid {
         std::fs::create_dir_all(&self.results_dir)
             .map_err(|e| Error::config("results", format!("{}: {e}", self.results_dir.display())))?;
         let mut md = String::new();
-        writeln!(md, "# Table 2, HyAR columns, reproduced\n").unwrap();
+        writeln!(md, "# Table 2 reproduced\n").unwrap();
         writeln!(
             md,
             "Written by `hyar reproduce` from the runs under `{}`. Each cell: mean +- std over seeds of the \
@@ -173,9 +173,7 @@ impl Grid {
                     let (m, s) = mean_std(&v);
                     format!("{m:.3} +- {s:.3} ({})", v.len())
                 };
-                let theirs = paper::table2(env, &algo.to_string())
-                    .map(|(m, s)| format!("{m:.2} +- {s:.2}"))
-                    .unwrap_or_else(|| "-".into());
+                let theirs = paper::reference(env, &algo.to_string()).unwrap_or_else(|| "-".into());
                 write!(row, " {ours} | {theirs} |").unwrap();
                 for f in &finals {
                     writeln!(
