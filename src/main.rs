@@ -42,12 +42,10 @@ enum Command {
 
 #[derive(clap::Args)]
 struct ReproduceArgs {
-    /// Comma-separated algorithms (default: all nine of Table 2 and MP-DQN).
-    #[arg(
-        long,
-        default_value = "hppo,paddpg,pdqn,hhqn,hyar-ddpg,patd3,pdqn-td3,hhqn-td3,hyar-td3,mpdqn"
-    )]
-    algos: String,
+    /// Comma-separated algorithms (default: all nine of Table 2 and MP-DQN; with --quick,
+    /// hyar-td3 and hyar-ddpg).
+    #[arg(long)]
+    algos: Option<String>,
     /// A config profile for every run (e.g. `paper`); runs then go under runs/<profile>/.
     #[arg(long)]
     profile: Option<String>,
@@ -60,8 +58,9 @@ struct ReproduceArgs {
     /// Parallel runs (default: the number of cores).
     #[arg(long)]
     jobs: Option<usize>,
-    /// The reduced grid (Platform, Goal, Catch Point, Hard Move 4; one seed; short budgets),
-    /// about 20 minutes on 2 cores; runs under runs/quick, results under results/quick.
+    /// The reduced grid (Platform, Goal, Catch Point, Hard Move 4; one seed; 20k-30k steps;
+    /// HyAR-TD3 and HyAR-DDPG unless --algos), about 10-20 minutes on 2 cores; runs under
+    /// runs/quick, results under results/quick.
     #[arg(long)]
     quick: bool,
     /// Only rewrite the table and curves from existing runs.
@@ -492,7 +491,9 @@ where
 }
 
 fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
-    let algos: Vec<Algo> = list(&a.algos)?;
+    const ALL: &str = "hppo,paddpg,pdqn,hhqn,hyar-ddpg,patd3,pdqn-td3,hhqn-td3,hyar-td3,mpdqn";
+    let default = if a.quick { "hyar-td3,hyar-ddpg" } else { ALL };
+    let algos: Vec<Algo> = list(a.algos.as_deref().unwrap_or(default))?;
     let mut grid = Grid {
         envs: match &a.envs {
             Some(e) => list(e)?,
