@@ -5,13 +5,13 @@
 
 use crate::agents::networks::{Critic, LatentActor};
 use crate::agents::replay::LatentBatch;
-use crate::agents::td3::{ActorUpdate, Rsc, TrainStats, latent_actor_step};
+use crate::agents::td3::{ActorUpdate, Rsc, TrainStats, critic_actions, latent_actor_step};
 use crate::error::{Error, Result};
 use crate::float::Float;
 use crate::nn::{Adam, Buf, Module, soft_update};
-use crate::repr::{Relabeler, RscBatch, RscConfig};
+use crate::repr::{Relabeler, RscConfig};
 use crate::rng::Rng;
-use ndarray::{Zip, s};
+use ndarray::Zip;
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -124,27 +124,15 @@ impl<T: Float> Ddpg<T> {
         let (d1, d2) = (self.actor.embed_dim, self.actor.latent_dim);
         let sc = &mut self.scratch;
 
-        // Representation Shift Correction of the stored latents (App. A); without a
-        // representation (the PATD3 / PADDPG baselines) the stored actions are used as they are.
-        let mut a = sc.a_used.rows(n, d1 + d2);
-        self.relabeler.stats = Default::default();
-        if let Some(rsc) = rsc {
-            let rsc_batch = RscBatch {
-                s: batch.s.view(),
-                k: &batch.k,
-                x: batch.x.view(),
-                e: batch.e.view(),
-                z: batch.z.view(),
-                delta: batch.delta.view(),
-            };
-            self.relabeler
-                .relabel(&self.cfg.rsc, rsc.repr, rsc.bounds, rsc.d_ref, rsc_batch, rng)?;
-            a.slice_mut(s![.., ..d1]).assign(&self.relabeler.e());
-            a.slice_mut(s![.., d1..]).assign(&self.relabeler.z());
-        } else {
-            a.slice_mut(s![.., ..d1]).assign(&batch.e);
-            a.slice_mut(s![.., d1..]).assign(&batch.z);
-        }
+        // Representation Shift Correction of the stored latents (App. A).
+        critic_actions(
+            &mut self.relabeler,
+            &self.cfg.rsc,
+            rsc,
+            batch,
+            sc.a_used.rows(n, d1 + d2),
+            rng,
+        )?;
 
         // Compute the target Q value: y = r + gamma * not_done * Q'(s', actor'(s')).
         let a_next = self.actor_target.forward(batch.s_next.view())?;

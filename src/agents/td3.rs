@@ -9,7 +9,7 @@ use crate::float::Float;
 use crate::nn::{Adam, Buf, Module, clip_grad_norm, invert_gradients, soft_update};
 use crate::repr::{ActionRepr, LatentBounds, Relabeler, RscBatch, RscConfig};
 use crate::rng::Rng;
-use ndarray::{ArrayView2, Zip, s};
+use ndarray::{ArrayView2, ArrayViewMut2, Zip, s};
 use serde::{Deserialize, Serialize};
 
 /// How the actor follows dQ/da.
@@ -168,27 +168,15 @@ impl<T: Float> Td3<T> {
         let one = T::one();
         let sc = &mut self.scratch;
 
-        // Representation Shift Correction of the stored latents (App. A); without a
-        // representation (the PATD3 / PADDPG baselines) the stored actions are used as they are.
-        let mut a = sc.a_used.rows(n, d1 + d2);
-        self.relabeler.stats = Default::default();
-        if let Some(rsc) = rsc {
-            let rsc_batch = RscBatch {
-                s: batch.s.view(),
-                k: &batch.k,
-                x: batch.x.view(),
-                e: batch.e.view(),
-                z: batch.z.view(),
-                delta: batch.delta.view(),
-            };
-            self.relabeler
-                .relabel(&self.cfg.rsc, rsc.repr, rsc.bounds, rsc.d_ref, rsc_batch, rng)?;
-            a.slice_mut(s![.., ..d1]).assign(&self.relabeler.e());
-            a.slice_mut(s![.., d1..]).assign(&self.relabeler.z());
-        } else {
-            a.slice_mut(s![.., ..d1]).assign(&batch.e);
-            a.slice_mut(s![.., d1..]).assign(&batch.z);
-        }
+        // Representation Shift Correction of the stored latents (App. A).
+        critic_actions(
+            &mut self.relabeler,
+            &self.cfg.rsc,
+            rsc,
+            batch,
+            sc.a_used.rows(n, d1 + d2),
+            rng,
+        )?;
 
         // Compute the target Q value: smoothed target action, clipped double Q (Eq. 7).
         let a_next = self.actor_target.forward(batch.s_next.view())?;
@@ -261,6 +249,37 @@ impl<T: Float> Td3<T> {
         }
         Ok(stats)
     }
+}
+
+/// The actions the critic regresses on: the stored [e | z] relabelled by RSC against the
+/// current representation, or as stored when there is none (the PATD3 / PADDPG baselines).
+pub(crate) fn critic_actions<T: Float>(
+    relabeler: &mut Relabeler<T>,
+    cfg: &RscConfig,
+    rsc: Option<Rsc<'_, T>>,
+    batch: &LatentBatch<T>,
+    mut a: ArrayViewMut2<T>,
+    rng: &mut Rng,
+) -> Result<()> {
+    let d1 = batch.e.ncols();
+    relabeler.stats = Default::default();
+    if let Some(rsc) = rsc {
+        let rsc_batch = RscBatch {
+            s: batch.s.view(),
+            k: &batch.k,
+            x: batch.x.view(),
+            e: batch.e.view(),
+            z: batch.z.view(),
+            delta: batch.delta.view(),
+        };
+        relabeler.relabel(cfg, rsc.repr, rsc.bounds, rsc.d_ref, rsc_batch, rng)?;
+        a.slice_mut(s![.., ..d1]).assign(&relabeler.e());
+        a.slice_mut(s![.., d1..]).assign(&relabeler.z());
+    } else {
+        a.slice_mut(s![.., ..d1]).assign(&batch.e);
+        a.slice_mut(s![.., d1..]).assign(&batch.z);
+    }
+    Ok(())
 }
 
 /// The latent actor's step (shared by HyAR-TD3 and HyAR-DDPG): ascend mean Q(s, actor(s)) by
