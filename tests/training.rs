@@ -297,7 +297,12 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
 fn a_diverging_loss_stops_the_run_with_a_named_error_and_keeps_the_checkpoint() {
     let dir = tmp("nan");
     // A learning rate this large blows the critic up within a few updates.
-    let cfg = small(EnvId::HardMove(4), Algo::HyarTd3, 0, &["td3.critic_lr=1e30", "td3.actor_lr=1e30"]);
+    let cfg = small(
+        EnvId::HardMove(4),
+        Algo::HyarTd3,
+        0,
+        &["td3.critic_lr=1e30", "td3.actor_lr=1e30"],
+    );
     let err = RunDir::new(&dir).train(cfg.clone(), &mut Quiet).unwrap_err();
     let msg = err.to_string();
     assert!(

@@ -249,6 +249,26 @@ impl RunConfig {
         Ok(cfg)
     }
 
+    /// A value to fill in before the real config is restored (checkpoint loading).
+    pub fn placeholder() -> Self {
+        RunConfig {
+            env: EnvId::Platform,
+            algo: Algo::HyarTd3,
+            seed: 0,
+            env_options: EnvOptions::default(),
+            train: TrainSettings::default(),
+            repr: ReprSettings::default(),
+            td3: Td3Config::default(),
+            ddpg: DdpgConfig::default(),
+            baseline: PaConfig::default(),
+            paddpg: paddpg_default(),
+            patd3: patd3_default(),
+            pdqn: PdqnConfig::default(),
+            hhqn: HhqnConfig::default(),
+            hppo: HppoConfig::default(),
+        }
+    }
+
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a run config always serialises")
     }

@@ -149,6 +149,9 @@ impl EpisodeRecord {
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Run {
+    /// Not in the binary state: a checkpoint stores the config as TOML beside it, so adding
+    /// config keys (with defaults) keeps older checkpoints loadable.
+    #[serde(skip, default = "RunConfig::placeholder")]
     pub cfg: RunConfig,
     env: Env,
     eval_env: Env,

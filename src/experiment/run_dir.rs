@@ -12,7 +12,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-const FORMAT: &str = "hyar-checkpoint-1";
+const FORMAT: &str = "hyar-checkpoint-2";
 const PROGRESS_HEADER: &str = "episode,total_steps,length,return,success,updates,critic_loss,actor_loss,rsc_discrete,rsc_continuous,repr_loss,wall_s\n";
 const EVAL_HEADER: &str =
     "total_steps,episode,score,mean_return,success_rate,mean_length,train_return_last100,wall_s\n";
@@ -96,7 +96,10 @@ impl RunDir {
         let ck: Checkpoint = postcard::from_bytes(&bytes).map_err(|e| {
             Error::config(
                 "checkpoint",
-                format!("{} is corrupt or not a hyar checkpoint ({e})", path.display()),
+                format!(
+                    "{} is corrupt, not a hyar checkpoint, or written by an incompatible version ({e})",
+                    path.display()
+                ),
             )
         })?;
         if ck.format != FORMAT {
@@ -105,8 +108,10 @@ impl RunDir {
                 format!("format {:?}, expected {FORMAT:?}", ck.format),
             ));
         }
+        let mut run = ck.run;
+        run.cfg = RunConfig::from_toml(&ck.config_toml)?;
         if let Some(cfg) = cfg
-            && ck.run.cfg != *cfg
+            && run.cfg != *cfg
         {
             return Err(Error::config(
                 "checkpoint",
@@ -116,7 +121,6 @@ impl RunDir {
                 ),
             ));
         }
-        let mut run = ck.run;
         run.restore();
         Ok((run, ck.progress_bytes, ck.eval_bytes, ck.wall_s))
     }
