@@ -251,18 +251,21 @@ impl HyarAgent {
         }
     }
 
-    /// s, s' and the zero-padded executed x in f32 scratch rows.
+    /// s, s' and the zero-padded executed x in f32 scratch rows (sized once, then reused).
     fn stage(&mut self, e: &Experience) {
         let x_dim = self.rl.dims().param;
         let sc = &mut self.sc;
-        sc.s32 = Array1::from_iter(e.s.iter().map(|&v| v as f32));
-        sc.s_next32 = Array1::from_iter(e.s_next.iter().map(|&v| v as f32));
-        if sc.x32.len() != x_dim {
-            sc.x32 = Array1::zeros(x_dim);
-        }
-        for (i, v) in sc.x32.iter_mut().enumerate() {
-            *v = e.x.get(i).map_or(0.0, |&x| x as f32);
-        }
+        let fill = |dst: &mut Array1<f32>, src: &[f64], n: usize| {
+            if dst.len() != n {
+                *dst = Array1::zeros(n);
+            }
+            for (i, v) in dst.iter_mut().enumerate() {
+                *v = src.get(i).map_or(0.0, |&x| x as f32);
+            }
+        };
+        fill(&mut sc.s32, e.s, e.s.len());
+        fill(&mut sc.s_next32, e.s_next, e.s_next.len());
+        fill(&mut sc.x32, e.x, x_dim);
     }
 
     /// One VAE step on a batch from the embedding buffer; returns the total loss.
