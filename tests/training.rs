@@ -316,3 +316,26 @@ fn a_diverging_loss_stops_the_run_with_a_named_error_and_keeps_the_checkpoint() 
     assert!(!dir.join("final.json").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn hyar_ddpg_learns_platform_on_a_reduced_budget() {
+    let set: Vec<String> = [
+        "train.warmup_episodes=500",
+        "repr.pretrain_steps=300",
+        "train.total_steps=5000",
+        "train.final_evals=3",
+        "train.checkpoint_secs=0",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let cfg = RunConfig::load(Path::new(CONFIGS), EnvId::Platform, Algo::HyarDdpg, 0, &set).unwrap();
+    let dir = tmp("learn-ddpg");
+    let fin = RunDir::new(&dir).train(cfg, &mut Quiet).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(
+        fin.score > 0.3,
+        "HyAR-DDPG Platform after 5000 steps: {} (random 0.155)",
+        fin.score
+    );
+}
