@@ -100,21 +100,38 @@ fn same_seed_same_curve_other_seed_differs() {
 #[test]
 fn evaluation_does_not_perturb_training() {
     // Evaluations run greedily on their own env, so how often they happen must not change a
-    // single training episode (regression: a greedy act once overwrote the stored latents).
-    let run = |every: &str| {
-        let dir = tmp(&format!("evalfreq{every}"));
-        let cfg = small(EnvId::Platform, Algo::HyarTd3, 2, &[every, "train.final_evals=1"]);
-        RunDir::new(&dir).train(cfg, &mut Quiet).unwrap();
-        let p: Vec<String> = rows(&dir.join("progress.csv"))
-            .into_iter()
-            .map(|l| l.split(',').take(5).collect::<Vec<_>>().join(","))
-            .collect();
-        let _ = std::fs::remove_dir_all(&dir);
-        p
-    };
-    let often = run("train.eval_every=7");
-    assert!(often.len() > 50);
-    assert_eq!(often, run("train.eval_every=400"));
+    // single training episode, for any algorithm (regression: a greedy act once overwrote the
+    // stored latents of HyAR and the stored parameters of PDQN).
+    for algo in Algo::ALL {
+        let run = |every: &str| {
+            let dir = tmp(&format!("evalfreq-{algo}-{every}"));
+            let extra = [
+                every,
+                "train.final_evals=1",
+                "pdqn.hidden=16",
+                "hhqn.hidden=16",
+                "hppo.hidden=16",
+                "paddpg.hidden=16",
+                "patd3.hidden=16",
+                "pdqn.learning_starts=128",
+            ];
+            let cfg = small(EnvId::Platform, algo, 2, &extra);
+            RunDir::new(&dir).train(cfg, &mut Quiet).unwrap();
+            let p: Vec<String> = rows(&dir.join("progress.csv"))
+                .into_iter()
+                .map(|l| l.split(',').take(5).collect::<Vec<_>>().join(","))
+                .collect();
+            let _ = std::fs::remove_dir_all(&dir);
+            p
+        };
+        let often = run("train.eval_every=7");
+        assert!(often.len() > 50, "{algo}");
+        assert_eq!(
+            often,
+            run("train.eval_every=400"),
+            "{algo}: evaluation changed training"
+        );
+    }
 }
 
 #[test]

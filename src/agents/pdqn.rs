@@ -518,22 +518,26 @@ impl HybridAgent for Pdqn {
             }
             best
         };
-        self.pending.clear();
-        self.pending.extend(x.row(0).iter().map(|&v| v as f64));
+        let (o, w) = (lay.offsets[k], lay.sizes[k]);
+        self.act_x.clear();
+        self.act_x.extend(x.row(0).iter().skip(o).take(w).map(|&v| v as f64));
         if explore {
-            // OU noise on the chosen action's parameters (state kept across episodes).
-            let (o, w) = (lay.offsets[k], lay.sizes[k]);
+            // OU noise on the chosen action's parameters (state kept across episodes); the whole
+            // noisy vector is what `observe` stores. Greedy acting must leave it alone.
+            self.pending.clear();
+            self.pending.extend(x.row(0).iter().map(|&v| v as f64));
             for i in o..o + w {
                 let dx = self.cfg.ou_theta * (0.0 - self.ou[i]) + self.cfg.ou_sigma * self.rng_explore.normal();
                 self.ou[i] += dx;
                 self.pending[i] += self.ou[i];
             }
+            self.act_x.clear();
+            self.act_x.extend_from_slice(&self.pending[o..o + w]);
         }
         // The envs take parameters in [-1, 1] (they clip raw values to the same range).
-        let (o, w) = (lay.offsets[k], lay.sizes[k]);
-        self.act_x.clear();
-        self.act_x
-            .extend(self.pending[o..o + w].iter().map(|v| v.clamp(-1.0, 1.0)));
+        for v in self.act_x.iter_mut() {
+            *v = v.clamp(-1.0, 1.0);
+        }
         Ok((k, &self.act_x))
     }
 
