@@ -157,6 +157,7 @@ impl<T: Float> UpdateFixture<T> {
                 Some(Rsc {
                     repr: &mut self.repr,
                     bounds: &self.bounds,
+                    e_bounds: None,
                     d_ref: self.d_ref,
                 }),
                 &mut self.rng,

@@ -140,6 +140,7 @@ fn bad_actions_in_a_batch_are_errors_and_nan_loss_is_reported() {
             Some(Rsc {
                 repr: &mut fx.repr,
                 bounds: &fx.bounds,
+                e_bounds: None,
                 d_ref: fx.d_ref,
             }),
             &mut fx.rng,
@@ -259,7 +260,18 @@ fn rsc_relabels_exactly_the_stale_latents() {
         z: z.view(),
         delta: delta.view(),
     };
-    rl.relabel(&cfg, &mut repr, &bounds, 0.01, batch, &mut rng).unwrap();
+    rl.relabel(
+        &cfg,
+        Rsc {
+            repr: &mut repr,
+            bounds: &bounds,
+            e_bounds: None,
+            d_ref: 0.01,
+        },
+        batch,
+        &mut rng,
+    )
+    .unwrap();
     assert_eq!(rl.stats.discrete_relabelled, 2);
     assert_eq!(rl.stats.continuous_relabelled, 2);
     let (eu, zu) = (rl.e().to_owned(), rl.z().to_owned());
@@ -281,7 +293,18 @@ fn rsc_relabels_exactly_the_stale_latents() {
     }
     // With RSC off, nothing changes.
     let off = RscConfig { enabled: false, ..cfg };
-    rl.relabel(&off, &mut repr, &bounds, 0.01, batch, &mut rng).unwrap();
+    rl.relabel(
+        &off,
+        Rsc {
+            repr: &mut repr,
+            bounds: &bounds,
+            e_bounds: None,
+            d_ref: 0.01,
+        },
+        batch,
+        &mut rng,
+    )
+    .unwrap();
     assert_eq!(rl.e(), e.view());
     assert_eq!(rl.z(), z.view());
 }
@@ -347,6 +370,7 @@ fn td3_update_moves_the_critic_towards_its_targets() {
                 Some(Rsc {
                     repr: &mut fx.repr,
                     bounds: &fx.bounds,
+                    e_bounds: None,
                     d_ref: fx.d_ref,
                 }),
                 &mut fx.rng,
@@ -355,4 +379,64 @@ fn td3_update_moves_the_critic_towards_its_targets() {
         losses.push(st.critic_loss);
     }
     assert!(losses[199] < 0.01 * losses[0], "{} -> {}", losses[0], losses[199]);
+}
+
+#[test]
+fn rsc_with_lsc_on_e_maps_the_stored_e_before_the_nearest_check() {
+    // The PAPER's variant (repr.lsc_rescale_e): stored e are actor-space values that LSC maps
+    // into the embedding range. With e bounds centred on action r's embedding, a stored e of 0
+    // decodes to action r: for every r exactly row r keeps its e and the others are relabelled
+    // (read unmapped, e = 0 would decode to one fixed action whatever the bounds).
+    let mut rng = Rng::new(6);
+    let mut repr = separated_repr(&mut rng);
+    let n = 3;
+    let s = Array2::from_shape_fn((n, 2), |_| rng.uniform() - 0.5);
+    let k = vec![0, 1, 2];
+    let x = Array2::from_shape_fn((n, 1), |_| rng.uniform() - 0.5);
+    let z = Array2::zeros((n, 2));
+    let mut e_tab = Array2::zeros((n, 2));
+    repr.embedding.gather(&k, e_tab.view_mut());
+    let delta = repr
+        .decoder
+        .forward_dynamics(z.view(), s.view(), e_tab.view())
+        .unwrap()
+        .to_owned();
+    let cfg = RscConfig::default();
+    let zb = LatentBounds::identity(2);
+    let relabelled = |e_bounds: Option<&LatentBounds<f64>>, e: &Array2<f64>, repr: &mut ActionRepr<f64>| {
+        let mut rl = Relabeler::<f64>::new();
+        let batch = RscBatch {
+            s: s.view(),
+            k: &k,
+            x: x.view(),
+            e: e.view(),
+            z: z.view(),
+            delta: delta.view(),
+        };
+        let ctx = Rsc {
+            repr,
+            bounds: &zb,
+            e_bounds,
+            d_ref: 1.0,
+        };
+        rl.relabel(&cfg, ctx, batch, &mut Rng::new(1)).unwrap();
+        (rl.stats.discrete_relabelled, rl.e().to_owned())
+    };
+    for r in 0..n {
+        // Bounds centred on row r's embedding, half-width 0.05: actor-space 0 maps onto it.
+        let c = e_tab.row(r);
+        let eb = LatentBounds::new(vec![c[0] - 0.05, c[1] - 0.05], vec![c[0] + 0.05, c[1] + 0.05]).unwrap();
+        let zeros = Array2::<f64>::zeros((n, 2));
+        let (mapped, e_used) = relabelled(Some(&eb), &zeros, &mut repr);
+        // Only row r's stored e (0 -> its own embedding) survives under these bounds; the
+        // relabelled rows hold actor-space values again (clamped to [-1, 1]).
+        assert_eq!(mapped, n - 1, "row {r}");
+        assert_eq!(e_used.row(r), zeros.row(r));
+        assert!(e_used.iter().all(|v| v.abs() <= 1.0));
+    }
+    // Identity bounds on e are the same as no mapping, bit for bit.
+    let e = Array2::from_shape_fn((n, 2), |_| rng.uniform() * 2.0 - 1.0);
+    let (a, ea) = relabelled(None, &e, &mut repr);
+    let (b, eb) = relabelled(Some(&LatentBounds::identity(2)), &e, &mut repr);
+    assert_eq!((a, ea), (b, eb));
 }

@@ -356,3 +356,19 @@ fn hyar_ddpg_learns_platform_on_a_reduced_budget() {
         fin.score
     );
 }
+
+#[test]
+fn paper_lsc_on_e_runs_deterministically_and_changes_the_run() {
+    let run = |extra: &[&str]| {
+        let dir = tmp(&format!("lsce-{}", extra.len()));
+        RunDir::new(&dir)
+            .train(small(EnvId::HardMove(4), Algo::HyarTd3, 1, extra), &mut Quiet)
+            .unwrap();
+        let p = rows(&dir.join("progress.csv"));
+        let _ = std::fs::remove_dir_all(&dir);
+        p
+    };
+    let with_e = run(&["repr.lsc_rescale_e=true"]);
+    assert_eq!(with_e, run(&["repr.lsc_rescale_e=true"]));
+    assert_ne!(with_e, run(&[]));
+}

@@ -5,11 +5,11 @@
 
 use crate::agents::networks::{Critic, LatentActor};
 use crate::agents::replay::LatentBatch;
-use crate::agents::td3::{ActorUpdate, Rsc, TrainStats, critic_actions, latent_actor_step};
+use crate::agents::td3::{ActorUpdate, TrainStats, critic_actions, latent_actor_step};
 use crate::error::{Error, Result};
 use crate::float::Float;
 use crate::nn::{Adam, Buf, Module, soft_update};
-use crate::repr::{Relabeler, RscConfig};
+use crate::repr::{Relabeler, Rsc, RscConfig};
 use crate::rng::Rng;
 use ndarray::Zip;
 use serde::{Deserialize, Serialize};

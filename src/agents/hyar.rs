@@ -51,6 +51,8 @@ pub struct ReprSettings {
     /// LSC: central range c in percent (96) over this many encoded samples (5000).
     pub lsc_range_pct: f64,
     pub lsc_samples: usize,
+    /// Apply LSC to the embedding part e too (PAPER); the CODE constrains z only.
+    pub lsc_rescale_e: bool,
 }
 
 impl Default for ReprSettings {
@@ -74,6 +76,7 @@ impl Default for ReprSettings {
             update_start_episode: 1000,
             lsc_range_pct: 96.0,
             lsc_samples: 5000,
+            lsc_rescale_e: false,
         }
     }
 }
@@ -150,6 +153,7 @@ impl LatentAgent {
 struct Scratch {
     s: Array2<f32>,
     e: Array2<f32>,
+    e_lat: Array2<f32>,
     z: Array2<f32>,
     x: Vec<f64>,
     k: [usize; 1],
@@ -169,6 +173,8 @@ pub struct HyarAgent {
     repr: ActionRepr<f32>,
     learner: LatentAgent,
     bounds: LatentBounds<f32>,
+    /// LSC bounds of e, when `repr.lsc_rescale_e` (the PAPER's variant) constrains e too.
+    e_bounds: Option<LatentBounds<f32>>,
     d_ref: f64,
     rl: LatentReplay<f32>,
     embed: LatentReplay<f32>,
@@ -225,6 +231,7 @@ impl HyarAgent {
             rl: LatentReplay::new(p.rl_buffer, dims)?,
             embed: LatentReplay::new(p.embed_buffer, embed_dims)?,
             bounds: LatentBounds::identity(d2),
+            e_bounds: None,
             d_ref: 0.0,
             rng_explore: Rng::derive(seed, 4),
             rng_train: Rng::derive(seed, 5),
@@ -299,6 +306,12 @@ impl HyarAgent {
             .latent_bounds(rb, self.p.repr.lsc_range_pct, &mut self.rng_repr)?;
         self.bounds = bounds;
         self.d_ref = d_ref;
+        if self.p.repr.lsc_rescale_e {
+            // The PAPER's LSC also bounds e: the central range of tanh(E[k]) over the samples.
+            let mut e = Array2::zeros((m, self.p.repr.embed_dim));
+            self.repr.embedding.gather(&big.k, e.view_mut());
+            self.e_bounds = Some(LatentBounds::from_samples(e.view(), self.p.repr.lsc_range_pct)?);
+        }
         Ok(())
     }
 
@@ -310,6 +323,7 @@ impl HyarAgent {
         let rsc = Rsc {
             repr: &mut self.repr,
             bounds: &self.bounds,
+            e_bounds: self.e_bounds.as_ref(),
             d_ref: self.d_ref,
         };
         self.learner.train(batch, rsc, &mut self.rng_train)
@@ -342,9 +356,21 @@ impl HybridAgent for HyarAgent {
         for j in 0..d2 {
             sc.z[[0, j]] = noisy(out[[0, d1 + j]]);
         }
+        if let Some(eb) = &self.e_bounds {
+            // The PAPER's LSC on e: the nearest embedding is searched at the mapped e.
+            if sc.e_lat.dim() != (1, d1) {
+                sc.e_lat = Array2::zeros((1, d1));
+            }
+            eb.to_latent(sc.e.view(), sc.e_lat.view_mut());
+        }
+        let e_dec = if self.e_bounds.is_some() {
+            sc.e_lat.view()
+        } else {
+            sc.e.view()
+        };
         let x = self
             .repr
-            .decode(sc.s.view(), sc.e.view(), sc.z.view(), &self.bounds, &mut sc.k)?;
+            .decode(sc.s.view(), e_dec, sc.z.view(), &self.bounds, &mut sc.k)?;
         sc.x.clear();
         sc.x.extend(x.row(0).iter().map(|&v| v as f64));
         if explore {

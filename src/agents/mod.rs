@@ -12,8 +12,9 @@ pub mod pdqn;
 pub mod replay;
 pub mod td3;
 
+pub use crate::repr::Rsc;
 pub use agent::{Experience, HybridAgent};
 pub use ddpg::{Ddpg, DdpgConfig};
 pub use networks::{Critic, LatentActor, TwinCritic};
 pub use replay::{LatentBatch, LatentDims, LatentReplay, LatentTransition};
-pub use td3::{ActorUpdate, Rsc, Td3, Td3Config, TrainStats};
+pub use td3::{ActorUpdate, Td3, Td3Config, TrainStats};

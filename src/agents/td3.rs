@@ -7,7 +7,7 @@ use crate::agents::replay::LatentBatch;
 use crate::error::{Error, Result};
 use crate::float::Float;
 use crate::nn::{Adam, Buf, Module, clip_grad_norm, invert_gradients, soft_update};
-use crate::repr::{ActionRepr, LatentBounds, Relabeler, RscBatch, RscConfig};
+use crate::repr::{Relabeler, Rsc, RscBatch, RscConfig};
 use crate::rng::Rng;
 use ndarray::{ArrayView2, ArrayViewMut2, Zip, s};
 use serde::{Deserialize, Serialize};
@@ -92,13 +92,6 @@ impl Td3Config {
         }
         self.rsc.check()
     }
-}
-
-/// What RSC needs: the current representation, LSC bounds and D_ref.
-pub struct Rsc<'a, T: Float> {
-    pub repr: &'a mut ActionRepr<T>,
-    pub bounds: &'a LatentBounds<T>,
-    pub d_ref: f64,
 }
 
 /// Losses of one training call.
@@ -272,7 +265,7 @@ pub(crate) fn critic_actions<T: Float>(
             z: batch.z.view(),
             delta: batch.delta.view(),
         };
-        relabeler.relabel(cfg, rsc.repr, rsc.bounds, rsc.d_ref, rsc_batch, rng)?;
+        relabeler.relabel(cfg, rsc, rsc_batch, rng)?;
         a.slice_mut(s![.., ..d1]).assign(&relabeler.e());
         a.slice_mut(s![.., d1..]).assign(&relabeler.z());
     } else {

@@ -18,4 +18,4 @@ pub use embedding::Embedding;
 pub use loss::LossParts;
 pub use lsc::LatentBounds;
 pub use model::{ActionRepr, ReprBatch};
-pub use rsc::{Relabeler, RscBatch, RscConfig, RscStats};
+pub use rsc::{Relabeler, Rsc, RscBatch, RscConfig, RscStats};

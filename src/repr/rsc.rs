@@ -61,6 +61,15 @@ impl RscConfig {
     }
 }
 
+/// What RSC needs besides the batch: the current representation, the LSC bounds of z (and of
+/// e when the PAPER's variant constrains e too) and the dynamics reference loss D_ref.
+pub struct Rsc<'a, T: Float> {
+    pub repr: &'a mut ActionRepr<T>,
+    pub bounds: &'a LatentBounds<T>,
+    pub e_bounds: Option<&'a LatentBounds<T>>,
+    pub d_ref: f64,
+}
+
 /// A stored minibatch as RSC sees it (actor-space e and z_a as they were stored).
 #[derive(Clone, Copy, Debug)]
 pub struct RscBatch<'a, T> {
@@ -85,6 +94,7 @@ pub struct Relabeler<T> {
     e: Buf<T>,
     z: Buf<T>,
     e_tab: Buf<T>,
+    e_lat: Buf<T>,
     z_check: Buf<T>,
     err: Vec<f64>,
     k_old: Vec<usize>,
@@ -97,6 +107,7 @@ impl<T: Float> Relabeler<T> {
             e: Buf::new(),
             z: Buf::new(),
             e_tab: Buf::new(),
+            e_lat: Buf::new(),
             z_check: Buf::new(),
             err: Vec::new(),
             k_old: Vec::new(),
@@ -106,15 +117,13 @@ impl<T: Float> Relabeler<T> {
 
     /// Relabel a batch; afterwards `e()` and `z()` hold the latents the critic regresses on,
     /// both clamped to [-1, 1].
-    pub fn relabel(
-        &mut self,
-        cfg: &RscConfig,
-        repr: &mut ActionRepr<T>,
-        bounds: &LatentBounds<T>,
-        d_ref: f64,
-        batch: RscBatch<T>,
-        rng: &mut Rng,
-    ) -> Result<()> {
+    pub fn relabel(&mut self, cfg: &RscConfig, ctx: Rsc<'_, T>, batch: RscBatch<T>, rng: &mut Rng) -> Result<()> {
+        let Rsc {
+            repr,
+            bounds,
+            e_bounds,
+            d_ref,
+        } = ctx;
         let n = batch.s.nrows();
         let (d1, d2) = (batch.e.ncols(), batch.z.ncols());
         if batch.k.len() != n || batch.e.nrows() != n || batch.z.nrows() != n || d2 != bounds.dim() {
@@ -138,7 +147,14 @@ impl<T: Float> Relabeler<T> {
             repr.embedding.gather(batch.k, self.e_tab.rows(n, d1));
             // Discrete part (steps 1-4).
             self.k_old.resize(n, 0);
-            repr.embedding.nearest(batch.e, &mut self.k_old);
+            // With LSC on e (the PAPER's variant) the stored actor-space e is mapped first.
+            match e_bounds {
+                Some(eb) => {
+                    eb.to_latent(batch.e, self.e_lat.rows(n, d1));
+                    repr.embedding.nearest(self.e_lat.view(), &mut self.k_old);
+                }
+                None => repr.embedding.nearest(batch.e, &mut self.k_old),
+            }
             let clip = cfg.disc_noise_clip;
             for r in 0..n {
                 // The noise is drawn for every row, as the CODE does, so the stream does not
@@ -153,6 +169,11 @@ impl<T: Float> Relabeler<T> {
                 }
                 if self.k_old[r] != batch.k[r] {
                     self.stats.discrete_relabelled += 1;
+                    if let Some(eb) = e_bounds {
+                        // The relabelled e lives in the latent space: back to actor space.
+                        let lat = self.e.view().slice(ndarray::s![r..r + 1, ..]).to_owned();
+                        eb.to_actor(lat.view(), self.e.view_mut().slice_mut(ndarray::s![r..r + 1, ..]));
+                    }
                 }
             }
             // Continuous part (steps 5-8).
