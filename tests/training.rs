@@ -372,3 +372,26 @@ fn paper_lsc_on_e_runs_deterministically_and_changes_the_run() {
     assert_eq!(with_e, run(&["repr.lsc_rescale_e=true"]));
     assert_ne!(with_e, run(&[]));
 }
+
+#[test]
+fn every_algorithm_trains_on_after_loading_its_checkpoint() {
+    for algo in Algo::ALL {
+        let dir = tmp(&format!("restore-{algo}"));
+        let extra = [
+            "pdqn.hidden=16",
+            "hhqn.hidden=16",
+            "hppo.hidden=16",
+            "paddpg.hidden=16",
+            "patd3.hidden=16",
+        ];
+        let cfg = small(EnvId::Platform, algo, 0, &extra);
+        RunDir::new(&dir).train(cfg.clone(), &mut Quiet).unwrap();
+        let (mut run, ..) = RunDir::new(&dir).load_checkpoint(Some(&cfg)).unwrap();
+        // Gradient buffers are rebuilt: updates run again after loading.
+        for _ in 0..30 {
+            run.train_episode().unwrap();
+        }
+        assert!(run.evaluate(false).unwrap().score.is_finite(), "{algo}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

@@ -100,6 +100,14 @@ pub struct Ddpg<T: Float> {
 }
 
 impl<T: Float> Ddpg<T> {
+    /// After loading from a checkpoint: gradient buffers of every network.
+    pub fn restore_grads(&mut self) {
+        self.actor.restore_grads();
+        self.actor_target.restore_grads();
+        self.critic.restore_grads();
+        self.critic_target.restore_grads();
+    }
+
     pub fn new(cfg: DdpgConfig, state_dim: usize, embed_dim: usize, latent_dim: usize, rng: &mut Rng) -> Result<Self> {
         cfg.check()?;
         let actor = LatentActor::new(state_dim, embed_dim, latent_dim, cfg.hidden, rng)?;

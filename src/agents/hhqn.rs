@@ -429,10 +429,9 @@ impl HybridAgent for Hhqn {
     }
 
     fn restore(&mut self) {
-        let mut f = |p: &mut Param<f32>| p.restore_grad();
-        self.actor.visit_mut(&mut f);
-        self.actor_target.visit_mut(&mut f);
-        self.critic.visit_mut(&mut f);
-        self.critic_target.visit_mut(&mut f);
+        self.actor.restore_grads();
+        self.actor_target.restore_grads();
+        self.critic.restore_grads();
+        self.critic_target.restore_grads();
     }
 }

@@ -505,10 +505,9 @@ impl HybridAgent for Hppo {
     }
 
     fn restore(&mut self) {
-        let mut f = |p: &mut Param<f32>| p.restore_grad();
-        self.disc.visit_mut(&mut f);
-        self.cont.visit_mut(&mut f);
-        self.log_std.visit_mut(&mut f);
-        self.value.visit_mut(&mut f);
+        self.disc.restore_grads();
+        self.cont.restore_grads();
+        self.log_std.restore_grads();
+        self.value.restore_grads();
     }
 }

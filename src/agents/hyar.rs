@@ -16,7 +16,6 @@ use crate::agents::{
     TrainStats,
 };
 use crate::error::{Error, Result};
-use crate::nn::Module;
 use crate::repr::{ActionRepr, DynamicsHead, Fusion, LatentBounds, LossWeights, Reduction, ReprBatch, ReprConfig};
 use crate::rng::Rng;
 use ndarray::{Array1, Array2};
@@ -130,20 +129,9 @@ impl LatentAgent {
     }
 
     fn restore(&mut self) {
-        let mut f = |p: &mut crate::nn::Param<f32>| p.restore_grad();
         match self {
-            LatentAgent::Td3(a) => {
-                a.actor.visit_mut(&mut f);
-                a.actor_target.visit_mut(&mut f);
-                a.critic.visit_mut(&mut f);
-                a.critic_target.visit_mut(&mut f);
-            }
-            LatentAgent::Ddpg(a) => {
-                a.actor.visit_mut(&mut f);
-                a.actor_target.visit_mut(&mut f);
-                a.critic.visit_mut(&mut f);
-                a.critic_target.visit_mut(&mut f);
-            }
+            LatentAgent::Td3(a) => a.restore_grads(),
+            LatentAgent::Ddpg(a) => a.restore_grads(),
         }
     }
 }

@@ -13,7 +13,6 @@ use crate::agents::{
     Ddpg, DdpgConfig, LatentBatch, LatentDims, LatentReplay, LatentTransition, Td3, Td3Config, TrainStats,
 };
 use crate::error::{Error, Result};
-use crate::nn::{Module, Param};
 use crate::rng::Rng;
 use ndarray::{Array1, Array2};
 use serde::{Deserialize, Serialize};
@@ -232,20 +231,9 @@ impl HybridAgent for PaAgent {
     }
 
     fn restore(&mut self) {
-        let mut f = |p: &mut Param<f32>| p.restore_grad();
         match &mut self.learner {
-            Learner::Ddpg(a) => {
-                a.actor.visit_mut(&mut f);
-                a.actor_target.visit_mut(&mut f);
-                a.critic.visit_mut(&mut f);
-                a.critic_target.visit_mut(&mut f);
-            }
-            Learner::Td3(a) => {
-                a.actor.visit_mut(&mut f);
-                a.actor_target.visit_mut(&mut f);
-                a.critic.visit_mut(&mut f);
-                a.critic_target.visit_mut(&mut f);
-            }
+            Learner::Ddpg(a) => a.restore_grads(),
+            Learner::Td3(a) => a.restore_grads(),
         }
     }
 }

@@ -573,11 +573,10 @@ impl HybridAgent for Pdqn {
     }
 
     fn restore(&mut self) {
-        let mut f = |p: &mut Param<f32>| p.restore_grad();
-        self.q.visit_mut(&mut f);
-        self.q_target.visit_mut(&mut f);
-        self.x.visit_mut(&mut f);
-        self.x_target.visit_mut(&mut f);
+        self.q.restore_grads();
+        self.q_target.restore_grads();
+        self.x.restore_grads();
+        self.x_target.restore_grads();
     }
 }
 

@@ -45,6 +45,11 @@ pub trait Module<T: Float> {
         self.visit_mut(&mut |p| p.grad.fill(T::zero()));
     }
 
+    /// Size the gradient buffers again after deserialisation (checkpoints do not store them).
+    fn restore_grads(&mut self) {
+        self.visit_mut(&mut |p| p.restore_grad());
+    }
+
     /// Total number of scalar parameters.
     fn num_params(&self) -> usize {
         let mut n = 0;
