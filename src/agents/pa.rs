@@ -171,7 +171,11 @@ impl HybridAgent for PaAgent {
             Learner::Ddpg(l) => l.actor.forward(sc.s.view())?,
             Learner::Td3(l) => l.actor.forward(sc.s.view())?,
         };
-        sc.a = out.row(0).to_owned();
+        if sc.a.len() != out.ncols() {
+            sc.a = Array1::zeros(out.ncols());
+            sc.pending = Array1::zeros(out.ncols());
+        }
+        sc.a.assign(&out.row(0));
         if explore && self.cfg.noise_std > 0.0 {
             for v in sc.a.iter_mut() {
                 *v = (*v as f64 + self.rng_explore.normal() * self.cfg.noise_std).clamp(-1.0, 1.0) as f32;
@@ -189,7 +193,7 @@ impl HybridAgent for PaAgent {
         sc.x.clear();
         sc.x.extend(sc.a.iter().skip(o).take(self.param_sizes[k]).map(|&v| v as f64));
         if explore {
-            sc.pending = sc.a.clone();
+            sc.pending.assign(&sc.a);
         }
         Ok((k, &sc.x))
     }
