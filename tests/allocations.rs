@@ -1,13 +1,10 @@
 //! Heap allocations per update and per decode once the buffers have seen their batch sizes,
 //! counted per thread by a global allocator that wraps the system one.
 //!
-//! Our code allocates nothing after warm-up. matrixmultiply (under ndarray's `general_mat_mul`)
-//! allocates its packing buffer inside every call and offers no way to hand it one, so the
-//! assertion is exact: allocations == general matrix-multiply calls. Batch-1 decoding takes only
-//! the narrow kernels and allocates nothing at all.
+//! Nothing allocates after warm-up: the layers reuse their buffers and the GEMM packs into
+//! storage its thread keeps.
 
 use hyar::fixtures::{DecodeFixture, Shape, UpdateFixture};
-use hyar::nn::kernels::gemm_calls;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::Mutex;
@@ -46,14 +43,13 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-/// (heap allocations, general matrix-multiply calls) made by `f`.
-fn count(mut f: impl FnMut()) -> (usize, usize) {
-    let g0 = gemm_calls();
+/// Heap allocations made by `f` on this thread.
+fn count(mut f: impl FnMut()) -> usize {
     ALLOCS.with(|a| a.set(0));
     COUNTING.with(|c| c.set(true));
     f();
     COUNTING.with(|c| c.set(false));
-    (ALLOCS.with(|a| a.get()), (gemm_calls() - g0) as usize)
+    ALLOCS.with(|a| a.get())
 }
 
 #[test]
@@ -64,17 +60,12 @@ fn hyar_td3_update_allocates_nothing_after_warm_up() {
         // Two calls: one critic-only and one with the actor step, so every buffer is sized.
         fx.step();
         fx.step();
-        let (n, gemms) = count(|| {
+        let n = count(|| {
             for _ in 0..6 {
                 fx.step();
             }
         });
-        assert!(gemms > 0);
-        assert_eq!(
-            n, gemms,
-            "{}: {n} allocations but {gemms} GEMM calls in 6 training calls",
-            shape.name
-        );
+        assert_eq!(n, 0, "{}: {n} allocations in 6 training calls", shape.name);
         assert_eq!(fx.agent.iterations, 8);
     }
 }
@@ -84,12 +75,12 @@ fn vae_step_allocates_nothing_after_warm_up() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let mut fx = UpdateFixture::<f32>::new(Shape::PLATFORM, 64, 4);
     fx.vae_step();
-    let (n, gemms) = count(|| {
+    let n = count(|| {
         for _ in 0..4 {
             fx.vae_step();
         }
     });
-    assert_eq!(n, gemms, "{n} allocations but {gemms} GEMM calls in 4 VAE steps");
+    assert_eq!(n, 0, "{n} allocations in 4 VAE steps");
 }
 
 #[test]
@@ -98,18 +89,12 @@ fn decode_allocates_nothing_after_warm_up() {
     for batch in [1, 128] {
         let mut fx = DecodeFixture::<f32>::new(Shape::for_actions(1024), batch, 5);
         fx.decode();
-        let (n, gemms) = count(|| {
+        let n = count(|| {
             for _ in 0..10 {
                 fx.decode();
             }
         });
-        assert_eq!(
-            n, gemms,
-            "batch {batch}: {n} allocations but {gemms} GEMM calls in 10 decodes"
-        );
-        if batch == 1 {
-            assert_eq!(n, 0, "acting allocates nothing");
-        }
+        assert_eq!(n, 0, "batch {batch}: {n} allocations in 10 decodes");
     }
 }
 
@@ -123,7 +108,7 @@ fn env_steps_allocate_nothing() {
         let sizes = env.action_space().param_sizes.clone();
         let mut x = vec![0.0; env.action_space().max_params()];
         let mut substeps = 0u64;
-        let (allocs, _) = count(|| {
+        let allocs = count(|| {
             for _ in 0..2000 {
                 let k = rng.below(sizes.len());
                 let x = &mut x[..sizes[k]];

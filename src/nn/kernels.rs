@@ -1,6 +1,6 @@
-//! The three products of a dense layer, each with a general path (matrixmultiply through
-//! ndarray's `general_mat_mul`) and narrow paths for the shapes where a general matrix multiply
-//! wastes its packing: a handful of rows (acting at batch 1) and a single output column (the
+//! The three products of a dense layer, each with a general path (our blocked GEMM, `gemm.rs`;
+//! matrixmultiply as the reference with `Path::General`) and narrow paths for the shapes where a
+//! general matrix multiply wastes its packing: a handful of rows (acting at batch 1) and a single output column (the
 //! critic's 256 -> 1 head). The narrow paths are dot / axpy loops written to vectorise; on
 //! x86-64 with AVX2 and FMA (detected at run time) they are compiled for those instructions.
 //! Tests check them against the general path ("otherwise identical").
@@ -11,27 +11,20 @@ use crate::float::Float;
 use ndarray::linalg::general_mat_mul;
 use ndarray::{ArrayView2, ArrayViewMut2};
 
-std::thread_local! {
-    static GEMM_CALLS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
-}
-
-/// General matrix-multiply calls made on this thread so far. matrixmultiply allocates its
-/// packing buffer inside every call (it offers no way to pass one in), so this is also the
-/// number of heap allocations the GEMM path has made; the allocation test checks that nothing
-/// else allocates.
-pub fn gemm_calls() -> u64 {
-    GEMM_CALLS.with(|c| c.get())
-}
-
-fn gemm<T: Float>(a: &ArrayView2<T>, b: &ArrayView2<T>, beta: T, c: &mut ArrayViewMut2<T>) {
-    GEMM_CALLS.with(|n| n.set(n.get() + 1));
-    general_mat_mul(T::one(), a, b, beta, c);
+/// The general product: our blocked GEMM (thread-owned packing buffers, no allocation once
+/// warmed up) or, for `Path::General`, matrixmultiply as the independent reference.
+fn gemm<T: Float>(a: &ArrayView2<T>, b: &ArrayView2<T>, beta: T, c: &mut ArrayViewMut2<T>, path: Path) {
+    match path {
+        Path::Auto => super::gemm::gemm(a, b, beta, c),
+        Path::General => general_mat_mul(T::one(), a, b, beta, c),
+    }
 }
 
 /// At or below this many rows the row-by-row kernels beat packing for a GEMM.
 pub const NARROW_ROWS: usize = 4;
 
-/// Which implementation to use; `Auto` picks by shape, `General` forces the reference path.
+/// Which implementation to use; `Auto` picks by shape, `General` forces the reference path
+/// (matrixmultiply), which the tests compare against.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Path {
     Auto,
@@ -290,7 +283,7 @@ pub fn forward<T: Float>(x: ArrayView2<T>, w: ArrayView2<T>, mut y: ArrayViewMut
             return fwd_col::run(x, w, y);
         }
     }
-    gemm(&x, &w, T::one(), &mut y);
+    gemm(&x, &w, T::one(), &mut y, path);
 }
 
 /// dx = dy w^T   (dy: b x n, w: k x n, dx: b x k), overwriting dx.
@@ -303,7 +296,7 @@ pub fn input_grad<T: Float>(dy: ArrayView2<T>, w: ArrayView2<T>, mut dx: ArrayVi
             return ig_col::run(dy, w, dx);
         }
     }
-    gemm(&dy, &w.t(), T::zero(), &mut dx);
+    gemm(&dy, &w.t(), T::zero(), &mut dx, path);
 }
 
 /// gw += x^T dy   (x: b x k, dy: b x n, gw: k x n).
@@ -316,7 +309,7 @@ pub fn weight_grad<T: Float>(x: ArrayView2<T>, dy: ArrayView2<T>, mut gw: ArrayV
             return wg_rows::run(x, dy, gw);
         }
     }
-    gemm(&x.t(), &dy, T::one(), &mut gw);
+    gemm(&x.t(), &dy, T::one(), &mut gw, path);
 }
 
 #[cfg(test)]

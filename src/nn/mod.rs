@@ -3,6 +3,7 @@
 pub mod activation;
 pub mod adam;
 pub mod buf;
+pub mod gemm;
 pub mod grad_ops;
 pub mod gradcheck;
 pub mod kernels;
