@@ -178,6 +178,9 @@ pub struct HyarAgent {
     batch: Option<LatentBatch<f32>>,
     #[serde(skip)]
     repr_batch: Option<LatentBatch<f32>>,
+    /// The LSC pass's M samples, kept between passes.
+    #[serde(skip)]
+    lsc_batch: Option<LatentBatch<f32>>,
 }
 
 impl HyarAgent {
@@ -233,6 +236,7 @@ impl HyarAgent {
             sc: Scratch::default(),
             batch: None,
             repr_batch: None,
+            lsc_batch: None,
         })
     }
 
@@ -281,8 +285,9 @@ impl HyarAgent {
     /// LSC bounds and D_ref from fresh samples (specs 4).
     fn refresh_bounds(&mut self) -> Result<()> {
         let m = self.p.repr.lsc_samples;
-        let mut big = LatentBatch::zeros(m, self.embed.dims());
-        self.embed.sample(&mut self.rng_repr, &mut big)?;
+        let dims = self.embed.dims();
+        let big = self.lsc_batch.get_or_insert_with(|| LatentBatch::zeros(m, dims));
+        self.embed.sample(&mut self.rng_repr, big)?;
         let rb = ReprBatch {
             s: big.s.view(),
             k: &big.k,

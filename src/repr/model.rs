@@ -253,9 +253,19 @@ impl<T: Float> ActionRepr<T> {
         self.check_batch(&batch)?;
         self.encode(batch.s, batch.k, batch.x, rng)?;
         let bounds = LatentBounds::from_samples(self.encoder.z(), range_pct)?;
-        let z = self.encode(batch.s, batch.k, batch.x, rng)?.to_owned();
+        // The second sample: mu and std depend only on the inputs, so only the noise is new
+        // (drawn in the same order as `encode` would, which therefore need not run again).
         let sc = &mut self.scratch;
-        let d_hat = self.decoder.forward_dynamics(z.view(), batch.s, sc.e.view())?;
+        let n = batch.s.nrows();
+        let mut eps = sc.eps.rows(n, self.cfg.latent_dim);
+        eps.mapv_inplace(|_| T::from_f64(rng.normal()));
+        let mut z = sc.z.rows(n, self.cfg.latent_dim);
+        Zip::from(&mut z)
+            .and(&self.encoder.mu())
+            .and(&self.encoder.std())
+            .and(&sc.eps.view())
+            .for_each(|z, &m, &sd, &ep| *z = m + sd * ep);
+        let d_hat = self.decoder.forward_dynamics(sc.z.view(), batch.s, sc.e.view())?;
         let mut sum = 0.0;
         Zip::from(&d_hat).and(&batch.delta).for_each(|&p, &t| {
             let d = (p - t).to_f64();
