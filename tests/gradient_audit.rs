@@ -94,12 +94,23 @@ struct VaeCase {
 }
 
 fn vae_case(fusion: Fusion, head: DynamicsHead, loss: LossWeights, seed: u64) -> VaeCase {
+    vae_case_with(fusion, head, loss, seed, |_| {})
+}
+
+fn vae_case_with(
+    fusion: Fusion,
+    head: DynamicsHead,
+    loss: LossWeights,
+    seed: u64,
+    tweak: impl FnOnce(&mut ReprConfig),
+) -> VaeCase {
     let mut rng = Rng::new(seed);
     let mut cfg = ReprConfig::new(5, 4, 2, 3, 3);
     cfg.hidden = 16;
     cfg.fusion = fusion;
     cfg.dynamics_head = head;
     cfg.loss = loss;
+    tweak(&mut cfg);
     let repr = ActionRepr::<f64>::new(cfg, &mut rng).unwrap();
     let b = 6;
     VaeCase {
@@ -200,6 +211,21 @@ fn vae_ablation_parallel_head() {
     assert_eq!(reports.len(), 25);
     assert!(!names(&reports).iter().any(|n| n.contains("dyn_hidden")));
     assert_all_pass(&reports);
+}
+
+/// The PAPER's raw embedding rows: the table's gradient skips the tanh derivative (checked
+/// numerically, and it differs from the tanh case's on the same table).
+#[test]
+fn vae_paper_raw_embedding_rows() {
+    let mut raw = vae_case_with(Fusion::Product, DynamicsHead::Cascaded, LossWeights::PAPER, 53, |c| {
+        c.embedding_tanh = false
+    });
+    let reports = audit_vae(&mut raw);
+    assert!(reports[0].max_abs_grad > 1e-4, "{}", reports[0]);
+    assert_all_pass(&reports);
+    let mut squashed = vae_case(Fusion::Product, DynamicsHead::Cascaded, LossWeights::PAPER, 53);
+    let reports_sq = audit_vae(&mut squashed);
+    assert_ne!(reports[0].max_abs_grad, reports_sq[0].max_abs_grad);
 }
 
 #[test]

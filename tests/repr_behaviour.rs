@@ -440,3 +440,75 @@ fn rsc_with_lsc_on_e_maps_the_stored_e_before_the_nearest_check() {
     let (b, eb) = relabelled(Some(&LatentBounds::identity(2)), &e, &mut repr);
     assert_eq!((a, ea), (b, eb));
 }
+
+#[test]
+fn raw_embedding_rows_decode_and_relabel_in_their_own_range() {
+    // The PAPER's raw rows (repr.embedding_tanh = false): rows at +-3 are used as they are, so
+    // a stored e decodes by distance to the raw rows, and a relabelled e (row + noise) is
+    // brought into the actor's [-1, 1] only at the end: clamped directly without LSC on e, or
+    // mapped through the e bounds and then clamped.
+    let mut rng = Rng::new(8);
+    let mut cfg = ReprConfig::new(2, 3, 1, 2, 2);
+    cfg.embedding_tanh = false;
+    let mut repr = ActionRepr::<f64>::new(cfg, &mut rng).unwrap();
+    repr.embedding.table.value = array![[3.0, 3.0], [-3.0, 3.0], [0.0, -3.0]];
+    repr.embedding.refresh();
+    assert_eq!(repr.embedding.squashed(), repr.embedding.table.value);
+    let mut k_near = [9; 2];
+    repr.embedding
+        .nearest(array![[2.0, 2.5], [0.2, -2.0]].view(), &mut k_near);
+    assert_eq!(k_near, [0, 2]);
+
+    let n = 3;
+    let s = Array2::from_shape_fn((n, 2), |_| rng.uniform() - 0.5);
+    let k = vec![0, 1, 2];
+    let x = Array2::from_shape_fn((n, 1), |_| rng.uniform() - 0.5);
+    let z = Array2::zeros((n, 2));
+    let mut e_tab = Array2::zeros((n, 2));
+    repr.embedding.gather(&k, e_tab.view_mut());
+    let delta = repr
+        .decoder
+        .forward_dynamics(z.view(), s.view(), e_tab.view())
+        .unwrap()
+        .to_owned();
+    // Every stored e decodes to action 0, so rows 1 and 2 are relabelled.
+    let e = Array2::from_elem((n, 2), 0.9);
+    let zb = LatentBounds::identity(2);
+    let run = |e_bounds: Option<&LatentBounds<f64>>, repr: &mut ActionRepr<f64>| {
+        let mut rl = Relabeler::<f64>::new();
+        let batch = RscBatch {
+            s: s.view(),
+            k: &k,
+            x: x.view(),
+            e: e.view(),
+            z: z.view(),
+            delta: delta.view(),
+        };
+        let ctx = Rsc {
+            repr,
+            bounds: &zb,
+            e_bounds,
+            d_ref: 1.0,
+        };
+        rl.relabel(&RscConfig::default(), ctx, batch, &mut Rng::new(2)).unwrap();
+        (rl.stats.discrete_relabelled, rl.e().to_owned())
+    };
+    // No LSC on e: row + noise (|noise| <= 0.5) saturates at the actor's bounds where the
+    // row is +-3, and is the noise itself where the row is 0.
+    let (n_relabelled, e_new) = run(None, &mut repr);
+    assert_eq!(n_relabelled, 2);
+    assert_eq!(e_new.row(0), e.row(0));
+    assert_eq!(e_new.row(1), array![-1.0, 1.0]);
+    let noise = e_new[[2, 0]];
+    assert!(noise.abs() <= 0.5 && noise != 0.0, "{noise}");
+    assert_eq!(e_new[[2, 1]], -1.0);
+    // LSC on e with bounds [-3, 3] per dim (mid 0, half 3): the stored 0.9 maps to 2.7 and still
+    // decodes to action 0; the relabelled e is (row + noise) / 3, clamped only after the map,
+    // so the same noise (same stream) arrives divided by 3 instead of saturating.
+    let eb = LatentBounds::new(vec![-3.0, -3.0], vec![3.0, 3.0]).unwrap();
+    let (n_mapped, e_mapped) = run(Some(&eb), &mut repr);
+    assert_eq!(n_mapped, 2);
+    assert_eq!(e_mapped.row(0), e.row(0));
+    assert_eq!(e_mapped[[2, 0]], noise / 3.0);
+    assert!(e_mapped.iter().all(|v| v.abs() <= 1.0));
+}

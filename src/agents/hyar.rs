@@ -39,6 +39,8 @@ pub struct ReprSettings {
     pub lr: f64,
     /// Adam state reset before every VAE step (CODE quirk, specs 2.5).
     pub adam_reset: bool,
+    /// e_k = tanh(E[k]) (CODE) or the raw row E[k] (PAPER).
+    pub embedding_tanh: bool,
     pub batch_size: usize,
     /// Pre-training: at least this many steps, then the early stop (specs 2.7).
     pub pretrain_steps: u64,
@@ -69,6 +71,7 @@ impl Default for ReprSettings {
             reduction: w.reduction,
             lr: 1e-4,
             adam_reset: true,
+            embedding_tanh: true,
             batch_size: 64,
             pretrain_steps: 5000,
             update_every_episodes: 10,
@@ -200,6 +203,7 @@ impl HyarAgent {
         };
         rc.lr = r.lr;
         rc.adam_reset = r.adam_reset;
+        rc.embedding_tanh = r.embedding_tanh;
         let mut init = Rng::derive(seed, 3);
         let repr = ActionRepr::new(rc, &mut init)?;
         let (d1, d2) = (r.embed_dim, r.latent_dim);
@@ -300,7 +304,7 @@ impl HyarAgent {
         self.bounds = bounds;
         self.d_ref = d_ref;
         if self.p.repr.lsc_rescale_e {
-            // The PAPER's LSC also bounds e: the central range of tanh(E[k]) over the samples.
+            // The PAPER's LSC also bounds e: the central range of e_k over the samples.
             let mut e = Array2::zeros((m, self.p.repr.embed_dim));
             self.repr.embedding.gather(&big.k, e.view_mut());
             self.e_bounds = Some(LatentBounds::from_samples(e.view(), self.p.repr.lsc_range_pct)?);

@@ -84,6 +84,9 @@ pub struct ReprConfig {
     pub lr: f64,
     /// Reset Adam's state before every step, as the CODE does (specs 2.5).
     pub adam_reset: bool,
+    /// Use tanh(E[k]) as the embedding of action k (CODE) or the raw row E[k] (PAPER, specs
+    /// 3 and 10.3), in the VAE conditions, the nearest-neighbour decoding and the relabelling.
+    pub embedding_tanh: bool,
 }
 
 impl ReprConfig {
@@ -103,6 +106,7 @@ impl ReprConfig {
             loss: LossWeights::CODE,
             lr: 1e-4,
             adam_reset: true,
+            embedding_tanh: true,
         }
     }
 

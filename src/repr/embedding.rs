@@ -1,9 +1,11 @@
 //! The discrete action embedding table E_zeta (paper Section 4, Eq. 3): K rows of width d1,
-//! initialised U(-1, 1). Every use goes through tanh (CODE, specs/algorithms.md 2.1):
+//! initialised U(-1, 1). In the CODE every use goes through tanh (specs/algorithms.md 2.1):
 //! e_k = tanh(E[k]) is the VAE condition, the nearest-neighbour target and the relabel target.
+//! The PAPER uses the raw rows, e_k = E[k] (`squash` false).
 //!
-//! tanh(E) and its row norms are cached for decoding; `refresh` must follow every change of E
-//! (the representation model calls it after each optimiser step and after loading).
+//! The rows as used ("squashed": tanh(E), or E itself) and their norms are cached for decoding;
+//! `refresh` must follow every change of E (the representation model calls it after each
+//! optimiser step and after loading).
 
 use crate::float::Float;
 use crate::nn::param::{Module, Param};
@@ -18,6 +20,8 @@ use serde::{Deserialize, Serialize};
 pub struct Embedding<T: Float> {
     /// K x d1, the raw table.
     pub table: Param<T>,
+    /// e_k = tanh(E[k]) (CODE) or E[k] (PAPER).
+    pub squash: bool,
     #[serde(skip)]
     squashed: Array2<T>,
     #[serde(skip)]
@@ -30,15 +34,16 @@ pub struct Embedding<T: Float> {
 }
 
 impl<T: Float> Embedding<T> {
-    pub fn new(k: usize, d1: usize, rng: &mut Rng) -> Self {
+    pub fn new(k: usize, d1: usize, squash: bool, rng: &mut Rng) -> Self {
         let one = T::one();
         let table = Array2::random_using((k, d1), Uniform::new_inclusive(-one, one).unwrap(), rng);
-        Self::from_table(table)
+        Self::from_table(table, squash)
     }
 
-    pub fn from_table(table: Array2<T>) -> Self {
+    pub fn from_table(table: Array2<T>, squash: bool) -> Self {
         let mut e = Embedding {
             table: Param::new("embedding", table),
+            squash,
             squashed: Array2::zeros((0, 0)),
             sq_norms: Array1::zeros(0),
             squashed_t: Array2::zeros((0, 0)),
@@ -55,7 +60,7 @@ impl<T: Float> Embedding<T> {
         self.table.value.ncols()
     }
 
-    /// Recompute tanh(E), its transpose and its squared row norms from the current table
+    /// Recompute the rows as used, their transpose and their squared norms from the table
     /// (in place once sized: called after every optimiser step).
     pub fn refresh(&mut self) {
         self.table.restore_grad();
@@ -68,37 +73,42 @@ impl<T: Float> Embedding<T> {
         }
         ndarray::Zip::from(&mut self.squashed)
             .and(&self.table.value)
-            .for_each(|s, &v| *s = v.tanh());
+            .for_each(|s, &v| *s = if self.squash { v.tanh() } else { v });
         self.squashed_t.assign(&self.squashed.t());
         for (n, r) in self.sq_norms.iter_mut().zip(self.squashed.rows()) {
             *n = r.dot(&r);
         }
     }
 
-    /// tanh(E), K x d1.
+    /// The rows as used (tanh(E) or E), K x d1.
     pub fn squashed(&self) -> ArrayView2<'_, T> {
         self.squashed.view()
     }
 
-    /// out[n] = tanh(E[k[n]]).
+    /// out[n] = e_{k[n]}.
     pub fn gather(&self, k: &[usize], mut out: ArrayViewMut2<T>) {
         for (n, &kn) in k.iter().enumerate() {
             out.row_mut(n).assign(&self.squashed.row(kn));
         }
     }
 
-    /// dL/dE[k[n]] += de[n] * (1 - tanh(E[k[n]])^2).
+    /// dL/dE[k[n]] += de[n] * (1 - tanh(E[k[n]])^2), or += de[n] for raw rows.
     pub fn accumulate_grad(&mut self, k: &[usize], de: ArrayView2<T>) {
         for (n, &kn) in k.iter().enumerate() {
             let sq = self.squashed.row(kn);
             let mut g = self.table.grad.row_mut(kn);
             for j in 0..sq.len() {
-                g[j] += de[[n, j]] * (T::one() - sq[j] * sq[j]);
+                let d = if self.squash {
+                    T::one() - sq[j] * sq[j]
+                } else {
+                    T::one()
+                };
+                g[j] += de[[n, j]] * d;
             }
         }
     }
 
-    /// Nearest-neighbour decoding (specs 3, paper Eq. 6): k = argmin_j ||tanh(E[j]) - e||^2,
+    /// Nearest-neighbour decoding (specs 3, paper Eq. 6): k = argmin_j ||e_j - e||^2,
     /// computed as ||t_j||^2 - 2 t_j . e (||e||^2 is common to all j); ties go to the lowest j.
     pub fn nearest(&mut self, e: ArrayView2<T>, out: &mut [usize]) {
         let minus_two = T::from_f64(-2.0);
@@ -133,7 +143,7 @@ mod tests {
     #[test]
     fn nearest_matches_brute_force_and_breaks_ties_low() {
         let mut rng = Rng::new(5);
-        let mut emb = Embedding::<f64>::new(37, 6, &mut rng);
+        let mut emb = Embedding::<f64>::new(37, 6, true, &mut rng);
         let e = Array2::from_shape_fn((50, 6), |_| rng.uniform() * 2.0 - 1.0);
         let mut k = vec![0; 50];
         emb.nearest(e.view(), &mut k);
@@ -143,7 +153,7 @@ mod tests {
             assert_eq!(kn, best);
         }
         // Two identical rows: the lower index wins.
-        let mut tied = Embedding::from_table(array![[0.5, 0.1], [0.5, 0.1], [-0.5, 0.0]]);
+        let mut tied = Embedding::from_table(array![[0.5, 0.1], [0.5, 0.1], [-0.5, 0.0]], false);
         let mut k = [9];
         tied.nearest(array![[0.4, 0.1]].view(), &mut k);
         assert_eq!(k[0], 0);

@@ -93,6 +93,11 @@ impl<T: Float> LatentBounds<T> {
         }
     }
 
+    /// `to_actor` of one value of dimension j.
+    pub fn to_actor_value(&self, j: usize, z: T) -> T {
+        (z - self.mid[j]) / self.half[j]
+    }
+
     /// Latent space -> actor space: z_a = (z - mid) / half (no guard for half = 0, as the CODE).
     pub fn to_actor(&self, z: ArrayView2<T>, mut out: ArrayViewMut2<T>) {
         for (mut o, a) in out.rows_mut().into_iter().zip(z.rows()) {

@@ -55,7 +55,7 @@ struct Scratch<T> {
 impl<T: Float> ActionRepr<T> {
     pub fn new(cfg: ReprConfig, rng: &mut Rng) -> Result<Self> {
         cfg.check()?;
-        let embedding = Embedding::new(cfg.num_actions, cfg.embed_dim, rng);
+        let embedding = Embedding::new(cfg.num_actions, cfg.embed_dim, cfg.embedding_tanh, rng);
         let encoder = Encoder::new(&cfg, rng)?;
         let decoder = Decoder::new(&cfg, rng)?;
         let adam = Adam::with(cfg.lr, 0.9, 0.999, 1e-8, cfg.adam_reset)?;

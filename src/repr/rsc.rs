@@ -4,7 +4,8 @@
 //! current model and relabelled where they no longer mean the executed hybrid action.
 //!
 //! Discrete part: if the stored e no longer decodes to the executed k, use
-//!   e = clamp(tanh(E[k]) + clamp(N(0, sigma^2), -c, c), -1, 1).
+//!   e = clamp(tanh(E[k]) + clamp(N(0, sigma^2), -c, c), -1, 1)
+//! (with raw embedding rows, E[k] in place of tanh(E[k])).
 //! Continuous part: predict delta_hat from the stored z; if the per-sample mean squared error
 //! against the observed s' - s is at least `threshold_mult` * D_ref, replace z by the
 //! encoding of the executed x_k, mapped back to actor space by the LSC inverse.
@@ -25,7 +26,7 @@ pub struct RscConfig {
     pub enabled: bool,
     /// Relabel z when the dynamics error is at least this multiple of D_ref (CODE 5, PAPER 4).
     pub threshold_mult: f64,
-    /// Std of the noise added to tanh(E[k]) for a relabelled e (0.1).
+    /// Std of the noise added to e_k = tanh(E[k]) for a relabelled e (0.1).
     pub disc_noise_std: f64,
     /// That noise is clipped to +-this (CODE 0.5).
     pub disc_noise_clip: f64,
@@ -156,24 +157,33 @@ impl<T: Float> Relabeler<T> {
                 None => repr.embedding.nearest(batch.e, &mut self.k_old),
             }
             let clip = cfg.disc_noise_clip;
+            let squash = repr.embedding.squash;
             for r in 0..n {
                 // The noise is drawn for every row, as the CODE does, so the stream does not
                 // depend on which rows are relabelled.
                 let mut e_row = self.e.view_mut();
+                let relabel = self.k_old[r] != batch.k[r];
                 for j in 0..d1 {
                     let noise = (rng.normal() * cfg.disc_noise_std).clamp(-clip, clip);
-                    if self.k_old[r] != batch.k[r] {
-                        let v = self.e_tab.view()[[r, j]] + T::from_f64(noise);
-                        e_row[[r, j]] = v.clamp_to(lo, one);
+                    if relabel {
+                        let mut v = self.e_tab.view()[[r, j]] + T::from_f64(noise);
+                        // tanh rows live in [-1, 1]: the CODE clamps there. With LSC on e the
+                        // relabelled e lives in the latent space and goes back to actor space;
+                        // raw rows are clamped to the actor's range after that map instead.
+                        if squash || e_bounds.is_none() {
+                            v = v.clamp_to(lo, one);
+                        }
+                        if let Some(eb) = e_bounds {
+                            v = eb.to_actor_value(j, v);
+                            if !squash {
+                                v = v.clamp_to(lo, one);
+                            }
+                        }
+                        e_row[[r, j]] = v;
                     }
                 }
-                if self.k_old[r] != batch.k[r] {
+                if relabel {
                     self.stats.discrete_relabelled += 1;
-                    if let Some(eb) = e_bounds {
-                        // The relabelled e lives in the latent space: back to actor space.
-                        let lat = self.e.view().slice(ndarray::s![r..r + 1, ..]).to_owned();
-                        eb.to_actor(lat.view(), self.e.view_mut().slice_mut(ndarray::s![r..r + 1, ..]));
-                    }
                 }
             }
             // Continuous part (steps 5-8).
