@@ -129,3 +129,32 @@ fn env_steps_allocate_nothing() {
         );
     }
 }
+
+#[test]
+fn every_agent_acts_without_allocating_after_warm_up() {
+    use hyar::agents::HybridAgent;
+    use hyar::envs::{Env, EnvId, EnvOptions, HybridEnv};
+    use hyar::experiment::{Algo, AnyAgent, RunConfig};
+    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let configs = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/configs"));
+    let mut env = Env::new(EnvId::Platform, &EnvOptions::default(), 1).unwrap();
+    let obs: Vec<f64> = env.obs().to_vec();
+    let mut failures = Vec::new();
+    for algo in Algo::ALL {
+        let cfg = RunConfig::load(configs, EnvId::Platform, algo, 0, &[]).unwrap();
+        let mut any = AnyAgent::new(&cfg, env.obs_dim(), env.action_space().param_sizes.clone()).unwrap();
+        let agent = any.inner();
+        for explore in [true, false] {
+            agent.act(&obs, explore).unwrap();
+        }
+        let n = count(|| {
+            for i in 0..20 {
+                agent.act(&obs, i % 2 == 0).unwrap();
+            }
+        });
+        if n != 0 {
+            failures.push(format!("{algo}: {n} allocations in 20 acts"));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}

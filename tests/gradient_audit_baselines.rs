@@ -23,10 +23,10 @@ fn layout(multipass: bool) -> Layout {
 }
 
 fn nets(rng: &mut Rng, lay: &Layout) -> (ParamNet<f64>, Mlp<f64>) {
-    let x = ParamNet {
-        net: Mlp::new("x", &[lay.state_dim, 12, 12, lay.p()], Activation::Identity, rng).unwrap(),
-        passthrough: vec![0.3, -0.2, 0.5, 0.1],
-    };
+    let x = ParamNet::new(
+        Mlp::new("x", &[lay.state_dim, 12, 12, lay.p()], Activation::Identity, rng).unwrap(),
+        vec![0.3, -0.2, 0.5, 0.1],
+    );
     let q = Mlp::new(
         "q",
         &[lay.state_dim + lay.p(), 12, 12, lay.k()],
@@ -45,7 +45,7 @@ fn parameter_objective_gradient_single_and_multi_pass() {
         let (mut xnet, mut q) = nets(&mut rng, &lay);
         let s = randn(&mut rng, 6, lay.state_dim, 1.0);
         // dL/dx through the (multi-pass) Q network.
-        let x = xnet.forward(s.view()).unwrap();
+        let x = xnet.forward(s.view()).unwrap().to_owned();
         let (_, gx) = param_objective(&mut q, &lay, s.view(), x.view()).unwrap();
         let mut q2 = q.clone();
         let rx = check_input("dL/dx", &x, &gx, OBJECTIVE_STEP, |xp| {

@@ -17,7 +17,7 @@ use crate::agents::networks::Critic;
 use crate::agents::{LatentBatch, LatentDims, LatentReplay, LatentTransition};
 use crate::error::{Error, Result};
 use crate::float::Float;
-use crate::nn::{Activation, Adam, Mlp, Module, Param, clip_grad_norm, invert_gradients, soft_update};
+use crate::nn::{Activation, Adam, Buf, Mlp, Module, Param, clip_grad_norm, invert_gradients, soft_update};
 use crate::rng::Rng;
 use ndarray::{Array1, Array2, ArrayView2, Axis, Zip, concatenate, s};
 use serde::{Deserialize, Serialize};
@@ -201,6 +201,9 @@ pub struct Hhqn {
     act_x: Vec<f64>,
     #[serde(skip)]
     batch: Option<LatentBatch<f32>>,
+    /// Acting buffers: s, a_K (after noise), [s, a_K], x_P (after noise).
+    #[serde(skip)]
+    act_bufs: [Buf<f32>; 4],
 }
 
 impl Hhqn {
@@ -242,6 +245,7 @@ impl Hhqn {
             rng_train: Rng::derive(seed, 5),
             pending: (Vec::new(), Vec::new()),
             act_x: Vec::new(),
+            act_bufs: Default::default(),
             batch: None,
             sizes,
             offsets,
@@ -373,7 +377,6 @@ impl Hhqn {
 
 impl HybridAgent for Hhqn {
     fn act(&mut self, obs: &[f64], explore: bool) -> Result<(usize, &[f64])> {
-        let s1 = Array2::from_shape_fn((1, obs.len()), |(_, j)| obs[j] as f32);
         let sigma = if explore { self.cfg.noise_std } else { 0.0 };
         let rng = &mut self.rng_explore;
         let mut noisy = |v: f32| -> f32 {
@@ -383,10 +386,24 @@ impl HybridAgent for Hhqn {
                 v
             }
         };
-        let mut a = self.actor.hi.forward(s1.view())?.to_owned();
+        // The hierarchy's forward (`Hierarchy::forward`) on one row, in the agent's buffers.
+        let [s_buf, a_buf, in_buf, x_buf] = &mut self.act_bufs;
+        for (d, &o) in s_buf.rows(1, obs.len()).iter_mut().zip(obs) {
+            *d = o as f32;
+        }
+        let a_out = self.actor.hi.forward(s_buf.view())?;
+        let mut a = a_buf.rows(1, a_out.ncols());
+        a.assign(&a_out);
         a.mapv_inplace(&mut noisy);
-        let mut x = self.actor.low(s1.view(), a.view())?;
+        let sd = obs.len();
+        let mut inp = in_buf.rows(1, sd + a.ncols());
+        inp.slice_mut(s![.., ..sd]).assign(&s_buf.view());
+        inp.slice_mut(s![.., sd..]).assign(&a);
+        let x_out = self.actor.lo.forward(in_buf.view())?;
+        let mut x = x_buf.rows(1, x_out.ncols());
+        x.assign(&x_out);
         x.mapv_inplace(&mut noisy);
+        let (a, x) = (a_buf.view(), x_buf.view());
         let mut k = 0;
         for j in 1..a.ncols() {
             if a[[0, j]] > a[[0, k]] {
@@ -397,7 +414,10 @@ impl HybridAgent for Hhqn {
         self.act_x.clear();
         self.act_x.extend(x.row(0).iter().skip(o).take(w).map(|&v| v as f64));
         if explore {
-            self.pending = (a.row(0).to_vec(), x.row(0).to_vec());
+            self.pending.0.clear();
+            self.pending.0.extend(a.row(0).iter());
+            self.pending.1.clear();
+            self.pending.1.extend(x.row(0).iter());
         }
         Ok((k, &self.act_x))
     }

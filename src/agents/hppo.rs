@@ -13,7 +13,7 @@
 use crate::agents::TrainStats;
 use crate::agents::agent::{Experience, HybridAgent};
 use crate::error::{Error, Result};
-use crate::nn::{Activation, Adam, Mlp, Module, Param};
+use crate::nn::{Activation, Adam, Buf, Mlp, Module, Param};
 use crate::rng::Rng;
 use ndarray::{Array2, ArrayView2};
 use serde::{Deserialize, Serialize};
@@ -207,12 +207,20 @@ pub struct LogStd {
 
 impl LogStd {
     fn values(&self) -> Vec<f64> {
-        self.p
-            .value
-            .columns()
-            .into_iter()
-            .map(|c| c.iter().map(|&v| v as f64).sum::<f64>() - 0.5)
-            .collect()
+        let mut out = Vec::new();
+        self.values_into(&mut out);
+        out
+    }
+
+    fn values_into(&self, out: &mut Vec<f64>) {
+        out.clear();
+        out.extend(
+            self.p
+                .value
+                .columns()
+                .into_iter()
+                .map(|c| c.iter().map(|&v| v as f64).sum::<f64>() - 0.5),
+        );
     }
 }
 
@@ -228,7 +236,7 @@ impl Module<f32> for LogStd {
     }
 }
 
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 struct Sample {
     s: Vec<f32>,
     k: usize,
@@ -264,6 +272,20 @@ pub struct Hppo {
     pending: Option<Sample>,
     #[serde(skip)]
     act_x: Vec<f64>,
+    /// Acting scratch, kept between steps: the observation row, the action probabilities, mu,
+    /// the log std, the parameters; samples of past rollouts whose vectors are reused.
+    #[serde(skip)]
+    act: ActScratch,
+}
+
+#[derive(Clone, Debug, Default)]
+struct ActScratch {
+    s: Buf<f32>,
+    probs: Vec<f64>,
+    mu: Vec<f64>,
+    ls: Vec<f64>,
+    pi: Vec<f64>,
+    spare: Vec<Sample>,
 }
 
 impl Hppo {
@@ -297,6 +319,7 @@ impl Hppo {
             rng_eval: Rng::derive(seed, 8),
             pending: None,
             act_x: Vec::new(),
+            act: ActScratch::default(),
             sizes,
             offsets,
             cfg,
@@ -304,8 +327,10 @@ impl Hppo {
     }
 
     fn v_of(&mut self, s: &[f64]) -> Result<f64> {
-        let s1 = Array2::from_shape_fn((1, s.len()), |(_, j)| s[j] as f32);
-        Ok(self.value.forward(s1.view())?[[0, 0]] as f64)
+        for (d, &o) in self.act.s.rows(1, s.len()).iter_mut().zip(s) {
+            *d = o as f32;
+        }
+        Ok(self.value.forward(self.act.s.view())?[[0, 0]] as f64)
     }
 
     /// Close the open path with the value after its last step.
@@ -396,7 +421,8 @@ impl Hppo {
             }
             self.opt_std.step(&mut self.log_std);
         }
-        self.rollout.clear();
+        // Finished samples keep their vectors for the next rollout's steps.
+        self.act.spare.append(&mut self.rollout);
         self.adv.clear();
         self.ret.clear();
         self.path_start = 0;
@@ -411,10 +437,21 @@ impl Hppo {
 
 impl HybridAgent for Hppo {
     fn act(&mut self, obs: &[f64], explore: bool) -> Result<(usize, &[f64])> {
-        let s1 = Array2::from_shape_fn((1, obs.len()), |(_, j)| obs[j] as f32);
-        let probs = softmax(self.disc.forward(s1.view())?);
-        let mu: Vec<f64> = self.cont.forward(s1.view())?.iter().map(|&v| v as f64).collect();
-        let ls = self.log_std.values();
+        let sc = &mut self.act;
+        for (d, &o) in sc.s.rows(1, obs.len()).iter_mut().zip(obs) {
+            *d = o as f32;
+        }
+        // softmax of the logits, as `softmax` on one row.
+        let logits = self.disc.forward(sc.s.view())?;
+        let m = logits.iter().fold(f64::NEG_INFINITY, |m, &v| m.max(v as f64));
+        sc.probs.clear();
+        sc.probs.extend(logits.iter().map(|&v| (v as f64 - m).exp()));
+        let total: f64 = sc.probs.iter().sum();
+        sc.probs.iter_mut().for_each(|p| *p /= total);
+        sc.mu.clear();
+        sc.mu.extend(self.cont.forward(sc.s.view())?.iter().map(|&v| v as f64));
+        self.log_std.values_into(&mut sc.ls);
+        let (probs, mu, ls) = (&sc.probs, &sc.mu, &sc.ls);
         let sample = explore || self.cfg.stochastic_eval;
         // Evaluation draws from its own stream so it never shifts the training noise.
         let rng = if explore {
@@ -422,12 +459,13 @@ impl HybridAgent for Hppo {
         } else {
             &mut self.rng_eval
         };
+        let nk = probs.len();
         let k = if sample {
             let u = rng.uniform();
             let mut acc = 0.0;
-            let mut k = probs.ncols() - 1;
-            for j in 0..probs.ncols() {
-                acc += probs[[0, j]];
+            let mut k = nk - 1;
+            for (j, &p) in probs.iter().enumerate() {
+                acc += p;
                 if u < acc {
                     k = j;
                     break;
@@ -435,36 +473,40 @@ impl HybridAgent for Hppo {
             }
             k
         } else {
-            (0..probs.ncols()).fold(0, |b, j| if probs[[0, j]] > probs[[0, b]] { j } else { b })
+            (0..nk).fold(0, |b, j| if probs[j] > probs[b] { j } else { b })
         };
-        let pi: Vec<f64> = if sample {
-            mu.iter()
-                .zip(&ls)
-                .map(|(&m, &l)| (m + l.exp() * rng.normal()).clamp(-1.0, 1.0))
-                .collect()
+        sc.pi.clear();
+        if sample {
+            sc.pi.extend(
+                mu.iter()
+                    .zip(ls)
+                    .map(|(&m, &l)| (m + l.exp() * rng.normal()).clamp(-1.0, 1.0)),
+            );
         } else {
-            mu.clone()
-        };
-        if explore {
-            let old_d = if self.cfg.release_bug_discrete_ratio {
-                probs.row(0).iter().copied().fold(0.0, f64::max)
-            } else {
-                probs[[0, k]].ln()
-            };
-            let v = self.v_of(obs)?;
-            self.pending = Some(Sample {
-                s: obs.iter().map(|&v| v as f32).collect(),
-                k,
-                old_c: gauss_logp(&pi, &mu, &ls),
-                pi: pi.clone(),
-                old_d,
-                r: 0.0,
-                v,
-            });
+            sc.pi.extend_from_slice(mu);
         }
         let (o, w) = (self.offsets[k], self.sizes[k]);
         self.act_x.clear();
-        self.act_x.extend_from_slice(&pi[o..o + w]);
+        self.act_x.extend_from_slice(&sc.pi[o..o + w]);
+        if explore {
+            let old_d = if self.cfg.release_bug_discrete_ratio {
+                probs.iter().copied().fold(0.0, f64::max)
+            } else {
+                probs[k].ln()
+            };
+            // An unobserved pending sample (greedy interruptions) or a spare one is refilled.
+            let mut smp = self.pending.take().or_else(|| sc.spare.pop()).unwrap_or_default();
+            smp.s.clear();
+            smp.s.extend(obs.iter().map(|&v| v as f32));
+            smp.pi.clear();
+            smp.pi.extend_from_slice(&sc.pi);
+            smp.k = k;
+            smp.old_c = gauss_logp(&sc.pi, mu, ls);
+            smp.old_d = old_d;
+            smp.r = 0.0;
+            smp.v = self.v_of(obs)?;
+            self.pending = Some(smp);
+        }
         Ok((k, &self.act_x))
     }
 

@@ -18,7 +18,7 @@ use crate::agents::agent::{Experience, HybridAgent};
 use crate::agents::{LatentBatch, LatentDims, LatentReplay, LatentTransition};
 use crate::error::{Error, Result};
 use crate::float::Float;
-use crate::nn::{Activation, Adam, Mlp, Module, Param, clip_grad_norm, invert_gradients, soft_update};
+use crate::nn::{Activation, Adam, Buf, Mlp, Module, Param, clip_grad_norm, invert_gradients, soft_update};
 use crate::rng::Rng;
 use ndarray::{Array1, Array2, ArrayView2, s};
 use serde::{Deserialize, Serialize};
@@ -164,6 +164,8 @@ impl<T: Float> Module<T> for QNets<T> {
 pub struct ParamNet<T: Float> {
     pub net: Mlp<T>,
     pub passthrough: Vec<T>,
+    #[serde(skip)]
+    out: Buf<T>,
 }
 
 impl<T: Float> Module<T> for ParamNet<T> {
@@ -179,15 +181,25 @@ impl<T: Float> Module<T> for ParamNet<T> {
 }
 
 impl<T: Float> ParamNet<T> {
+    pub fn new(net: Mlp<T>, passthrough: Vec<T>) -> Self {
+        ParamNet {
+            net,
+            passthrough,
+            out: Buf::new(),
+        }
+    }
+
     /// x(s) = net(s) + passthrough (B x P).
-    pub fn forward(&mut self, s: ArrayView2<T>) -> Result<Array2<T>> {
-        let mut x = self.net.forward(s)?.to_owned();
+    pub fn forward(&mut self, s: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
+        let y = self.net.forward(s)?;
+        let mut x = self.out.rows(y.nrows(), y.ncols());
+        x.assign(&y);
         for mut row in x.rows_mut() {
             for (v, &b) in row.iter_mut().zip(&self.passthrough) {
                 *v += b;
             }
         }
-        Ok(x)
+        Ok(self.out.view())
     }
 }
 
@@ -243,6 +255,43 @@ impl Layout {
             }
         }
         inp
+    }
+
+    /// The Q network's input rows, as `q_input`, written into `buf`.
+    pub fn q_input_into<'a, T: Float>(
+        &self,
+        s: ArrayView2<T>,
+        x: ArrayView2<T>,
+        buf: &'a mut Buf<T>,
+    ) -> ArrayView2<'a, T> {
+        let (b, sd) = (s.nrows(), self.state_dim);
+        let rows = if self.multipass { b * self.k() } else { b };
+        let mut inp = buf.rows(rows, sd + self.p());
+        inp.fill(T::zero());
+        for n in 0..b {
+            if !self.multipass {
+                inp.slice_mut(s![n, ..sd]).assign(&s.row(n));
+                inp.slice_mut(s![n, sd..]).assign(&x.row(n));
+                continue;
+            }
+            for j in 0..self.k() {
+                let r = n * self.k() + j;
+                inp.slice_mut(s![r, ..sd]).assign(&s.row(n));
+                let (o, w) = (self.offsets[j], self.sizes[j]);
+                inp.slice_mut(s![r, sd + o..sd + o + w])
+                    .assign(&x.slice(s![n, o..o + w]));
+            }
+        }
+        buf.view()
+    }
+
+    /// Q(s_n, .)_j from the network output on `q_input` rows.
+    pub fn q_value<T: Float>(&self, out: ArrayView2<T>, n: usize, j: usize) -> T {
+        if self.multipass {
+            out[[n * self.k() + j, j]]
+        } else {
+            out[[n, j]]
+        }
     }
 
     /// Q values (B x K) from the network output on `q_input` rows.
@@ -334,6 +383,11 @@ pub struct Pdqn {
     pending: Vec<f64>,
     #[serde(skip)]
     batch: Option<LatentBatch<f32>>,
+    /// Acting buffers: the observation row and the Q network's input.
+    #[serde(skip)]
+    act_s: Buf<f32>,
+    #[serde(skip)]
+    act_in: Buf<f32>,
 }
 
 impl Pdqn {
@@ -358,10 +412,10 @@ impl Pdqn {
         } else {
             cfg.initial_params.iter().map(|&v| v as f32).collect()
         };
-        let x = ParamNet {
-            net: Mlp::new("x", &[state_dim, h, h, p], Activation::Identity, &mut init)?,
+        let x = ParamNet::new(
+            Mlp::new("x", &[state_dim, h, h, p], Activation::Identity, &mut init)?,
             passthrough,
-        };
+        );
         let dims = LatentDims {
             state: state_dim,
             param: p,
@@ -382,6 +436,8 @@ impl Pdqn {
             episodes: 0,
             act_x: Vec::new(),
             pending: Vec::new(),
+            act_s: Buf::new(),
+            act_in: Buf::new(),
             batch: None,
             layout,
             variant,
@@ -502,17 +558,21 @@ impl Pdqn {
 
 impl HybridAgent for Pdqn {
     fn act(&mut self, obs: &[f64], explore: bool) -> Result<(usize, &[f64])> {
-        let s = Array2::from_shape_fn((1, obs.len()), |(_, j)| obs[j] as f32);
-        let x = self.x.forward(s.view())?;
-        let lay = &self.layout;
         let random = explore && (self.cfg.release_bug_always_random || self.rng_explore.uniform() < self.epsilon());
+        for (d, &o) in self.act_s.rows(1, obs.len()).iter_mut().zip(obs) {
+            *d = o as f32;
+        }
+        let s = self.act_s.view();
+        let x = self.x.forward(s)?;
+        let lay = &self.layout;
         let k = if random {
             self.rng_explore.below(lay.k())
         } else {
-            let q = q_forward(&mut self.q.q1, lay, s.view(), x.view())?;
+            let inp = lay.q_input_into(s, x, &mut self.act_in);
+            let q = self.q.q1.forward(inp)?;
             let mut best = 0;
             for j in 1..lay.k() {
-                if q[[0, j]] > q[[0, best]] {
+                if lay.q_value(q, 0, j) > lay.q_value(q, 0, best) {
                     best = j;
                 }
             }

@@ -92,7 +92,8 @@ impl AnyAgent {
         })
     }
 
-    fn inner(&mut self) -> &mut dyn HybridAgent {
+    /// The agent behind the common interface.
+    pub fn inner(&mut self) -> &mut dyn HybridAgent {
         match self {
             AnyAgent::Hyar(a) => a,
             AnyAgent::Pa(a) => a,
