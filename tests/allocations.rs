@@ -132,12 +132,11 @@ fn env_steps_allocate_nothing() {
 
 #[test]
 fn every_agent_acts_without_allocating_after_warm_up() {
-    use hyar::agents::HybridAgent;
     use hyar::envs::{Env, EnvId, EnvOptions, HybridEnv};
     use hyar::experiment::{Algo, AnyAgent, RunConfig};
     let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let configs = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/configs"));
-    let mut env = Env::new(EnvId::Platform, &EnvOptions::default(), 1).unwrap();
+    let env = Env::new(EnvId::Platform, &EnvOptions::default(), 1).unwrap();
     let obs: Vec<f64> = env.obs().to_vec();
     let mut failures = Vec::new();
     for algo in Algo::ALL {
