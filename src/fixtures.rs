@@ -124,12 +124,26 @@ impl<T: Float> UpdateFixture<T> {
                 })
                 .expect("dims match");
         }
+        // LSC bounds and D_ref from an LSC pass over 1024 samples, as the agent computes them
+        // after pre-training. On these random transitions no row's error reaches 5 x D_ref, so
+        // D_ref is scaled by 0.4: RSC then relabels 1.4 % (Platform) / 5.6 % (Hard Move n = 10)
+        // of z, within what training logs (`rsc_continuous` 0.3-5 %).
+        let mut repr = repr;
+        let mut big = LatentBatch::zeros(1024, shape.dims());
+        replay.sample(&mut rng, &mut big).expect("non-empty");
+        let lsc = ReprBatch {
+            s: big.s.view(),
+            k: &big.k,
+            x: big.x.view(),
+            delta: big.delta.view(),
+        };
+        let (bounds, d_ref) = repr.latent_bounds(lsc, 96.0, &mut rng).expect("finite");
+        let d_ref = 0.4 * d_ref;
         UpdateFixture {
             repr,
             agent,
-            bounds: LatentBounds::identity(shape.latent_dim),
-            // A D_ref that relabels a fraction of z, as in training.
-            d_ref: 0.05,
+            bounds,
+            d_ref,
             replay,
             batch: LatentBatch::zeros(batch, shape.dims()),
             rng,
@@ -149,7 +163,7 @@ impl<T: Float> UpdateFixture<T> {
     }
 
     /// Sample a batch and run one training call.
-    pub fn step(&mut self) {
+    pub fn step(&mut self) -> crate::agents::TrainStats {
         self.replay.sample(&mut self.rng, &mut self.batch).expect("non-empty");
         self.agent
             .train(
@@ -162,7 +176,7 @@ impl<T: Float> UpdateFixture<T> {
                 }),
                 &mut self.rng,
             )
-            .expect("finite losses");
+            .expect("finite losses")
     }
 }
 

@@ -241,6 +241,28 @@ impl<T: Float> ActionRepr<T> {
         Ok(self.encoder.z())
     }
 
+    /// `encode` with the reparameterisation noise given (B x d2).
+    pub fn encode_with_noise(
+        &mut self,
+        s: ArrayView2<T>,
+        k: &[usize],
+        x: ArrayView2<T>,
+        eps: ArrayView2<T>,
+    ) -> Result<ArrayView2<'_, T>> {
+        let n = s.nrows();
+        if k.len() != n {
+            return Err(Error::shape(
+                "encode",
+                format!("k of length {n}"),
+                format!("{}", k.len()),
+            ));
+        }
+        let sc = &mut self.scratch;
+        self.embedding.gather(k, sc.e.rows(n, self.cfg.embed_dim));
+        self.encoder.forward(s, sc.e.view(), x, eps)?;
+        Ok(self.encoder.z())
+    }
+
     /// The LSC pass (specs 4, paper App. A): encode M transitions with fresh noise, take the
     /// central `range_pct` % of each latent dimension as the bounds, and measure the dynamics
     /// reference loss D_ref = mean (delta_hat - delta)^2 with the VAE's own new sample.

@@ -99,6 +99,13 @@ pub struct Relabeler<T> {
     z_check: Buf<T>,
     err: Vec<f64>,
     k_old: Vec<usize>,
+    /// The rows that fail the dynamics check, and their (s, k, x, eps) gathered for encoding.
+    stale: Vec<usize>,
+    k_stale: Vec<usize>,
+    eps: Buf<T>,
+    s_stale: Buf<T>,
+    x_stale: Buf<T>,
+    eps_stale: Buf<T>,
     pub stats: RscStats,
 }
 
@@ -112,6 +119,12 @@ impl<T: Float> Relabeler<T> {
             z_check: Buf::new(),
             err: Vec::new(),
             k_old: Vec::new(),
+            stale: Vec::new(),
+            k_stale: Vec::new(),
+            eps: Buf::new(),
+            s_stale: Buf::new(),
+            x_stale: Buf::new(),
+            eps_stale: Buf::new(),
             stats: RscStats::default(),
         }
     }
@@ -200,16 +213,44 @@ impl<T: Float> Relabeler<T> {
                 self.err.push(sq / p.len() as f64);
             }
             let threshold = cfg.threshold_mult * d_ref;
-            let z_enc = repr.encode(batch.s, batch.k, batch.x, rng)?;
-            let mut z = self.z.view_mut();
-            for r in 0..n {
-                if self.err[r] >= threshold {
-                    self.stats.continuous_relabelled += 1;
+            // The CODE encodes the whole batch and keeps the stale rows. The noise is drawn for
+            // every row (so the stream does not depend on which rows are stale), but only the
+            // stale rows (a few per cent) go through the encoder.
+            self.eps.rows(n, d2).mapv_inplace(|_| T::from_f64(rng.normal()));
+            self.stale.clear();
+            self.stale.extend((0..n).filter(|&r| self.err[r] >= threshold));
+            let m = self.stale.len();
+            if m > 0 {
+                // Sized for the whole batch once, so a varying m never reallocates.
+                self.s_stale.rows(n, batch.s.ncols());
+                self.x_stale.rows(n, batch.x.ncols());
+                self.eps_stale.rows(n, d2);
+                let (mut s_st, mut x_st) = (
+                    self.s_stale.rows(m, batch.s.ncols()),
+                    self.x_stale.rows(m, batch.x.ncols()),
+                );
+                let mut eps_st = self.eps_stale.rows(m, d2);
+                self.k_stale.clear();
+                for (i, &r) in self.stale.iter().enumerate() {
+                    s_st.row_mut(i).assign(&batch.s.row(r));
+                    x_st.row_mut(i).assign(&batch.x.row(r));
+                    eps_st.row_mut(i).assign(&self.eps.view().row(r));
+                    self.k_stale.push(batch.k[r]);
+                }
+                let z_enc = repr.encode_with_noise(
+                    self.s_stale.view(),
+                    &self.k_stale,
+                    self.x_stale.view(),
+                    self.eps_stale.view(),
+                )?;
+                let mut z = self.z.view_mut();
+                for (i, &r) in self.stale.iter().enumerate() {
                     bounds.to_actor(
-                        z_enc.slice(ndarray::s![r..r + 1, ..]),
+                        z_enc.slice(ndarray::s![i..i + 1, ..]),
                         z.slice_mut(ndarray::s![r..r + 1, ..]),
                     );
                 }
+                self.stats.continuous_relabelled += m;
             }
         }
         // Step 9.
