@@ -260,6 +260,16 @@ fn rsc_relabels_exactly_the_stale_latents() {
         z: z.view(),
         delta: delta.view(),
     };
+    // The expected relabelled z: the whole batch encoded with the noise the relabeller draws
+    // after the discrete part's n x d1 draws (the CODE's computation), mapped by the LSC inverse.
+    let mut stream = rng.clone();
+    for _ in 0..n * 2 {
+        stream.normal();
+    }
+    let z_full = repr.encode(s.view(), &k, x.view(), &mut stream).unwrap().to_owned();
+    let mut z_expected = Array2::zeros((n, 2));
+    bounds.to_actor(z_full.view(), z_expected.view_mut());
+    z_expected.mapv_inplace(|v: f64| v.clamp(-1.0, 1.0));
     rl.relabel(
         &cfg,
         Rsc {
@@ -286,10 +296,16 @@ fn rsc_relabels_exactly_the_stale_latents() {
             assert!(eu[[r, j]].abs() <= 1.0);
         }
     }
-    // Relabelled z: the encoder's latent mapped to actor space by the LSC inverse, clamped.
+    // Relabelled z: the encoder's latent mapped to actor space by the LSC inverse, clamped;
+    // only the stale rows are encoded, so the sums differ from the whole-batch pass in rounding.
     for r in [2, 3] {
         assert_ne!(zu.row(r), z.row(r));
-        assert!(zu.row(r).iter().all(|v| v.abs() <= 1.0));
+        for j in 0..2 {
+            assert!(
+                (zu[[r, j]] - z_expected[[r, j]]).abs() < 1e-12,
+                "row {r}: {zu} vs {z_expected}"
+            );
+        }
     }
     // With RSC off, nothing changes.
     let off = RscConfig { enabled: false, ..cfg };
