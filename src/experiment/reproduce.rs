@@ -326,8 +326,10 @@ where
             chart
                 .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.2).filled())))
                 .map_err(|e| err(&e))?;
+            // One pixel wide: plotters joins wider polylines with miters, which shoot far out of
+            // the panel at the sharp turns of a noisy evaluation curve.
             chart
-                .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), c.stroke_width(2)))
+                .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), c.stroke_width(1)))
                 .map_err(|e| err(&e))?
                 .label(algo.clone())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2)));
