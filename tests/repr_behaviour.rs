@@ -397,6 +397,72 @@ fn td3_update_moves_the_critic_towards_its_targets() {
     assert!(losses[199] < 0.01 * losses[0], "{} -> {}", losses[0], losses[199]);
 }
 
+/// A three-row batch (actions 0, 1, 2) whose dynamics targets are the model's own predictions
+/// from z = 0, so only the discrete part of RSC can relabel.
+struct DiscreteCase {
+    s: Array2<f64>,
+    k: Vec<usize>,
+    x: Array2<f64>,
+    z: Array2<f64>,
+    delta: Array2<f64>,
+    e_tab: Array2<f64>,
+}
+
+impl DiscreteCase {
+    fn new(repr: &mut ActionRepr<f64>, rng: &mut Rng) -> Self {
+        let n = 3;
+        let s = Array2::from_shape_fn((n, 2), |_| rng.uniform() - 0.5);
+        let k = vec![0, 1, 2];
+        let x = Array2::from_shape_fn((n, 1), |_| rng.uniform() - 0.5);
+        let z = Array2::zeros((n, 2));
+        let mut e_tab = Array2::zeros((n, 2));
+        repr.embedding.gather(&k, e_tab.view_mut());
+        let delta = repr
+            .decoder
+            .forward_dynamics(z.view(), s.view(), e_tab.view())
+            .unwrap()
+            .to_owned();
+        DiscreteCase {
+            s,
+            k,
+            x,
+            z,
+            delta,
+            e_tab,
+        }
+    }
+
+    /// RSC with identity z bounds, D_ref 1 and the given e bounds on stored latents `e`, noise
+    /// from `seed`: (discrete relabels, the e the critic would regress on).
+    fn relabel_e(
+        &self,
+        repr: &mut ActionRepr<f64>,
+        e: &Array2<f64>,
+        e_bounds: Option<&LatentBounds<f64>>,
+        seed: u64,
+    ) -> (usize, Array2<f64>) {
+        let mut rl = Relabeler::<f64>::new();
+        let batch = RscBatch {
+            s: self.s.view(),
+            k: &self.k,
+            x: self.x.view(),
+            e: e.view(),
+            z: self.z.view(),
+            delta: self.delta.view(),
+        };
+        let zb = LatentBounds::identity(2);
+        let ctx = Rsc {
+            repr,
+            bounds: &zb,
+            e_bounds,
+            d_ref: 1.0,
+        };
+        rl.relabel(&RscConfig::default(), ctx, batch, &mut Rng::new(seed))
+            .unwrap();
+        (rl.stats.discrete_relabelled, rl.e().to_owned())
+    }
+}
+
 #[test]
 fn rsc_with_lsc_on_e_maps_the_stored_e_before_the_nearest_check() {
     // The PAPER's variant (repr.lsc_rescale_e): stored e are actor-space values that LSC maps
@@ -405,38 +471,10 @@ fn rsc_with_lsc_on_e_maps_the_stored_e_before_the_nearest_check() {
     // (read unmapped, e = 0 would decode to one fixed action whatever the bounds).
     let mut rng = Rng::new(6);
     let mut repr = separated_repr(&mut rng);
-    let n = 3;
-    let s = Array2::from_shape_fn((n, 2), |_| rng.uniform() - 0.5);
-    let k = vec![0, 1, 2];
-    let x = Array2::from_shape_fn((n, 1), |_| rng.uniform() - 0.5);
-    let z = Array2::zeros((n, 2));
-    let mut e_tab = Array2::zeros((n, 2));
-    repr.embedding.gather(&k, e_tab.view_mut());
-    let delta = repr
-        .decoder
-        .forward_dynamics(z.view(), s.view(), e_tab.view())
-        .unwrap()
-        .to_owned();
-    let cfg = RscConfig::default();
-    let zb = LatentBounds::identity(2);
+    let case = DiscreteCase::new(&mut repr, &mut rng);
+    let (n, e_tab) = (3, &case.e_tab);
     let relabelled = |e_bounds: Option<&LatentBounds<f64>>, e: &Array2<f64>, repr: &mut ActionRepr<f64>| {
-        let mut rl = Relabeler::<f64>::new();
-        let batch = RscBatch {
-            s: s.view(),
-            k: &k,
-            x: x.view(),
-            e: e.view(),
-            z: z.view(),
-            delta: delta.view(),
-        };
-        let ctx = Rsc {
-            repr,
-            bounds: &zb,
-            e_bounds,
-            d_ref: 1.0,
-        };
-        rl.relabel(&cfg, ctx, batch, &mut Rng::new(1)).unwrap();
-        (rl.stats.discrete_relabelled, rl.e().to_owned())
+        case.relabel_e(repr, e, e_bounds, 1)
     };
     for r in 0..n {
         // Bounds centred on row r's embedding, half-width 0.05: actor-space 0 maps onto it.
@@ -476,39 +514,10 @@ fn raw_embedding_rows_decode_and_relabel_in_their_own_range() {
     assert_eq!(k_near, [0, 2]);
 
     let n = 3;
-    let s = Array2::from_shape_fn((n, 2), |_| rng.uniform() - 0.5);
-    let k = vec![0, 1, 2];
-    let x = Array2::from_shape_fn((n, 1), |_| rng.uniform() - 0.5);
-    let z = Array2::zeros((n, 2));
-    let mut e_tab = Array2::zeros((n, 2));
-    repr.embedding.gather(&k, e_tab.view_mut());
-    let delta = repr
-        .decoder
-        .forward_dynamics(z.view(), s.view(), e_tab.view())
-        .unwrap()
-        .to_owned();
+    let case = DiscreteCase::new(&mut repr, &mut rng);
     // Every stored e decodes to action 0, so rows 1 and 2 are relabelled.
     let e = Array2::from_elem((n, 2), 0.9);
-    let zb = LatentBounds::identity(2);
-    let run = |e_bounds: Option<&LatentBounds<f64>>, repr: &mut ActionRepr<f64>| {
-        let mut rl = Relabeler::<f64>::new();
-        let batch = RscBatch {
-            s: s.view(),
-            k: &k,
-            x: x.view(),
-            e: e.view(),
-            z: z.view(),
-            delta: delta.view(),
-        };
-        let ctx = Rsc {
-            repr,
-            bounds: &zb,
-            e_bounds,
-            d_ref: 1.0,
-        };
-        rl.relabel(&RscConfig::default(), ctx, batch, &mut Rng::new(2)).unwrap();
-        (rl.stats.discrete_relabelled, rl.e().to_owned())
-    };
+    let run = |e_bounds: Option<&LatentBounds<f64>>, repr: &mut ActionRepr<f64>| case.relabel_e(repr, &e, e_bounds, 2);
     // No LSC on e: row + noise (|noise| <= 0.5) saturates at the actor's bounds where the
     // row is +-3, and is the noise itself where the row is 0.
     let (n_relabelled, e_new) = run(None, &mut repr);

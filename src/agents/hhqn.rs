@@ -102,6 +102,9 @@ impl HhqnConfig {
 pub struct Hierarchy<T: Float> {
     pub hi: Mlp<T>,
     pub lo: Mlp<T>,
+    /// The low level's input rows [s, a_K].
+    #[serde(skip)]
+    lo_in: Buf<T>,
 }
 
 impl<T: Float> Hierarchy<T> {
@@ -109,19 +112,30 @@ impl<T: Float> Hierarchy<T> {
         Ok(Hierarchy {
             hi: Mlp::new("hi", &[state_dim, hidden, hidden, k], Activation::Tanh, rng)?,
             lo: Mlp::new("lo", &[state_dim + k, hidden, hidden, p], Activation::Tanh, rng)?,
+            lo_in: Buf::new(),
         })
     }
 
     /// x_P = lo([s, a_K]).
-    pub fn low(&mut self, s: ArrayView2<T>, a_k: ArrayView2<T>) -> Result<Array2<T>> {
-        let inp = concatenate(Axis(1), &[s, a_k]).map_err(|e| Error::shape("hhqn.lo", "s and a_K", e.to_string()))?;
-        Ok(self.lo.forward(inp.view())?.to_owned())
+    pub fn low(&mut self, s: ArrayView2<T>, a_k: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
+        if s.nrows() != a_k.nrows() {
+            return Err(Error::shape(
+                "hhqn.lo",
+                "s and a_K with the same rows",
+                format!("{:?} and {:?}", s.dim(), a_k.dim()),
+            ));
+        }
+        let sd = s.ncols();
+        let mut inp = self.lo_in.rows(s.nrows(), sd + a_k.ncols());
+        inp.slice_mut(s![.., ..sd]).assign(&s);
+        inp.slice_mut(s![.., sd..]).assign(&a_k);
+        self.lo.forward(self.lo_in.view())
     }
 
     /// (a_K, x_P) = (hi(s), lo(s, hi(s))).
     pub fn forward(&mut self, s: ArrayView2<T>) -> Result<(Array2<T>, Array2<T>)> {
         let a = self.hi.forward(s)?.to_owned();
-        let x = self.low(s, a.view())?;
+        let x = self.low(s, a.view())?.to_owned();
         Ok((a, x))
     }
 
@@ -201,9 +215,9 @@ pub struct Hhqn {
     act_x: Vec<f64>,
     #[serde(skip)]
     batch: Option<LatentBatch<f32>>,
-    /// Acting buffers: s, a_K (after noise), [s, a_K], x_P (after noise).
+    /// Acting buffers: s, a_K (after noise), x_P (after noise).
     #[serde(skip)]
-    act_bufs: [Buf<f32>; 4],
+    act_bufs: [Buf<f32>; 3],
 }
 
 impl Hhqn {
@@ -332,7 +346,7 @@ impl Hhqn {
         let (a, x) = self.actor.forward(batch.s.view())?;
         let x_eval = if bugs.1 {
             // The release's mix-up: the low level evaluated at the next state.
-            let xs = self.actor.low(batch.s_next.view(), a.view())?;
+            let xs = self.actor.low(batch.s_next.view(), a.view())?.to_owned();
             // Re-run the current-state pass so the backward goes through lo(s, hi(s)).
             self.actor.forward(batch.s.view())?;
             xs
@@ -386,8 +400,8 @@ impl HybridAgent for Hhqn {
                 v
             }
         };
-        // The hierarchy's forward (`Hierarchy::forward`) on one row, in the agent's buffers.
-        let [s_buf, a_buf, in_buf, x_buf] = &mut self.act_bufs;
+        // The hierarchy on one row, with the noisy a_K fed to the low level.
+        let [s_buf, a_buf, x_buf] = &mut self.act_bufs;
         for (d, &o) in s_buf.rows(1, obs.len()).iter_mut().zip(obs) {
             *d = o as f32;
         }
@@ -395,11 +409,7 @@ impl HybridAgent for Hhqn {
         let mut a = a_buf.rows(1, a_out.ncols());
         a.assign(&a_out);
         a.mapv_inplace(&mut noisy);
-        let sd = obs.len();
-        let mut inp = in_buf.rows(1, sd + a.ncols());
-        inp.slice_mut(s![.., ..sd]).assign(&s_buf.view());
-        inp.slice_mut(s![.., sd..]).assign(&a);
-        let x_out = self.actor.lo.forward(in_buf.view())?;
+        let x_out = self.actor.low(s_buf.view(), a_buf.view())?;
         let mut x = x_buf.rows(1, x_out.ncols());
         x.assign(&x_out);
         x.mapv_inplace(&mut noisy);

@@ -104,12 +104,17 @@ pub fn gae(r: &[f64], v: &[f64], last_val: f64, gamma: f64, lambda: f64) -> (Vec
 pub fn softmax<T: crate::float::Float>(logits: ArrayView2<T>) -> Array2<f64> {
     let mut p = logits.mapv(|v| v.to_f64());
     for mut row in p.rows_mut() {
-        let m = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        row.mapv_inplace(|v| (v - m).exp());
-        let s = row.sum();
-        row.mapv_inplace(|v| v / s);
+        softmax_in_place(row.as_slice_mut().expect("a fresh array's rows are contiguous"));
     }
     p
+}
+
+/// Softmax of one row of logits, in place (max-shifted).
+pub fn softmax_in_place(row: &mut [f64]) {
+    let m = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    row.iter_mut().for_each(|v| *v = (*v - m).exp());
+    let s: f64 = row.iter().sum();
+    row.iter_mut().for_each(|v| *v /= s);
 }
 
 /// Gaussian log-density of `pi` under N(mu, exp(log_std)^2), summed over the row.
@@ -441,13 +446,10 @@ impl HybridAgent for Hppo {
         for (d, &o) in sc.s.rows(1, obs.len()).iter_mut().zip(obs) {
             *d = o as f32;
         }
-        // softmax of the logits, as `softmax` on one row.
-        let logits = self.disc.forward(sc.s.view())?;
-        let m = logits.iter().fold(f64::NEG_INFINITY, |m, &v| m.max(v as f64));
         sc.probs.clear();
-        sc.probs.extend(logits.iter().map(|&v| (v as f64 - m).exp()));
-        let total: f64 = sc.probs.iter().sum();
-        sc.probs.iter_mut().for_each(|p| *p /= total);
+        sc.probs
+            .extend(self.disc.forward(sc.s.view())?.iter().map(|&v| v as f64));
+        softmax_in_place(&mut sc.probs);
         sc.mu.clear();
         sc.mu.extend(self.cont.forward(sc.s.view())?.iter().map(|&v| v as f64));
         self.log_std.values_into(&mut sc.ls);

@@ -237,27 +237,11 @@ impl Layout {
     /// The Q network's input rows: [s, x] (B rows), or for MP-DQN K rows per sample, row
     /// (n, k) = [s_n, x_n with every slice but k zeroed].
     pub fn q_input<T: Float>(&self, s: ArrayView2<T>, x: ArrayView2<T>) -> Array2<T> {
-        let (b, sd, p, k) = (s.nrows(), self.state_dim, self.p(), self.k());
-        if !self.multipass {
-            let mut inp = Array2::zeros((b, sd + p));
-            inp.slice_mut(s![.., ..sd]).assign(&s);
-            inp.slice_mut(s![.., sd..]).assign(&x);
-            return inp;
-        }
-        let mut inp = Array2::zeros((b * k, sd + p));
-        for n in 0..b {
-            for j in 0..k {
-                let r = n * k + j;
-                inp.slice_mut(s![r, ..sd]).assign(&s.row(n));
-                let (o, w) = (self.offsets[j], self.sizes[j]);
-                inp.slice_mut(s![r, sd + o..sd + o + w])
-                    .assign(&x.slice(s![n, o..o + w]));
-            }
-        }
-        inp
+        let mut buf = Buf::new();
+        self.q_input_into(s, x, &mut buf).to_owned()
     }
 
-    /// The Q network's input rows, as `q_input`, written into `buf`.
+    /// `q_input` written into `buf`.
     pub fn q_input_into<'a, T: Float>(
         &self,
         s: ArrayView2<T>,
@@ -296,11 +280,7 @@ impl Layout {
 
     /// Q values (B x K) from the network output on `q_input` rows.
     pub fn q_values<T: Float>(&self, out: ArrayView2<T>, b: usize) -> Array2<T> {
-        if !self.multipass {
-            return out.to_owned();
-        }
-        let k = self.k();
-        Array2::from_shape_fn((b, k), |(n, j)| out[[n * k + j, j]])
+        Array2::from_shape_fn((b, self.k()), |(n, j)| self.q_value(out, n, j))
     }
 
     /// dL/d(network output) from dL/dQ (B x K).

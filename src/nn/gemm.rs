@@ -88,12 +88,6 @@ impl<T: Copy> Mat<T> {
     }
 }
 
-/// A micro-kernel: C tile (MR rows of NR contiguous elements, row stride `rs`) = beta C + the
-/// product of an MR x kc slice of A (read in place through its strides) and a packed kc x NR
-/// B panel; beta = 0 does not read C.
-trait Kernel<T, const MR: usize, const NR: usize>: Fn(usize, Mat<T>, &[T], *mut T, isize, T) {}
-impl<T, F: Fn(usize, Mat<T>, &[T], *mut T, isize, T), const MR: usize, const NR: usize> Kernel<T, MR, NR> for F {}
-
 /// Pack rows `p0..p0+kc`, columns `j0..j0+nc` of B into panels of NR columns: panel c holds,
 /// for each p, the NR values B[p0 + p][j0 + c NR + 0..NR] (zero past the last column).
 #[inline(always)]
@@ -170,11 +164,14 @@ fn micro<T: Float, const MR: usize, const NR: usize>(kc: usize, a: Mat<T>, b: &[
     unsafe { store::<T, MR, NR>(&ab, c, rs, 1, MR, NR, beta) }
 }
 
-/// The blocked product with tile MR x NR; see the module comment.
+/// The blocked product with tile MR x NR; see the module comment. `kernel(kc, a, b, c, rs,
+/// beta)`: the C tile (MR rows of NR contiguous elements, row stride `rs`) = beta C + the product
+/// of an MR x kc slice of A (read in place through its strides) and a packed kc x NR B panel;
+/// beta = 0 does not read C.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 unsafe fn blocked<T: Float, const MR: usize, const NR: usize>(
-    kernel: impl Kernel<T, MR, NR>,
+    kernel: impl Fn(usize, Mat<T>, &[T], *mut T, isize, T),
     m: usize,
     n: usize,
     k: usize,

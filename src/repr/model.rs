@@ -224,7 +224,17 @@ impl<T: Float> ActionRepr<T> {
         x: ArrayView2<T>,
         rng: &mut Rng,
     ) -> Result<ArrayView2<'_, T>> {
-        let n = s.nrows();
+        self.gather_conditions(s.nrows(), k)?;
+        let sc = &mut self.scratch;
+        sc.eps
+            .rows(s.nrows(), self.cfg.latent_dim)
+            .mapv_inplace(|_| T::from_f64(rng.normal()));
+        self.encoder.forward(s, sc.e.view(), x, sc.eps.view())?;
+        Ok(self.encoder.z())
+    }
+
+    /// e_k of the batch's actions into the scratch buffer, checking k's length.
+    fn gather_conditions(&mut self, n: usize, k: &[usize]) -> Result<()> {
         if k.len() != n {
             return Err(Error::shape(
                 "encode",
@@ -232,13 +242,8 @@ impl<T: Float> ActionRepr<T> {
                 format!("{}", k.len()),
             ));
         }
-        let sc = &mut self.scratch;
-        self.embedding.gather(k, sc.e.rows(n, self.cfg.embed_dim));
-        sc.eps
-            .rows(n, self.cfg.latent_dim)
-            .mapv_inplace(|_| T::from_f64(rng.normal()));
-        self.encoder.forward(s, sc.e.view(), x, sc.eps.view())?;
-        Ok(self.encoder.z())
+        self.embedding.gather(k, self.scratch.e.rows(n, self.cfg.embed_dim));
+        Ok(())
     }
 
     /// `encode` with the reparameterisation noise given (B x d2).
@@ -249,17 +254,8 @@ impl<T: Float> ActionRepr<T> {
         x: ArrayView2<T>,
         eps: ArrayView2<T>,
     ) -> Result<ArrayView2<'_, T>> {
-        let n = s.nrows();
-        if k.len() != n {
-            return Err(Error::shape(
-                "encode",
-                format!("k of length {n}"),
-                format!("{}", k.len()),
-            ));
-        }
-        let sc = &mut self.scratch;
-        self.embedding.gather(k, sc.e.rows(n, self.cfg.embed_dim));
-        self.encoder.forward(s, sc.e.view(), x, eps)?;
+        self.gather_conditions(s.nrows(), k)?;
+        self.encoder.forward(s, self.scratch.e.view(), x, eps)?;
         Ok(self.encoder.z())
     }
 

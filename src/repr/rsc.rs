@@ -179,18 +179,15 @@ impl<T: Float> Relabeler<T> {
                 for j in 0..d1 {
                     let noise = (rng.normal() * cfg.disc_noise_std).clamp(-clip, clip);
                     if relabel {
+                        // Step 9 clamps e to the actor's [-1, 1]. With LSC on e the relabelled e
+                        // lives in the latent space and is mapped back first; tanh rows are
+                        // clamped to their own [-1, 1] before that map, as the CODE clamps them.
                         let mut v = self.e_tab.view()[[r, j]] + T::from_f64(noise);
-                        // tanh rows live in [-1, 1]: the CODE clamps there. With LSC on e the
-                        // relabelled e lives in the latent space and goes back to actor space;
-                        // raw rows are clamped to the actor's range after that map instead.
-                        if squash || e_bounds.is_none() {
-                            v = v.clamp_to(lo, one);
-                        }
                         if let Some(eb) = e_bounds {
-                            v = eb.to_actor_value(j, v);
-                            if !squash {
+                            if squash {
                                 v = v.clamp_to(lo, one);
                             }
+                            v = eb.to_actor_value(j, v);
                         }
                         e_row[[r, j]] = v;
                     }
