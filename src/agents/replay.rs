@@ -69,15 +69,23 @@ impl<T: Float> LatentBatch<T> {
 
     /// Row `n` of self <- row `i` of `src`.
     pub fn copy_row_from(&mut self, n: usize, src: &LatentBatch<T>, i: usize) {
-        self.s.row_mut(n).assign(&src.s.row(i));
+        // Row slices of owned row-major arrays: plain memcpys, no per-row view set-up.
+        fn copy<T: Float>(dst: &mut Array2<T>, n: usize, src: &Array2<T>, i: usize) {
+            let w = dst.ncols();
+            debug_assert_eq!(w, src.ncols());
+            let d = dst.as_slice_mut().expect("batch arrays are row-major");
+            let s = src.as_slice().expect("batch arrays are row-major");
+            d[n * w..(n + 1) * w].copy_from_slice(&s[i * w..(i + 1) * w]);
+        }
+        copy(&mut self.s, n, &src.s, i);
         self.k[n] = src.k[i];
-        self.x.row_mut(n).assign(&src.x.row(i));
-        self.e.row_mut(n).assign(&src.e.row(i));
-        self.z.row_mut(n).assign(&src.z.row(i));
-        self.r[[n, 0]] = src.r[[i, 0]];
-        self.s_next.row_mut(n).assign(&src.s_next.row(i));
-        self.delta.row_mut(n).assign(&src.delta.row(i));
-        self.not_done[[n, 0]] = src.not_done[[i, 0]];
+        copy(&mut self.x, n, &src.x, i);
+        copy(&mut self.e, n, &src.e, i);
+        copy(&mut self.z, n, &src.z, i);
+        copy(&mut self.r, n, &src.r, i);
+        copy(&mut self.s_next, n, &src.s_next, i);
+        copy(&mut self.delta, n, &src.delta, i);
+        copy(&mut self.not_done, n, &src.not_done, i);
     }
     pub fn is_empty(&self) -> bool {
         self.k.is_empty()

@@ -65,6 +65,21 @@ impl Activation {
         }
     }
 
+    /// y = act(y + b) in place over one row (`b` as long as `y`), the match hoisted out.
+    pub fn apply_slice_with_bias<T: Float>(self, y: &mut [T], b: &[T]) {
+        debug_assert_eq!(y.len(), b.len());
+        let it = y.iter_mut().zip(b);
+        match self {
+            Activation::Identity => it.for_each(|(v, &b)| *v += b),
+            Activation::Relu => it.for_each(|(v, &b)| *v = (*v + b).max(T::zero())),
+            Activation::Tanh => it.for_each(|(v, &b)| *v = (*v + b).tanh()),
+            Activation::Clamp { lo, hi } => {
+                let (lo, hi) = (T::from_f64(lo), T::from_f64(hi));
+                it.for_each(|(v, &b)| *v = (*v + b).clamp_to(lo, hi));
+            }
+        }
+    }
+
     /// out = dy * act'(y) (y the output), the match hoisted out of the loop.
     pub fn backward_slice<T: Float>(self, dy: &[T], y: &[T], out: &mut [T]) {
         let it = out.iter_mut().zip(dy.iter().zip(y));

@@ -8,7 +8,7 @@
 use crate::error::{Error, Result};
 use crate::float::Float;
 use crate::nn::param::Module;
-use ndarray::{Array2, Zip};
+use ndarray::Array2;
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -85,15 +85,18 @@ impl<T: Float> Adam<T> {
         let mut i = 0;
         let (ms, vs) = (&mut self.m, &mut self.v);
         module.visit_mut(&mut |p| {
-            Zip::from(&mut p.value)
-                .and(&p.grad)
-                .and(&mut ms[i])
-                .and(&mut vs[i])
-                .for_each(|w, &g, m, v| {
-                    *m = b1 * *m + c1 * g;
-                    *v = b2 * *v + c2 * g * g;
-                    *w -= step_size * *m / (v.sqrt() * inv_sqrt_bc2 + eps);
-                });
+            // Plain slices (every tensor is one contiguous block) so the loop vectorises.
+            let w = p.value.as_slice_memory_order_mut().expect("parameters are contiguous");
+            let g = p.grad.as_slice_memory_order().expect("gradients are contiguous");
+            let m = ms[i].as_slice_memory_order_mut().expect("moments are contiguous");
+            let v = vs[i].as_slice_memory_order_mut().expect("moments are contiguous");
+            assert!(g.len() == w.len() && m.len() == w.len() && v.len() == w.len());
+            for j in 0..w.len() {
+                let gj = g[j];
+                m[j] = b1 * m[j] + c1 * gj;
+                v[j] = b2 * v[j] + c2 * gj * gj;
+                w[j] -= step_size * m[j] / (v[j].sqrt() * inv_sqrt_bc2 + eps);
+            }
             i += 1;
         });
     }

@@ -8,8 +8,22 @@ use ndarray::{ArrayView2, ArrayViewMut2, Zip};
 /// Global L2 norm of all gradients of `module`.
 pub fn grad_norm<T: Float, M: Module<T>>(module: &M) -> f64 {
     let mut s = 0.0;
-    module.visit(&mut |p| s += p.grad.iter().map(|g| g.to_f64() * g.to_f64()).sum::<f64>());
+    module.visit(&mut |p| s += sum_squares(p.grad.as_slice_memory_order().expect("gradients are contiguous")));
     s.sqrt()
+}
+
+/// Sum of squares in f64 with eight running sums, so the loop is not bound by the latency of
+/// one chain of additions (a fixed order: deterministic).
+fn sum_squares<T: Float>(x: &[T]) -> f64 {
+    let mut acc = [0.0f64; 8];
+    let chunks = x.chunks_exact(8);
+    let tail: f64 = chunks.remainder().iter().map(|g| g.to_f64() * g.to_f64()).sum();
+    for c in chunks {
+        for j in 0..8 {
+            acc[j] += c[j].to_f64() * c[j].to_f64();
+        }
+    }
+    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
 }
 
 /// Rescale the module's gradients so their global norm is at most `max_norm`, as PyTorch's
@@ -20,7 +34,10 @@ pub fn clip_grad_norm<T: Float, M: Module<T>>(module: &mut M, max_norm: f64) -> 
     let coef = max_norm / (norm + 1e-6);
     if coef < 1.0 {
         let c = T::from_f64(coef);
-        module.visit_mut(&mut |p| p.grad.mapv_inplace(|g| g * c));
+        module.visit_mut(&mut |p| {
+            let g = p.grad.as_slice_memory_order_mut().expect("gradients are contiguous");
+            g.iter_mut().for_each(|g| *g *= c);
+        });
     }
     norm
 }
@@ -29,9 +46,10 @@ pub fn clip_grad_norm<T: Float, M: Module<T>>(module: &mut M, max_norm: f64) -> 
 pub fn soft_update<T: Float, M: Module<T>>(target: &mut M, online: &M, tau: f64) {
     let (a, b) = (T::from_f64(tau), T::from_f64(1.0 - tau));
     target.visit_pair(online, &mut |t, o| {
-        Zip::from(&mut t.value)
-            .and(&o.value)
-            .for_each(|t, &o| *t = a * o + b * *t);
+        let t = t.value.as_slice_memory_order_mut().expect("parameters are contiguous");
+        let o = o.value.as_slice_memory_order().expect("parameters are contiguous");
+        assert_eq!(t.len(), o.len());
+        t.iter_mut().zip(o).for_each(|(t, &o)| *t = a * o + b * *t);
     });
 }
 
@@ -53,4 +71,44 @@ pub fn invert_gradients<T: Float>(mut g: ArrayViewMut2<T>, a: ArrayView2<T>, lo:
             *g * (a - lo) / range
         };
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::{Activation, Linear};
+    use crate::rng::Rng;
+
+    #[test]
+    fn sum_squares_matches_the_naive_sum_on_every_tail_length() {
+        for n in 0..40 {
+            let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
+            let naive: f64 = x.iter().map(|v| v * v).sum();
+            assert!((sum_squares(&x) - naive).abs() < 1e-13, "n = {n}");
+        }
+    }
+
+    /// Clipping rescales every gradient by max / (norm + 1e-6) when the norm exceeds max, and
+    /// leaves gradients under the bound untouched.
+    #[test]
+    fn clip_grad_norm_rescales_to_the_bound() {
+        let mut layer = Linear::<f64>::new("l", 5, 3, Activation::Identity, &mut Rng::new(1)).unwrap();
+        layer.visit_mut(&mut |p| {
+            for (i, g) in p.grad.iter_mut().enumerate() {
+                *g = i as f64 - 4.0;
+            }
+        });
+        let before = grad_norm(&layer);
+        let naive = {
+            let mut s = 0.0;
+            layer.visit(&mut |p| s += p.grad.iter().map(|g| g * g).sum::<f64>());
+            s.sqrt()
+        };
+        assert!((before - naive).abs() < 1e-12);
+        assert_eq!(clip_grad_norm(&mut layer, before * 2.0), before);
+        assert!((grad_norm(&layer) - before).abs() < 1e-12, "under the bound: unchanged");
+        clip_grad_norm(&mut layer, 1.5);
+        let want = 1.5 * before / (before + 1e-6);
+        assert!((grad_norm(&layer) - want).abs() < 1e-12);
+    }
 }

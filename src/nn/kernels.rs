@@ -8,6 +8,7 @@
 //! Contract: every operand is a row-major view whose rows are contiguous.
 
 use crate::float::Float;
+use crate::nn::activation::Activation;
 use ndarray::linalg::general_mat_mul;
 use ndarray::{ArrayView2, ArrayViewMut2};
 
@@ -273,17 +274,47 @@ pub fn argmin_affine<T: Float>(norms: &[T], t: &[T], c: &[T]) -> usize {
     argmin_affine_impl::<T, false>(norms, t, c)
 }
 
-/// y = x w + y   (x: b x k, w: k x n, y: b x n). The caller initialises y (bias).
-pub fn forward<T: Float>(x: ArrayView2<T>, w: ArrayView2<T>, mut y: ArrayViewMut2<T>, path: Path) {
-    if path == Path::Auto && contiguous_rows(&x) && contiguous_rows(&w) && contiguous_rows_mut(&y) {
+/// A dense layer's forward: y = act(x w + b)   (x: b x k, w: k x n, b: 1 x n, y: b x n,
+/// y's rows contiguous), overwriting y.
+///
+/// On the general path the product overwrites y (beta = 0, C never read) and one pass then
+/// adds the bias and applies the activation, instead of three (bias broadcast, C read by the
+/// product, activation). Each element is ab + b either way, so the paths agree bit for bit
+/// with the bias-first order whenever the inner dimension fits one packed slice (k <= 256).
+pub fn dense<T: Float>(
+    x: ArrayView2<T>,
+    w: ArrayView2<T>,
+    bias: ArrayView2<T>,
+    act: Activation,
+    mut y: ArrayViewMut2<T>,
+    path: Path,
+) {
+    let n = w.ncols();
+    let b = bias.as_slice().expect("bias is a contiguous 1 x out row");
+    debug_assert_eq!(b.len(), n);
+    let narrow = path == Path::Auto
+        && contiguous_rows(&x)
+        && contiguous_rows(&w)
+        && contiguous_rows_mut(&y)
+        && (x.nrows() <= NARROW_ROWS || n == 1);
+    if narrow {
+        for r in 0..y.nrows() {
+            row_mut(&mut y, r).copy_from_slice(b);
+        }
         if x.nrows() <= NARROW_ROWS {
-            return fwd_rows::run(x, w, y);
+            fwd_rows::run(x, w, y.view_mut());
+        } else {
+            fwd_col::run(x, w, y.view_mut());
         }
-        if w.ncols() == 1 {
-            return fwd_col::run(x, w, y);
+        for r in 0..y.nrows() {
+            act.apply_slice(row_mut(&mut y, r));
         }
+        return;
     }
-    gemm(&x, &w, T::one(), &mut y, path);
+    gemm(&x, &w, T::zero(), &mut y, path);
+    for r in 0..y.nrows() {
+        act.apply_slice_with_bias(row_mut(&mut y, r), b);
+    }
 }
 
 /// dx = dy w^T   (dy: b x n, w: k x n, dx: b x k), overwriting dx.
@@ -337,11 +368,26 @@ mod tests {
         ] {
             let x = rand(&mut r, b, k);
             let w = rand(&mut r, k, n);
-            let y0 = rand(&mut r, b, n);
-            let mut ya = y0.clone();
-            let mut yg = y0.clone();
-            forward(x.view(), w.view(), ya.view_mut(), Path::Auto);
-            forward(x.view(), w.view(), yg.view_mut(), Path::General);
+            let bias = rand(&mut r, 1, n);
+            // Whatever y held before is overwritten.
+            let mut ya = rand(&mut r, b, n);
+            let mut yg = rand(&mut r, b, n);
+            dense(
+                x.view(),
+                w.view(),
+                bias.view(),
+                Activation::Tanh,
+                ya.view_mut(),
+                Path::Auto,
+            );
+            dense(
+                x.view(),
+                w.view(),
+                bias.view(),
+                Activation::Tanh,
+                yg.view_mut(),
+                Path::General,
+            );
             let dy = rand(&mut r, b, n);
             let mut da = Array2::zeros((b, k));
             let mut dg = Array2::zeros((b, k));
@@ -355,6 +401,35 @@ mod tests {
             for (a, g) in [(&ya, &yg), (&da, &dg), (&ga, &gg)] {
                 let err = (a - g).iter().fold(0.0f64, |m, v| m.max(v.abs()));
                 assert!(err < 1e-12, "shape {b}x{k}x{n}: {err}");
+            }
+        }
+    }
+
+    /// dense = act(x w + b) against a naive triple loop, for every activation, on the narrow
+    /// and both general shapes (one packed slice of k and several).
+    #[test]
+    fn dense_is_act_of_affine() {
+        let mut r = Rng::new(5);
+        let acts = [
+            Activation::Identity,
+            Activation::Relu,
+            Activation::Tanh,
+            Activation::Clamp { lo: -0.5, hi: 0.5 },
+        ];
+        for &(b, k, n) in &[(1, 7, 5), (128, 21, 1), (37, 21, 256), (16, 300, 40)] {
+            let x = rand(&mut r, b, k);
+            let w = rand(&mut r, k, n);
+            let bias = rand(&mut r, 1, n);
+            for act in acts {
+                let mut y = Array2::from_elem((b, n), f64::NAN);
+                dense(x.view(), w.view(), bias.view(), act, y.view_mut(), Path::Auto);
+                for i in 0..b {
+                    for j in 0..n {
+                        let pre = bias[[0, j]] + (0..k).map(|p| x[[i, p]] * w[[p, j]]).sum::<f64>();
+                        let want = act.apply(pre);
+                        assert!((y[[i, j]] - want).abs() < 1e-12, "{act:?} {b}x{k}x{n} at ({i}, {j})");
+                    }
+                }
             }
         }
     }

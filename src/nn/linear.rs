@@ -115,18 +115,13 @@ impl<T: Float> Linear<T> {
                 format!("{b} x {i}"),
             ));
         }
-        let o = self.outputs();
-        let mut y = self.y.rows(b, o);
-        y.assign(&self.b.value.broadcast((b, o)).expect("bias is 1 x out"));
+        let y = self.y.rows(b, self.outputs());
+        let (w, bias) = (self.w.value.view(), self.b.value.view());
         if keep {
             self.x.rows(b, i).assign(&x);
-            kernels::forward(self.x.view(), self.w.value.view(), y, self.path);
+            kernels::dense(self.x.view(), w, bias, self.act, y, self.path);
         } else {
-            kernels::forward(x, self.w.value.view(), y, self.path);
-        }
-        if self.act != Activation::Identity {
-            let y = self.y.view_mut().into_slice().expect("buffer rows are contiguous");
-            self.act.apply_slice(y);
+            kernels::dense(x, w, bias, self.act, y, self.path);
         }
         Ok(self.y.view())
     }
