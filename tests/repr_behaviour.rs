@@ -215,6 +215,36 @@ fn lsc_pass_bounds_cover_the_central_latent_mass() {
     }
 }
 
+/// The LSC pass goes through the networks in chunks; the bounds and D_ref are those of the
+/// whole batch at once (chunk = M), bit for bit, for chunk sizes that split M unevenly.
+#[test]
+fn lsc_pass_does_not_depend_on_its_chunking() {
+    let mut rng = Rng::new(4);
+    let repr = ActionRepr::<f32>::new(ReprConfig::new(3, 3, 1, 4, 4), &mut rng).unwrap();
+    let (s, k, x, d) = toy_batch(&mut rng, 1000);
+    let b = ReprBatch {
+        s: s.view(),
+        k: &k,
+        x: x.view(),
+        delta: d.view(),
+    };
+    let run = |chunk: usize| {
+        let mut r = repr.clone();
+        let (bounds, d_ref) = r.latent_bounds_in_chunks(b, 96.0, &mut Rng::new(9), chunk).unwrap();
+        (bounds.lower, bounds.upper, d_ref)
+    };
+    let whole = run(1000);
+    for chunk in [7, 128, 256, 999] {
+        assert_eq!(run(chunk), whole, "chunk {chunk}");
+    }
+    // The default chunking too, and a different noise stream does change the result.
+    let mut r = repr.clone();
+    let (bounds, d_ref) = r.latent_bounds(b, 96.0, &mut Rng::new(9)).unwrap();
+    assert_eq!((bounds.lower, bounds.upper, d_ref), whole);
+    let mut r = repr.clone();
+    assert_ne!(r.latent_bounds(b, 96.0, &mut Rng::new(10)).unwrap().1, whole.2);
+}
+
 /// A model whose embedding rows are far apart, so nearest-neighbour decoding is unambiguous.
 fn separated_repr(rng: &mut Rng) -> ActionRepr<f64> {
     let mut repr = ActionRepr::<f64>::new(ReprConfig::new(2, 3, 1, 2, 2), rng).unwrap();

@@ -50,6 +50,10 @@ struct Scratch<T> {
     d_mu: Buf<T>,
     d_log_std: Buf<T>,
     d_e: Buf<T>,
+    /// The LSC pass: both samples' noise and the first sample's z for all M rows.
+    lsc_eps: Buf<T>,
+    lsc_eps2: Buf<T>,
+    lsc_z: Buf<T>,
 }
 
 impl<T: Float> ActionRepr<T> {
@@ -262,36 +266,74 @@ impl<T: Float> ActionRepr<T> {
     /// The LSC pass (specs 4, paper App. A): encode M transitions with fresh noise, take the
     /// central `range_pct` % of each latent dimension as the bounds, and measure the dynamics
     /// reference loss D_ref = mean (delta_hat - delta)^2 with the VAE's own new sample.
+    ///
+    /// M = 5000 rows at once would leave every 256-wide activation (5 MB) outside the core's
+    /// cache, so the rows go through encoder and decoder in chunks of `LSC_CHUNK`. Nothing
+    /// depends on the chunking: both samples' noise is drawn up front in the order a
+    /// whole-batch pass draws it (the first sample for every row, then the second), each row's
+    /// products do not depend on the other rows, and the squared errors are summed row by row.
     pub fn latent_bounds(
         &mut self,
         batch: ReprBatch<T>,
         range_pct: f64,
         rng: &mut Rng,
     ) -> Result<(LatentBounds<T>, f64)> {
+        self.latent_bounds_in_chunks(batch, range_pct, rng, LSC_CHUNK)
+    }
+
+    /// `latent_bounds` with `chunk` rows at a time (the benchmark compares chunk sizes; the
+    /// result is the same for any chunk of more than a few rows).
+    pub fn latent_bounds_in_chunks(
+        &mut self,
+        batch: ReprBatch<T>,
+        range_pct: f64,
+        rng: &mut Rng,
+        chunk: usize,
+    ) -> Result<(LatentBounds<T>, f64)> {
         self.check_batch(&batch)?;
-        self.encode(batch.s, batch.k, batch.x, rng)?;
-        let bounds = LatentBounds::from_samples(self.encoder.z(), range_pct)?;
-        // The second sample: mu and std depend only on the inputs, so only the noise is new
-        // (drawn in the same order as `encode` would, which therefore need not run again).
+        let (n, d2) = (batch.s.nrows(), self.cfg.latent_dim);
         let sc = &mut self.scratch;
-        let n = batch.s.nrows();
-        let mut eps = sc.eps.rows(n, self.cfg.latent_dim);
-        eps.mapv_inplace(|_| T::from_f64(rng.normal()));
-        let mut z = sc.z.rows(n, self.cfg.latent_dim);
-        Zip::from(&mut z)
-            .and(&self.encoder.mu())
-            .and(&self.encoder.std())
-            .and(&sc.eps.view())
-            .for_each(|z, &m, &sd, &ep| *z = m + sd * ep);
-        let d_hat = self.decoder.forward_dynamics(sc.z.view(), batch.s, sc.e.view())?;
+        sc.lsc_eps.rows(n, d2).mapv_inplace(|_| T::from_f64(rng.normal()));
+        sc.lsc_eps2.rows(n, d2).mapv_inplace(|_| T::from_f64(rng.normal()));
+        sc.lsc_z.rows(n, d2);
         let mut sum = 0.0;
-        Zip::from(&d_hat).and(&batch.delta).for_each(|&p, &t| {
-            let d = (p - t).to_f64();
-            sum += d * d;
-        });
+        let chunks = n.div_ceil(chunk.max(1)).max(1);
+        for c in 0..chunks {
+            // Near-equal chunks, so no tail is small enough to take the few-row kernels.
+            let rows = (c * n / chunks)..((c + 1) * n / chunks);
+            let s = batch.s.slice(ndarray::s![rows.clone(), ..]);
+            let x = batch.x.slice(ndarray::s![rows.clone(), ..]);
+            let delta = batch.delta.slice(ndarray::s![rows.clone(), ..]);
+            let m = rows.len();
+            self.embedding
+                .gather(&batch.k[rows.clone()], sc.e.rows(m, self.cfg.embed_dim));
+            let eps = sc.lsc_eps.view().slice_move(ndarray::s![rows.clone(), ..]);
+            self.encoder.forward(s, sc.e.view(), x, eps)?;
+            sc.lsc_z
+                .view_mut()
+                .slice_mut(ndarray::s![rows.clone(), ..])
+                .assign(&self.encoder.z());
+            // The second sample: mu and std depend only on the inputs, so only the noise is new.
+            let mut z = sc.z.rows(m, d2);
+            Zip::from(&mut z)
+                .and(&self.encoder.mu())
+                .and(&self.encoder.std())
+                .and(&sc.lsc_eps2.view().slice_move(ndarray::s![rows, ..]))
+                .for_each(|z, &mu, &sd, &ep| *z = mu + sd * ep);
+            let d_hat = self.decoder.forward_dynamics(sc.z.view(), s, sc.e.view())?;
+            Zip::from(&d_hat).and(&delta).for_each(|&p, &t| {
+                let d = (p - t).to_f64();
+                sum += d * d;
+            });
+        }
+        let bounds = LatentBounds::from_samples(sc.lsc_z.view(), range_pct)?;
         Ok((bounds, sum / batch.delta.len() as f64))
     }
 }
+
+/// Rows per chunk of the LSC pass: a 128-256 row chunk keeps the encoder's and decoder's
+/// activations in the core's L2 cache.
+const LSC_CHUNK: usize = 256;
 
 impl<T: Float> Module<T> for ActionRepr<T> {
     fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
