@@ -20,7 +20,8 @@ fmt:
 	cargo fmt --all
 
 # The paper's Table 2 (all nine algorithms and MP-DQN, 8 envs x 5 seeds): runs/ and results/.
-# Resumable: rerun after an interruption. ALGOS= and ENVS= (comma-separated) select a subset,
+# Resumable: rerun after an interruption. ALGOS= and ENVS= (comma-separated) select a subset
+# (the table covers every finished run under runs/, so subsets add up),
 # PROFILE=paper uses the paper's hyperparameter table.
 reproduce: build
 	./target/release/hyar reproduce --jobs $(JOBS) $(if $(ALGOS),--algos $(ALGOS)) $(if $(ENVS),--envs $(ENVS)) $(if $(SEEDS),--seeds $(SEEDS)) $(if $(PROFILE),--profile $(PROFILE))

@@ -491,9 +491,11 @@ where
 }
 
 fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
-    const ALL: &str = "hppo,paddpg,pdqn,hhqn,hyar-ddpg,patd3,pdqn-td3,hhqn-td3,hyar-td3,mpdqn";
-    let default = if a.quick { "hyar-td3,hyar-ddpg" } else { ALL };
-    let algos: Vec<Algo> = list(a.algos.as_deref().unwrap_or(default))?;
+    let algos: Vec<Algo> = match &a.algos {
+        Some(text) => list(text)?,
+        None if a.quick => Algo::HYAR.to_vec(),
+        None => Algo::TABLE2.to_vec(),
+    };
     let mut grid = Grid {
         envs: match &a.envs {
             Some(e) => list(e)?,
@@ -542,7 +544,9 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
         let t0 = std::time::Instant::now();
         grid.run(&|line| eprintln!("[{:>6.0} s] {line}", t0.elapsed().as_secs_f64()))?
     };
-    let table = grid.summarise()?;
+    // The table covers every finished run on disk, not only this grid's: running a subset
+    // (ALGOS=, ENVS=) updates its cells and keeps the others.
+    let table = grid.widened_to_runs_on_disk().summarise()?;
     println!("wrote {} and curves.{{png,svg}} beside it", table.display());
     if failed > 0 {
         eprintln!("error: {failed} run(s) failed; their directories keep the last good checkpoint");

@@ -307,6 +307,25 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
     for f in ["curves.png", "curves.svg"] {
         assert!(std::fs::metadata(root.join("results").join(f)).unwrap().len() > 1000);
     }
+    // A subset grid (one algorithm, one env, one seed) widened to the runs on disk finds all
+    // of them again, in Table 2's env and column order; directories that are not runs are skipped.
+    std::fs::create_dir_all(root.join("runs").join("bin")).unwrap();
+    std::fs::create_dir_all(root.join("runs").join("platform").join("notes")).unwrap();
+    let subset = Grid {
+        envs: vec![EnvId::HardMove(4)],
+        algos: vec![Algo::HyarTd3],
+        seeds: vec![1],
+        ..grid.clone()
+    };
+    let wide = subset.widened_to_runs_on_disk();
+    assert_eq!(wide.envs, vec![EnvId::Platform, EnvId::HardMove(4)]);
+    assert_eq!(wide.algos, vec![Algo::Pdqn, Algo::HyarTd3]);
+    assert_eq!(wide.seeds, vec![0, 1]);
+    let table_wide = std::fs::read_to_string(wide.summarise().unwrap()).unwrap();
+    assert!(
+        table_wide.contains("(2) |") && table_wide.contains("0.93 +- 0.05"),
+        "{table_wide}"
+    );
     let _ = std::fs::remove_dir_all(&root);
 }
 

@@ -45,6 +45,19 @@ impl Algo {
         Algo::Hppo,
     ];
     pub const HYAR: [Algo; 2] = [Algo::HyarTd3, Algo::HyarDdpg];
+    /// Table 2's column order (the paper's nine), then MP-DQN.
+    pub const TABLE2: [Algo; 10] = [
+        Algo::Hppo,
+        Algo::Paddpg,
+        Algo::Pdqn,
+        Algo::Hhqn,
+        Algo::HyarDdpg,
+        Algo::Patd3,
+        Algo::PdqnTd3,
+        Algo::HhqnTd3,
+        Algo::HyarTd3,
+        Algo::Mpdqn,
+    ];
 
     /// Whether the algorithm learns a hybrid action representation (and wants a warm-up).
     pub fn is_hyar(self) -> bool {

@@ -118,6 +118,66 @@ impl Grid {
         Ok(failures.into_inner().unwrap())
     }
 
+    /// This grid extended by every env, algorithm and seed that has a run directory under
+    /// `runs_dir` (`<env>/<algo>/seed<N>`), in Table 2's env and column order (other envs
+    /// after), so a summary of a partial grid keeps the cells of earlier runs.
+    pub fn widened_to_runs_on_disk(&self) -> Grid {
+        let mut envs = self.envs.clone();
+        let mut algos = self.algos.clone();
+        let mut seeds = self.seeds.clone();
+        let subdirs = |dir: &Path| -> Vec<String> {
+            let Ok(rd) = std::fs::read_dir(dir) else {
+                return Vec::new();
+            };
+            let mut names: Vec<String> = rd
+                .filter_map(|e| e.ok())
+                .filter(|e| e.path().is_dir())
+                .filter_map(|e| e.file_name().into_string().ok())
+                .collect();
+            names.sort();
+            names
+        };
+        for env_name in subdirs(&self.runs_dir) {
+            let Ok(env) = env_name.parse::<EnvId>() else {
+                continue;
+            };
+            for algo_name in subdirs(&self.runs_dir.join(&env_name)) {
+                let Ok(algo) = algo_name.parse::<Algo>() else {
+                    continue;
+                };
+                let found: Vec<u64> = subdirs(&self.runs_dir.join(&env_name).join(&algo_name))
+                    .iter()
+                    .filter_map(|s| s.strip_prefix("seed")?.parse().ok())
+                    .collect();
+                if found.is_empty() {
+                    continue;
+                }
+                if !envs.contains(&env) {
+                    envs.push(env);
+                }
+                if !algos.contains(&algo) {
+                    algos.push(algo);
+                }
+                for s in found {
+                    if !seeds.contains(&s) {
+                        seeds.push(s);
+                    }
+                }
+            }
+        }
+        let rank_env = |e: &EnvId| EnvId::TABLE2.iter().position(|t| t == e).unwrap_or(usize::MAX);
+        let rank_algo = |a: &Algo| Algo::TABLE2.iter().position(|t| t == a).unwrap_or(usize::MAX);
+        envs.sort_by_key(rank_env);
+        algos.sort_by_key(rank_algo);
+        seeds.sort_unstable();
+        Grid {
+            envs,
+            algos,
+            seeds,
+            ..self.clone()
+        }
+    }
+
     /// Write table2.md and the curves from whatever runs exist.
     pub fn summarise(&self) -> Result<PathBuf> {
         std::fs::create_dir_all(&self.results_dir)
