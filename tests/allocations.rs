@@ -2,7 +2,7 @@
 //! counted per thread by a global allocator that wraps the system one.
 //!
 //! Nothing allocates after warm-up: the layers reuse their buffers and the GEMM packs into
-//! storage its thread keeps.
+//! storage its thread keeps; every agent acts, stores and trains in buffers it keeps.
 
 use hyar::fixtures::{DecodeFixture, Shape, UpdateFixture};
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -153,6 +153,70 @@ fn every_agent_acts_without_allocating_after_warm_up() {
         });
         if n != 0 {
             failures.push(format!("{algo}: {n} allocations in 20 acts"));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}
+
+/// Allocations of every baseline's training (act, store, update, episode hooks) on Platform,
+/// driven as the training loop drives it, once its buffers have seen the batch sizes.
+fn baseline_training_allocations(algo: hyar::experiment::Algo) -> usize {
+    use hyar::agents::agent::Experience;
+    use hyar::envs::{Env, EnvId, EnvOptions, HybridEnv};
+    use hyar::experiment::{AnyAgent, RunConfig};
+    let configs = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/configs"));
+    let cfg = RunConfig::load(configs, EnvId::Platform, algo, 0, &[]).unwrap();
+    let mut env = Env::new(EnvId::Platform, &EnvOptions::default(), 2).unwrap();
+    let mut any = AnyAgent::new(&cfg, env.obs_dim(), env.action_space().param_sizes.clone()).unwrap();
+    let agent = any.inner();
+    let (mut s, mut x) = (Vec::with_capacity(64), Vec::with_capacity(64));
+    let (mut total, mut episodes) = (0u64, 0u64);
+    let mut run = |steps: u64, agent: &mut dyn hyar::agents::HybridAgent| {
+        for _ in 0..steps {
+            if env.episode_over() || total == 0 {
+                s.clear();
+                s.extend_from_slice(env.reset());
+                agent.episode_start(total).unwrap();
+            }
+            let (k, xa) = agent.act(&s, true).unwrap();
+            x.clear();
+            x.extend_from_slice(xa);
+            let step = env.step(k, &x).unwrap();
+            total += 1;
+            agent
+                .observe(&Experience {
+                    s: &s,
+                    k,
+                    x: &x,
+                    r: step.reward,
+                    s_next: env.obs(),
+                    terminal: step.terminated || step.truncated,
+                    done: step.done(),
+                })
+                .unwrap();
+            s.clear();
+            s.extend_from_slice(env.obs());
+            agent.update(total).unwrap();
+            if step.done() {
+                episodes += 1;
+                agent.episode_end(episodes).unwrap();
+            }
+        }
+    };
+    // Past every baseline's learning start (PDQN: 500 steps) and two HPPO rollouts.
+    run(700, agent);
+    count(|| run(200, agent))
+}
+
+#[test]
+fn every_baseline_trains_without_allocating_after_warm_up() {
+    use hyar::experiment::Algo;
+    let _guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let mut failures = Vec::new();
+    for algo in Algo::ALL.into_iter().filter(|a| !a.is_hyar()) {
+        let n = baseline_training_allocations(algo);
+        if n != 0 {
+            failures.push(format!("{algo}: {n} allocations in 200 training steps"));
         }
     }
     assert!(failures.is_empty(), "{failures:?}");

@@ -14,12 +14,13 @@
 use crate::agents::TrainStats;
 use crate::agents::agent::{Experience, HybridAgent};
 use crate::agents::networks::Critic;
+use crate::agents::replay::{StoreRows, fill_f32};
 use crate::agents::{LatentBatch, LatentDims, LatentReplay, LatentTransition};
 use crate::error::{Error, Result};
 use crate::float::Float;
 use crate::nn::{Activation, Adam, Buf, Mlp, Module, Param, clip_grad_norm, invert_gradients, soft_update};
 use crate::rng::Rng;
-use ndarray::{Array1, Array2, ArrayView2, Axis, Zip, concatenate, s};
+use ndarray::{Array2, ArrayView1, ArrayView2, Zip, s};
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -105,6 +106,9 @@ pub struct Hierarchy<T: Float> {
     /// The low level's input rows [s, a_K].
     #[serde(skip)]
     lo_in: Buf<T>,
+    /// dL/da_K, direct part plus the low level's.
+    #[serde(skip)]
+    d_hi: Buf<T>,
 }
 
 impl<T: Float> Hierarchy<T> {
@@ -113,30 +117,26 @@ impl<T: Float> Hierarchy<T> {
             hi: Mlp::new("hi", &[state_dim, hidden, hidden, k], Activation::Tanh, rng)?,
             lo: Mlp::new("lo", &[state_dim + k, hidden, hidden, p], Activation::Tanh, rng)?,
             lo_in: Buf::new(),
+            d_hi: Buf::new(),
         })
     }
 
     /// x_P = lo([s, a_K]).
     pub fn low(&mut self, s: ArrayView2<T>, a_k: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
-        if s.nrows() != a_k.nrows() {
-            return Err(Error::shape(
-                "hhqn.lo",
-                "s and a_K with the same rows",
-                format!("{:?} and {:?}", s.dim(), a_k.dim()),
-            ));
-        }
-        let sd = s.ncols();
-        let mut inp = self.lo_in.rows(s.nrows(), sd + a_k.ncols());
-        inp.slice_mut(s![.., ..sd]).assign(&s);
-        inp.slice_mut(s![.., sd..]).assign(&a_k);
-        self.lo.forward(self.lo_in.view())
+        low_level(&mut self.lo, &mut self.lo_in, s, a_k)
     }
 
-    /// (a_K, x_P) = (hi(s), lo(s, hi(s))).
+    /// (a_K, x_P) = (hi(s), lo(s, hi(s))), as owned arrays (the gradient audit).
     pub fn forward(&mut self, s: ArrayView2<T>) -> Result<(Array2<T>, Array2<T>)> {
-        let a = self.hi.forward(s)?.to_owned();
-        let x = self.low(s, a.view())?.to_owned();
-        Ok((a, x))
+        self.run(s)?;
+        Ok((self.hi.output().to_owned(), self.lo.output().to_owned()))
+    }
+
+    /// `forward` leaving a_K in `hi.output()` and x_P in `lo.output()`.
+    pub fn run(&mut self, s: ArrayView2<T>) -> Result<()> {
+        let a_k = self.hi.forward(s)?;
+        low_level(&mut self.lo, &mut self.lo_in, s, a_k)?;
+        Ok(())
     }
 
     /// Backpropagate dL/da_K (direct) and dL/dx_P after `forward`: the low level gets dL/dx,
@@ -144,10 +144,32 @@ impl<T: Float> Hierarchy<T> {
     pub fn backward(&mut self, da: ArrayView2<T>, dx: ArrayView2<T>) -> Result<()> {
         let sd = self.hi.inputs();
         let d_in = self.lo.backward(dx)?;
-        let mut total = da.to_owned();
+        let mut total = self.d_hi.rows(da.nrows(), da.ncols());
+        total.assign(&da);
         total += &d_in.slice(s![.., sd..]);
-        self.hi.backward_params(total.view())
+        self.hi.backward_params(self.d_hi.view())
     }
+}
+
+/// The low level on [s, a_K] (its input rows assembled in `inp`).
+fn low_level<'a, T: Float>(
+    lo: &'a mut Mlp<T>,
+    inp: &mut Buf<T>,
+    s: ArrayView2<T>,
+    a_k: ArrayView2<T>,
+) -> Result<ArrayView2<'a, T>> {
+    if s.nrows() != a_k.nrows() {
+        return Err(Error::shape(
+            "hhqn.lo",
+            "s and a_K with the same rows",
+            format!("{:?} and {:?}", s.dim(), a_k.dim()),
+        ));
+    }
+    let sd = s.ncols();
+    let mut rows = inp.rows(s.nrows(), sd + a_k.ncols());
+    rows.slice_mut(s![.., ..sd]).assign(&s);
+    rows.slice_mut(s![.., sd..]).assign(&a_k);
+    lo.forward(inp.view())
 }
 
 impl<T: Float> Module<T> for Hierarchy<T> {
@@ -218,6 +240,11 @@ pub struct Hhqn {
     /// Acting buffers: s, a_K (after noise), x_P (after noise).
     #[serde(skip)]
     act_bufs: [Buf<f32>; 3],
+    /// The last env step converted for the replay.
+    #[serde(skip)]
+    store: StoreRows,
+    #[serde(skip)]
+    scratch: TrainScratch,
 }
 
 impl Hhqn {
@@ -259,6 +286,8 @@ impl Hhqn {
             rng_train: Rng::derive(seed, 5),
             pending: (Vec::new(), Vec::new()),
             act_x: Vec::new(),
+            store: StoreRows::default(),
+            scratch: TrainScratch::default(),
             act_bufs: Default::default(),
             batch: None,
             sizes,
@@ -285,47 +314,43 @@ impl Hhqn {
             self.cfg.release_bug_identical_twins,
         );
         // Compute the target Q value through the target hierarchy.
-        let (an, xn) = self.actor_target.forward(batch.s_next.view())?;
-        let a_next = concatenate(Axis(1), &[an.view(), xn.view()]).expect("same rows");
-        let mut qn = self
-            .critic_target
-            .q1
-            .forward(batch.s_next.view(), a_next.view())?
-            .to_owned();
+        let sc = &mut self.scratch;
+        self.actor_target.run(batch.s_next.view())?;
+        join(
+            &mut sc.joint,
+            self.actor_target.hi.output(),
+            self.actor_target.lo.output(),
+        );
+        let q1n = self.critic_target.q1.forward(batch.s_next.view(), sc.joint.view())?;
+        sc.qn.rows(b, 1).assign(&q1n);
         if let Some(q2) = &mut self.critic_target.q2
             && !bugs.2
         {
-            let q2n = q2.forward(batch.s_next.view(), a_next.view())?;
-            Zip::from(&mut qn).and(&q2n).for_each(|a, &b| *a = a.min(b));
+            let q2n = q2.forward(batch.s_next.view(), sc.joint.view())?;
+            Zip::from(&mut sc.qn.view_mut())
+                .and(&q2n)
+                .for_each(|a, &b| *a = a.min(b));
         }
         let gamma = self.cfg.gamma as f32;
-        let y = Zip::from(&batch.r)
+        Zip::from(&mut sc.y.rows(b, 1))
+            .and(&batch.r)
             .and(&batch.not_done)
-            .and(&qn)
-            .map_collect(|&r, &nd, &q| r + nd * gamma * q);
+            .and(&sc.qn.view())
+            .for_each(|y, &r, &nd, &q| *y = r + nd * gamma * q);
 
         // Critic step(s) on the stored (a_K, x_P), with L2 weight decay.
-        let a_stored = concatenate(Axis(1), &[batch.e.view(), batch.z.view()]).expect("same rows");
+        join(&mut sc.stored, batch.e.view(), batch.z.view());
         self.critic.zero_grad();
-        let mut critic_loss = 0.0;
         let twins = self.critic.q2.is_some();
-        let mut step_critic = |q: &mut Critic<f32>, weight: f32| -> Result<()> {
-            let qv = q.forward(batch.s.view(), a_stored.view())?;
-            let mut g = Array2::zeros((b, 1));
-            for n in 0..b {
-                let d = qv[[n, 0]] - y[[n, 0]];
-                critic_loss += weight as f64 * (d as f64) * (d as f64) / b as f64;
-                g[[n, 0]] = weight * 2.0 * d / b as f32;
-            }
-            q.backward(g.view())
-        };
+        let (s, a, y) = (batch.s.view(), sc.stored.view(), sc.y.view());
+        let mut critic_loss = 0.0;
         if twins && bugs.2 {
             // Identical twins: the doubled loss lands on Q1 alone.
-            step_critic(&mut self.critic.q1, 2.0)?;
+            critic_loss += critic_step(&mut self.critic.q1, s, a, y, 2.0, &mut sc.dq)?;
         } else {
-            step_critic(&mut self.critic.q1, 1.0)?;
+            critic_loss += critic_step(&mut self.critic.q1, s, a, y, 1.0, &mut sc.dq)?;
             if let Some(q2) = &mut self.critic.q2 {
-                step_critic(q2, 1.0)?;
+                critic_loss += critic_step(q2, s, a, y, 1.0, &mut sc.dq)?;
             }
         }
         if !critic_loss.is_finite() {
@@ -343,18 +368,20 @@ impl Hhqn {
 
         // Actor step: dQ1/d(a_K, x_P) at the actors' output, inverting gradients, then both
         // actors by the chain rule.
-        let (a, x) = self.actor.forward(batch.s.view())?;
-        let x_eval = if bugs.1 {
+        self.actor.run(batch.s.view())?;
+        let k = self.actor.hi.outputs();
+        if bugs.1 {
             // The release's mix-up: the low level evaluated at the next state.
-            let xs = self.actor.low(batch.s_next.view(), a.view())?.to_owned();
+            sc.a.rows(b, k).assign(&self.actor.hi.output());
+            let xs = self.actor.low(batch.s_next.view(), sc.a.view())?;
+            sc.x_eval.rows(b, xs.ncols()).assign(&xs);
             // Re-run the current-state pass so the backward goes through lo(s, hi(s)).
-            self.actor.forward(batch.s.view())?;
-            xs
+            self.actor.run(batch.s.view())?;
+            join(&mut sc.joint, self.actor.hi.output(), sc.x_eval.view());
         } else {
-            x.clone()
-        };
-        let joint = concatenate(Axis(1), &[a.view(), x_eval.view()]).expect("same rows");
-        let q = self.critic.q1.forward(batch.s.view(), joint.view())?;
+            join(&mut sc.joint, self.actor.hi.output(), self.actor.lo.output());
+        }
+        let q = self.critic.q1.forward(batch.s.view(), sc.joint.view())?;
         let actor_loss = -q.iter().map(|&v| v as f64).sum::<f64>() / b as f64;
         if !actor_loss.is_finite() {
             return Err(Error::NonFinite {
@@ -363,11 +390,13 @@ impl Hhqn {
                 step: self.hi_opt.steps(),
             });
         }
-        let mut g = self.critic.q1.action_grad(1.0 / b as f32)?.to_owned();
-        invert_gradients(g.view_mut(), joint.view(), -1.0, 1.0);
+        let dq = self.critic.q1.action_grad(1.0 / b as f32)?;
+        let mut g = sc.g.rows(b, dq.ncols());
+        g.assign(&dq);
+        invert_gradients(g.view_mut(), sc.joint.view(), -1.0, 1.0);
         g.mapv_inplace(|v| -v);
-        let k = a.ncols();
         self.actor.zero_grad();
+        let g = sc.g.view();
         self.actor.backward(g.slice(s![.., ..k]), g.slice(s![.., k..]))?;
         clip_grad_norm(&mut self.actor.hi, self.cfg.actor_clip_norm);
         clip_grad_norm(&mut self.actor.lo, self.cfg.actor_clip_norm);
@@ -387,6 +416,52 @@ impl Hhqn {
             continuous_relabelled: 0,
         })
     }
+}
+
+/// `out` <- [left | right] (same rows).
+fn join(out: &mut Buf<f32>, left: ArrayView2<f32>, right: ArrayView2<f32>) {
+    let (b, l) = left.dim();
+    let mut o = out.rows(b, l + right.ncols());
+    o.slice_mut(s![.., ..l]).assign(&left);
+    o.slice_mut(s![.., l..]).assign(&right);
+}
+
+/// One critic's regression step: weight * MSE(Q(s, a), y), backpropagated into its parameter
+/// gradients. Returns the weighted loss.
+fn critic_step(
+    q: &mut Critic<f32>,
+    s: ArrayView2<f32>,
+    a: ArrayView2<f32>,
+    y: ArrayView2<f32>,
+    weight: f32,
+    dq: &mut Buf<f32>,
+) -> Result<f64> {
+    let b = s.nrows();
+    let qv = q.forward(s, a)?;
+    let mut g = dq.rows(b, 1);
+    let mut loss = 0.0;
+    for n in 0..b {
+        let d = qv[[n, 0]] - y[[n, 0]];
+        loss += weight as f64 * (d as f64) * (d as f64) / b as f64;
+        g[[n, 0]] = weight * 2.0 * d / b as f32;
+    }
+    q.backward(dq.view())?;
+    Ok(loss)
+}
+
+/// Training-call buffers.
+#[derive(Clone, Debug, Default)]
+struct TrainScratch {
+    /// [a_K, x_P] rows: the target action, then the actor's.
+    joint: Buf<f32>,
+    qn: Buf<f32>,
+    y: Buf<f32>,
+    /// The stored [a_K, x_P].
+    stored: Buf<f32>,
+    dq: Buf<f32>,
+    a: Buf<f32>,
+    x_eval: Buf<f32>,
+    g: Buf<f32>,
 }
 
 impl HybridAgent for Hhqn {
@@ -433,20 +508,19 @@ impl HybridAgent for Hhqn {
     }
 
     fn observe(&mut self, e: &Experience) -> Result<()> {
-        let s = Array1::from_iter(e.s.iter().map(|&v| v as f32));
-        let s2 = Array1::from_iter(e.s_next.iter().map(|&v| v as f32));
         let xd = self.replay.dims().param;
-        let x = Array1::from_iter((0..xd).map(|i| e.x.get(i).map_or(0.0, |&v| v as f32)));
-        let a = Array1::from_vec(self.pending.0.clone());
-        let xp = Array1::from_vec(self.pending.1.clone());
+        let st = &mut self.store;
+        fill_f32(&mut st.s, e.s, e.s.len());
+        fill_f32(&mut st.s_next, e.s_next, e.s_next.len());
+        fill_f32(&mut st.x, e.x, xd);
         self.replay.push(LatentTransition {
-            s: s.view(),
+            s: st.s.view(),
             k: e.k,
-            x: x.view(),
-            e: a.view(),
-            z: xp.view(),
+            x: st.x.view(),
+            e: ArrayView1::from(&self.pending.0[..]),
+            z: ArrayView1::from(&self.pending.1[..]),
             r: e.r as f32,
-            s_next: s2.view(),
+            s_next: st.s_next.view(),
             terminal: e.terminal,
         })
     }

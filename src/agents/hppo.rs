@@ -87,17 +87,30 @@ impl HppoConfig {
 /// after the last step): delta_t = r_t + gamma V_{t+1} - V_t, A_t = sum_l (gamma lambda)^l
 /// delta_{t+l}; value targets are the discounted rewards-to-go with `last_val` appended.
 pub fn gae(r: &[f64], v: &[f64], last_val: f64, gamma: f64, lambda: f64) -> (Vec<f64>, Vec<f64>) {
-    let n = r.len();
-    let (mut adv, mut ret) = (vec![0.0; n], vec![0.0; n]);
+    let (mut adv, mut ret) = (vec![0.0; r.len()], vec![0.0; r.len()]);
+    gae_into(r.iter().copied(), v, last_val, gamma, lambda, &mut adv, &mut ret);
+    (adv, ret)
+}
+
+/// `gae` written into `adv` and `ret` (as long as `v`), the rewards given by an iterator.
+fn gae_into(
+    r: impl DoubleEndedIterator<Item = f64>,
+    v: &[f64],
+    last_val: f64,
+    gamma: f64,
+    lambda: f64,
+    adv: &mut [f64],
+    ret: &mut [f64],
+) {
+    let n = v.len();
     let (mut a, mut g) = (0.0, last_val);
-    for t in (0..n).rev() {
+    for (t, r) in (0..n).rev().zip(r.rev()) {
         let v_next = if t + 1 < n { v[t + 1] } else { last_val };
-        a = r[t] + gamma * v_next - v[t] + gamma * lambda * a;
-        g = r[t] + gamma * g;
+        a = r + gamma * v_next - v[t] + gamma * lambda * a;
+        g = r + gamma * g;
         adv[t] = a;
         ret[t] = g;
     }
-    (adv, ret)
 }
 
 /// Softmax of each row.
@@ -149,11 +162,42 @@ pub fn surrogate(
     clip: f64,
     bug_ratio: bool,
 ) -> (f64, Array2<f64>, Array2<f64>, Vec<f64>) {
-    let n = logits.nrows();
-    let p = softmax(logits);
-    let mut dlogits = Array2::zeros(logits.raw_dim());
-    let mut dmu = Array2::zeros(mu.raw_dim());
-    let mut dls = vec![0.0; log_std.len()];
+    let mut g = SurrogateGrads::default();
+    let loss = surrogate_into(logits, mu, log_std, b, clip, bug_ratio, &mut g);
+    (loss, g.dlogits.view().to_owned(), g.dmu.view().to_owned(), g.dls)
+}
+
+/// The surrogate's gradients (and the softmax it needs), reused across calls.
+#[derive(Clone, Debug, Default)]
+pub struct SurrogateGrads {
+    probs: Buf<f64>,
+    pub dlogits: Buf<f64>,
+    pub dmu: Buf<f64>,
+    pub dls: Vec<f64>,
+}
+
+/// `surrogate` with its gradients written into `g`; returns the loss.
+pub fn surrogate_into(
+    logits: ArrayView2<f64>,
+    mu: ArrayView2<f64>,
+    log_std: &[f64],
+    b: &SurrogateBatch,
+    clip: f64,
+    bug_ratio: bool,
+    g: &mut SurrogateGrads,
+) -> f64 {
+    let (n, kk) = logits.dim();
+    let mut p = g.probs.rows(n, kk);
+    p.assign(&logits);
+    for mut row in p.rows_mut() {
+        softmax_in_place(row.as_slice_mut().expect("buffer rows are contiguous"));
+    }
+    let p = g.probs.view();
+    let mut dlogits = g.dlogits.rows(n, kk);
+    let mut dmu = g.dmu.rows(n, mu.ncols());
+    g.dls.clear();
+    g.dls.resize(log_std.len(), 0.0);
+    let dls = &mut g.dls;
     let mut loss = 0.0;
     // d(-min(r A, clip(r) A))/dr: -A where the unclipped term is the smaller (or clip inactive).
     let term = |r: f64, a: f64| -> (f64, f64) {
@@ -168,19 +212,16 @@ pub fn surrogate(
     };
     for i in 0..n {
         let (k, a) = (b.k[i], b.adv[i]);
-        // Discrete head.
-        let (new, dnew_dlogit): (f64, Box<dyn Fn(usize) -> f64>) = if bug_ratio {
-            let pk = p[[i, k]];
-            let pr = p.row(i).to_owned();
-            (pk, Box::new(move |j| pk * (f64::from(u8::from(j == k)) - pr[j])))
-        } else {
-            let pr = p.row(i).to_owned();
-            (p[[i, k]].ln(), Box::new(move |j| f64::from(u8::from(j == k)) - pr[j]))
-        };
+        // Discrete head: new = log p_k, d new / d logit_j = [j = k] - p_j; the bug variant
+        // uses p_k itself, whose derivative is p_k ([j = k] - p_j).
+        let pk = p[[i, k]];
+        let (new, scale) = if bug_ratio { (pk, Some(pk)) } else { (pk.ln(), None) };
         let r_d = (new - b.old_d[i]).exp();
         let (l_d, g_d) = term(r_d, a);
-        for j in 0..logits.ncols() {
-            dlogits[[i, j]] = g_d * r_d * dnew_dlogit(j) / n as f64;
+        for j in 0..kk {
+            let d = f64::from(u8::from(j == k)) - p[[i, j]];
+            let dnew = scale.map_or(d, |s| s * d);
+            dlogits[[i, j]] = g_d * r_d * dnew / n as f64;
         }
         // Continuous head over all P dimensions.
         let pi = b.pi.row(i);
@@ -201,7 +242,7 @@ pub fn surrogate(
         }
         loss += (l_d + l_c) / n as f64;
     }
-    (loss, dlogits, dmu, dls)
+    loss
 }
 
 /// log_std as column sums of a 10 x P parameter, minus 0.5.
@@ -211,12 +252,6 @@ pub struct LogStd {
 }
 
 impl LogStd {
-    fn values(&self) -> Vec<f64> {
-        let mut out = Vec::new();
-        self.values_into(&mut out);
-        out
-    }
-
     fn values_into(&self, out: &mut Vec<f64>) {
         out.clear();
         out.extend(
@@ -281,6 +316,29 @@ pub struct Hppo {
     /// the log std, the parameters; samples of past rollouts whose vectors are reused.
     #[serde(skip)]
     act: ActScratch,
+    /// Update scratch: the rollout as arrays, targets, gradients.
+    #[serde(skip)]
+    upd: UpdateScratch,
+}
+
+#[derive(Clone, Debug, Default)]
+struct UpdateScratch {
+    s: Buf<f32>,
+    /// dL/d(output) of the value, discrete and continuous nets (one buffer per width: a
+    /// `Buf` reallocates when its width changes).
+    g_value: Buf<f32>,
+    g_disc: Buf<f32>,
+    g_cont: Buf<f32>,
+    v: Vec<f64>,
+    adv: Vec<f64>,
+    k: Vec<usize>,
+    pi: Buf<f64>,
+    old_d: Vec<f64>,
+    old_c: Vec<f64>,
+    logits: Buf<f64>,
+    mu: Buf<f64>,
+    ls: Vec<f64>,
+    grads: SurrogateGrads,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -325,6 +383,7 @@ impl Hppo {
             pending: None,
             act_x: Vec::new(),
             act: ActScratch::default(),
+            upd: UpdateScratch::default(),
             sizes,
             offsets,
             cfg,
@@ -341,23 +400,39 @@ impl Hppo {
     /// Close the open path with the value after its last step.
     fn finish_path(&mut self, last_val: f64) {
         let path = &self.rollout[self.path_start..];
-        let r: Vec<f64> = path.iter().map(|x| x.r).collect();
-        let v: Vec<f64> = path.iter().map(|x| x.v).collect();
-        let (a, g) = gae(&r, &v, last_val, self.cfg.gamma, self.cfg.lambda);
-        self.adv.extend(a);
-        self.ret.extend(g);
+        let sc = &mut self.upd;
+        sc.v.clear();
+        sc.v.extend(path.iter().map(|x| x.v));
+        let start = self.adv.len();
+        self.adv.resize(start + path.len(), 0.0);
+        self.ret.resize(start + path.len(), 0.0);
+        let (adv, ret) = (&mut self.adv[start..], &mut self.ret[start..]);
+        gae_into(
+            path.iter().map(|x| x.r),
+            &sc.v,
+            last_val,
+            self.cfg.gamma,
+            self.cfg.lambda,
+            adv,
+            ret,
+        );
         self.path_start = self.rollout.len();
     }
 
     fn ppo_update(&mut self) -> Result<TrainStats> {
         let n = self.rollout.len();
         let sd = self.rollout[0].s.len();
-        let s = Array2::from_shape_fn((n, sd), |(i, j)| self.rollout[i].s[j]);
+        let sc = &mut self.upd;
+        let mut s = sc.s.rows(n, sd);
+        for (mut row, x) in s.rows_mut().into_iter().zip(&self.rollout) {
+            row.iter_mut().zip(&x.s).for_each(|(d, &v)| *d = v);
+        }
+        let s = sc.s.view();
         // Value epochs: MSE to the value targets.
         let mut v_loss = 0.0;
         for _ in 0..self.cfg.critic_epochs {
-            let v = self.value.forward(s.view())?.to_owned();
-            let mut g = Array2::zeros((n, 1));
+            let v = self.value.forward(s)?;
+            let mut g = sc.g_value.rows(n, 1);
             v_loss = 0.0;
             for i in 0..n {
                 let d = v[[i, 0]] as f64 - self.ret[i];
@@ -372,37 +447,49 @@ impl Hppo {
                 });
             }
             self.value.zero_grad();
-            self.value.backward_params(g.view())?;
+            self.value.backward_params(sc.g_value.view())?;
             self.opt_value.step(&mut self.value);
         }
         // Advantages normalised over the batch.
         let m = self.adv.iter().sum::<f64>() / n as f64;
         let sdv = (self.adv.iter().map(|a| (a - m) * (a - m)).sum::<f64>() / n as f64).sqrt();
-        let adv: Vec<f64> = self.adv.iter().map(|a| (a - m) / (sdv + 1e-8)).collect();
-        let k: Vec<usize> = self.rollout.iter().map(|x| x.k).collect();
+        sc.adv.clear();
+        sc.adv.extend(self.adv.iter().map(|a| (a - m) / (sdv + 1e-8)));
+        sc.k.clear();
+        sc.k.extend(self.rollout.iter().map(|x| x.k));
         let p = self.log_std.p.value.ncols();
-        let pi = Array2::from_shape_fn((n, p), |(i, j)| self.rollout[i].pi[j]);
-        let old_d: Vec<f64> = self.rollout.iter().map(|x| x.old_d).collect();
-        let old_c: Vec<f64> = self.rollout.iter().map(|x| x.old_c).collect();
+        let mut pi = sc.pi.rows(n, p);
+        for (mut row, x) in pi.rows_mut().into_iter().zip(&self.rollout) {
+            row.iter_mut().zip(&x.pi).for_each(|(d, &v)| *d = v);
+        }
+        sc.old_d.clear();
+        sc.old_d.extend(self.rollout.iter().map(|x| x.old_d));
+        sc.old_c.clear();
+        sc.old_c.extend(self.rollout.iter().map(|x| x.old_c));
         let batch = SurrogateBatch {
-            k: &k,
-            pi: pi.view(),
-            old_d: &old_d,
-            old_c: &old_c,
-            adv: &adv,
+            k: &sc.k,
+            pi: sc.pi.view(),
+            old_d: &sc.old_d,
+            old_c: &sc.old_c,
+            adv: &sc.adv,
         };
         let mut pi_loss = 0.0;
         for _ in 0..self.cfg.actor_epochs {
-            let logits = self.disc.forward(s.view())?.mapv(|v| v as f64);
-            let mu = self.cont.forward(s.view())?.mapv(|v| v as f64);
-            let ls = self.log_std.values();
-            let (loss, dl, dmu, dls) = surrogate(
-                logits.view(),
-                mu.view(),
-                &ls,
+            let logits = self.disc.forward(s)?;
+            let mut l64 = sc.logits.rows(n, logits.ncols());
+            l64.zip_mut_with(&logits, |d, &v| *d = v as f64);
+            let mu = self.cont.forward(s)?;
+            let mut mu64 = sc.mu.rows(n, mu.ncols());
+            mu64.zip_mut_with(&mu, |d, &v| *d = v as f64);
+            self.log_std.values_into(&mut sc.ls);
+            let loss = surrogate_into(
+                sc.logits.view(),
+                sc.mu.view(),
+                &sc.ls,
                 &batch,
                 self.cfg.clip,
                 self.cfg.release_bug_discrete_ratio,
+                &mut sc.grads,
             );
             if !loss.is_finite() {
                 return Err(Error::NonFinite {
@@ -412,15 +499,21 @@ impl Hppo {
                 });
             }
             pi_loss = loss;
+            let to_f32 = |src: ArrayView2<f64>, dst: &mut Buf<f32>| {
+                dst.rows(src.nrows(), src.ncols())
+                    .zip_mut_with(&src, |d, &v| *d = v as f32);
+            };
             self.disc.zero_grad();
-            self.disc.backward_params(dl.mapv(|v| v as f32).view())?;
+            to_f32(sc.grads.dlogits.view(), &mut sc.g_disc);
+            self.disc.backward_params(sc.g_disc.view())?;
             self.opt_disc.step(&mut self.disc);
             self.cont.zero_grad();
-            self.cont.backward_params(dmu.mapv(|v| v as f32).view())?;
+            to_f32(sc.grads.dmu.view(), &mut sc.g_cont);
+            self.cont.backward_params(sc.g_cont.view())?;
             self.opt_cont.step(&mut self.cont);
             // Every row of the 10 x P matrix receives d loss / d log_std of its column.
             for mut row in self.log_std.p.grad.rows_mut() {
-                for (g, &d) in row.iter_mut().zip(&dls) {
+                for (g, &d) in row.iter_mut().zip(&sc.grads.dls) {
                     *g = d as f32;
                 }
             }
@@ -541,9 +634,10 @@ impl HybridAgent for Hppo {
             return Ok(None);
         }
         if self.path_start < self.rollout.len() {
-            let s = self.last_s_next.clone();
-            let last = self.v_of(&s)?;
-            self.finish_path(last);
+            let s = std::mem::take(&mut self.last_s_next);
+            let last = self.v_of(&s);
+            self.last_s_next = s;
+            self.finish_path(last?);
         }
         self.ppo_update().map(Some)
     }

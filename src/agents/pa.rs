@@ -9,6 +9,7 @@
 //! Exploration: constant N(0, 0.1^2) on every actor output, clipped to [-1, 1].
 
 use crate::agents::agent::{Experience, HybridAgent};
+use crate::agents::replay::fill_f32;
 use crate::agents::{
     Ddpg, DdpgConfig, LatentBatch, LatentDims, LatentReplay, LatentTransition, Td3, Td3Config, TrainStats,
 };
@@ -203,9 +204,9 @@ impl HybridAgent for PaAgent {
         let kk = self.param_sizes.len();
         let x_dim = self.replay.dims().param;
         let sc = &mut self.sc;
-        sc.s32 = Array1::from_iter(e.s.iter().map(|&v| v as f32));
-        sc.s_next32 = Array1::from_iter(e.s_next.iter().map(|&v| v as f32));
-        sc.x32 = Array1::from_iter((0..x_dim).map(|i| e.x.get(i).map_or(0.0, |&v| v as f32)));
+        fill_f32(&mut sc.s32, e.s, e.s.len());
+        fill_f32(&mut sc.s_next32, e.s_next, e.s_next.len());
+        fill_f32(&mut sc.x32, e.x, x_dim);
         let (a_k, x_p) = sc.pending.view().split_at(ndarray::Axis(0), kk);
         self.replay.push(LatentTransition {
             s: sc.s32.view(),

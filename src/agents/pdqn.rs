@@ -15,12 +15,13 @@
 
 use crate::agents::TrainStats;
 use crate::agents::agent::{Experience, HybridAgent};
+use crate::agents::replay::{StoreRows, fill_f32};
 use crate::agents::{LatentBatch, LatentDims, LatentReplay, LatentTransition};
 use crate::error::{Error, Result};
 use crate::float::Float;
 use crate::nn::{Activation, Adam, Buf, Mlp, Module, Param, clip_grad_norm, invert_gradients, soft_update};
 use crate::rng::Rng;
-use ndarray::{Array1, Array2, ArrayView2, s};
+use ndarray::{Array2, ArrayView1, ArrayView2, s};
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -280,32 +281,57 @@ impl Layout {
 
     /// Q values (B x K) from the network output on `q_input` rows.
     pub fn q_values<T: Float>(&self, out: ArrayView2<T>, b: usize) -> Array2<T> {
-        Array2::from_shape_fn((b, self.k()), |(n, j)| self.q_value(out, n, j))
+        self.q_values_into(out, b, &mut Buf::new()).to_owned()
+    }
+
+    /// `q_values` written into `buf`.
+    pub fn q_values_into<'a, T: Float>(&self, out: ArrayView2<T>, b: usize, buf: &'a mut Buf<T>) -> ArrayView2<'a, T> {
+        let mut q = buf.rows(b, self.k());
+        for n in 0..b {
+            for j in 0..self.k() {
+                q[[n, j]] = self.q_value(out, n, j);
+            }
+        }
+        buf.view()
     }
 
     /// dL/d(network output) from dL/dQ (B x K).
     pub fn q_out_grad<T: Float>(&self, dq: ArrayView2<T>) -> Array2<T> {
-        if !self.multipass {
-            return dq.to_owned();
-        }
+        self.q_out_grad_into(dq, &mut Buf::new()).to_owned()
+    }
+
+    /// `q_out_grad` written into `buf`.
+    pub fn q_out_grad_into<'a, T: Float>(&self, dq: ArrayView2<T>, buf: &'a mut Buf<T>) -> ArrayView2<'a, T> {
         let (b, k) = dq.dim();
-        let mut g = Array2::zeros((b * k, k));
+        if !self.multipass {
+            buf.rows(b, k).assign(&dq);
+            return buf.view();
+        }
+        let mut g = buf.rows(b * k, k);
+        g.fill(T::zero());
         for n in 0..b {
             for j in 0..k {
                 g[[n * k + j, j]] = dq[[n, j]];
             }
         }
-        g
+        buf.view()
     }
 
     /// dL/dx (B x P) from dL/d(input rows): pass k contributes only to slice k.
     pub fn x_grad<T: Float>(&self, d_in: ArrayView2<T>, b: usize) -> Array2<T> {
+        self.x_grad_into(d_in, b, &mut Buf::new()).to_owned()
+    }
+
+    /// `x_grad` written into `buf`.
+    pub fn x_grad_into<'a, T: Float>(&self, d_in: ArrayView2<T>, b: usize, buf: &'a mut Buf<T>) -> ArrayView2<'a, T> {
         let sd = self.state_dim;
+        let mut g = buf.rows(b, self.p());
         if !self.multipass {
-            return d_in.slice(s![.., sd..]).to_owned();
+            g.assign(&d_in.slice(s![.., sd..]));
+            return buf.view();
         }
         let k = self.k();
-        let mut g = Array2::zeros((b, self.p()));
+        g.fill(T::zero());
         for n in 0..b {
             for j in 0..k {
                 let (o, w) = (self.offsets[j], self.sizes[j]);
@@ -313,15 +339,48 @@ impl Layout {
                     .assign(&d_in.slice(s![n * k + j, sd + o..sd + o + w]));
             }
         }
-        g
+        buf.view()
     }
+}
+
+/// Buffers of the Q products, reused across training calls.
+#[derive(Clone, Debug, Default)]
+pub struct QScratch<T> {
+    input: Buf<T>,
+    q: Buf<T>,
+    dq: Buf<T>,
+    out_grad: Buf<T>,
+    x_grad: Buf<T>,
 }
 
 /// Q(s, x) of one trunk (B x K).
 pub fn q_forward<T: Float>(net: &mut Mlp<T>, layout: &Layout, s: ArrayView2<T>, x: ArrayView2<T>) -> Result<Array2<T>> {
-    let inp = layout.q_input(s, x);
-    let out = net.forward(inp.view())?;
-    Ok(layout.q_values(out, s.nrows()))
+    Ok(q_forward_with(net, layout, s, x, &mut QScratch::default())?.to_owned())
+}
+
+/// `q_forward` into the scratch buffers (the view is `sc`'s Q buffer).
+pub fn q_forward_with<'a, T: Float>(
+    net: &mut Mlp<T>,
+    layout: &Layout,
+    s: ArrayView2<T>,
+    x: ArrayView2<T>,
+    sc: &'a mut QScratch<T>,
+) -> Result<ArrayView2<'a, T>> {
+    let inp = layout.q_input_into(s, x, &mut sc.input);
+    let out = net.forward(inp)?;
+    Ok(layout.q_values_into(out, s.nrows(), &mut sc.q))
+}
+
+/// Backpropagate dL/dQ (B x K) through one trunk after `q_forward_with`, accumulating its
+/// parameter gradients.
+pub fn q_backward_params<T: Float>(
+    net: &mut Mlp<T>,
+    layout: &Layout,
+    dq: ArrayView2<T>,
+    sc: &mut QScratch<T>,
+) -> Result<()> {
+    let g_out = layout.q_out_grad_into(dq, &mut sc.out_grad);
+    net.backward_params(g_out)
 }
 
 /// The parameter network's objective mean_n sum_k Q(s_n, x(s_n))_k: returns (value, dL/dx),
@@ -332,13 +391,27 @@ pub fn param_objective<T: Float>(
     s: ArrayView2<T>,
     x: ArrayView2<T>,
 ) -> Result<(f64, Array2<T>)> {
+    let mut sc = QScratch::default();
+    let (value, g) = param_objective_with(q, layout, s, x, &mut sc)?;
+    Ok((value, g.to_owned()))
+}
+
+/// `param_objective` into the scratch buffers (dL/dx is `sc`'s x-gradient buffer).
+pub fn param_objective_with<'a, T: Float>(
+    q: &mut Mlp<T>,
+    layout: &Layout,
+    s: ArrayView2<T>,
+    x: ArrayView2<T>,
+    sc: &'a mut QScratch<T>,
+) -> Result<(f64, ArrayView2<'a, T>)> {
     let b = s.nrows();
-    let qv = q_forward(q, layout, s, x)?;
+    let qv = q_forward_with(q, layout, s, x, sc)?;
     let value = qv.iter().map(|v| v.to_f64()).sum::<f64>() / b as f64;
-    let dq = Array2::from_elem(qv.raw_dim(), T::from_f64(1.0 / b as f64));
-    let g_out = layout.q_out_grad(dq.view());
-    let d_in = q.backward_input(g_out.view())?;
-    Ok((value, layout.x_grad(d_in, b)))
+    let k = qv.ncols();
+    sc.dq.rows(b, k).fill(T::from_f64(1.0 / b as f64));
+    let g_out = layout.q_out_grad_into(sc.dq.view(), &mut sc.out_grad);
+    let d_in = q.backward_input(g_out)?;
+    Ok((value, layout.x_grad_into(d_in, b, &mut sc.x_grad)))
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -368,6 +441,21 @@ pub struct Pdqn {
     act_s: Buf<f32>,
     #[serde(skip)]
     act_in: Buf<f32>,
+    /// The last env step converted for the replay.
+    #[serde(skip)]
+    store: StoreRows,
+    #[serde(skip)]
+    scratch: TrainScratch,
+}
+
+/// Training-call buffers: the Q products', the targets, dL/dQ and the parameter gradient.
+#[derive(Clone, Debug, Default)]
+struct TrainScratch {
+    q: QScratch<f32>,
+    next: Vec<f32>,
+    y: Vec<f32>,
+    dq: Buf<f32>,
+    g: Buf<f32>,
 }
 
 impl Pdqn {
@@ -415,6 +503,8 @@ impl Pdqn {
             ou: vec![0.0; p],
             episodes: 0,
             act_x: Vec::new(),
+            store: StoreRows::default(),
+            scratch: TrainScratch::default(),
             pending: Vec::new(),
             act_s: Buf::new(),
             act_in: Buf::new(),
@@ -450,40 +540,40 @@ impl Pdqn {
         sync_shared_head(bug, &mut self.q, &mut self.q_target);
 
         // Compute the target: max_k Q'(s', x'(s')) (twin: the min of the two maxima).
+        let sc = &mut self.scratch;
         let xn = self.x_target.forward(batch.s_next.view())?;
-        let max_k = |q: Array2<f32>| -> Vec<f32> {
-            q.rows()
+        let qn = q_forward_with(&mut self.q_target.q1, lay, batch.s_next.view(), xn, &mut sc.q)?;
+        sc.next.clear();
+        sc.next.extend(
+            qn.rows()
                 .into_iter()
-                .map(|r| r.iter().copied().fold(f32::NEG_INFINITY, f32::max))
-                .collect()
-        };
-        let mut next = max_k(q_forward(&mut self.q_target.q1, lay, batch.s_next.view(), xn.view())?);
+                .map(|r| r.iter().copied().fold(f32::NEG_INFINITY, f32::max)),
+        );
         if let Some(q2) = &mut self.q_target.q2 {
-            let n2 = max_k(q_forward(q2, lay, batch.s_next.view(), xn.view())?);
-            next.iter_mut().zip(n2).for_each(|(a, b)| *a = a.min(b));
+            let qn2 = q_forward_with(q2, lay, batch.s_next.view(), xn, &mut sc.q)?;
+            for (a, r) in sc.next.iter_mut().zip(qn2.rows()) {
+                *a = a.min(r.iter().copied().fold(f32::NEG_INFINITY, f32::max));
+            }
         }
         let gamma = self.cfg.gamma as f32;
-        let y: Vec<f32> = (0..b)
-            .map(|n| batch.r[[n, 0]] + batch.not_done[[n, 0]] * gamma * next[n])
-            .collect();
+        sc.y.clear();
+        sc.y.extend((0..b).map(|n| batch.r[[n, 0]] + batch.not_done[[n, 0]] * gamma * sc.next[n]));
 
         // Q step: MSE(Q(s, x_stored)[k], y) for each trunk.
         self.q.zero_grad();
         let mut q_loss = 0.0;
-        let trunks: Vec<&mut Mlp<f32>> = match &mut self.q.q2 {
-            Some(q2) => vec![&mut self.q.q1, q2],
-            None => vec![&mut self.q.q1],
-        };
-        for net in trunks {
-            let qv = q_forward(net, lay, batch.s.view(), batch.x.view())?;
-            let mut dq = Array2::<f32>::zeros(qv.raw_dim());
+        let (q1, q2) = (&mut self.q.q1, self.q.q2.as_mut());
+        for net in std::iter::once(q1).chain(q2) {
+            let qv = q_forward_with(net, lay, batch.s.view(), batch.x.view(), &mut sc.q)?;
+            let k = qv.ncols();
+            let mut dq = sc.dq.rows(b, k);
+            dq.fill(0.0);
             for n in 0..b {
-                let d = qv[[n, batch.k[n]]] - y[n];
+                let d = qv[[n, batch.k[n]]] - sc.y[n];
                 q_loss += (d as f64) * (d as f64) / b as f64;
                 dq[[n, batch.k[n]]] = 2.0 * d / b as f32;
             }
-            let g_out = lay.q_out_grad(dq.view());
-            net.backward_params(g_out.view())?;
+            q_backward_params(net, lay, sc.dq.view(), &mut sc.q)?;
         }
         if !q_loss.is_finite() {
             return Err(Error::NonFinite {
@@ -497,11 +587,11 @@ impl Pdqn {
         {
             // The shared head learns from both losses; Q2's copy carries no state of its own.
             let last = q2.layers.len() - 1;
-            let (gw, gb) = (q2.layers[last].w.grad.clone(), q2.layers[last].b.grad.clone());
-            self.q.q1.layers[last].w.grad += &gw;
-            self.q.q1.layers[last].b.grad += &gb;
-            q2.layers[last].w.grad.fill(0.0);
-            q2.layers[last].b.grad.fill(0.0);
+            let (h1, h2) = (&mut self.q.q1.layers[last], &mut q2.layers[last]);
+            h1.w.grad += &h2.w.grad;
+            h1.b.grad += &h2.b.grad;
+            h2.w.grad.fill(0.0);
+            h2.b.grad.fill(0.0);
         }
         clip_grad_norm(&mut self.q, self.cfg.clip_norm);
         self.q_opt.step(&mut self.q);
@@ -509,7 +599,7 @@ impl Pdqn {
 
         // Parameter step: ascend mean_n sum_k Q1(s_n, x(s_n))_k with inverting gradients.
         let x = self.x.forward(batch.s.view())?;
-        let (value, mut g) = param_objective(&mut self.q.q1, lay, batch.s.view(), x.view())?;
+        let (value, g) = param_objective_with(&mut self.q.q1, lay, batch.s.view(), x, &mut sc.q)?;
         if !value.is_finite() {
             return Err(Error::NonFinite {
                 what: "parameter objective",
@@ -517,10 +607,12 @@ impl Pdqn {
                 step: self.x_opt.steps(),
             });
         }
-        invert_gradients(g.view_mut(), x.view(), -1.0, 1.0);
-        g.mapv_inplace(|v| -v);
+        let mut gm = sc.g.rows(b, g.ncols());
+        gm.assign(&g);
+        invert_gradients(gm.view_mut(), x, -1.0, 1.0);
+        gm.mapv_inplace(|v| -v);
         self.x.zero_grad();
-        self.x.net.backward_params(g.view())?;
+        self.x.net.backward_params(sc.g.view())?;
         clip_grad_norm(&mut self.x, self.cfg.clip_norm);
         self.x_opt.step(&mut self.x);
 
@@ -583,19 +675,19 @@ impl HybridAgent for Pdqn {
 
     /// Stores the whole parameter vector x(s) (+ noise), as the CODE does.
     fn observe(&mut self, e: &Experience) -> Result<()> {
-        let s = Array1::from_iter(e.s.iter().map(|&v| v as f32));
-        let s2 = Array1::from_iter(e.s_next.iter().map(|&v| v as f32));
         let p = self.layout.p();
-        let x = Array1::from_iter((0..p).map(|i| self.pending.get(i).map_or(0.0, |&v| v as f32)));
-        let empty = Array1::<f32>::zeros(0);
+        let st = &mut self.store;
+        fill_f32(&mut st.s, e.s, e.s.len());
+        fill_f32(&mut st.s_next, e.s_next, e.s_next.len());
+        fill_f32(&mut st.x, &self.pending, p);
         self.replay.push(LatentTransition {
-            s: s.view(),
+            s: st.s.view(),
             k: e.k,
-            x: x.view(),
-            e: empty.view(),
-            z: empty.view(),
+            x: st.x.view(),
+            e: ArrayView1::from(&[][..]),
+            z: ArrayView1::from(&[][..]),
             r: e.r as f32,
-            s_next: s2.view(),
+            s_next: st.s_next.view(),
             terminal: e.terminal,
         })
     }

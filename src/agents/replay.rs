@@ -4,7 +4,7 @@
 use crate::error::{Error, Result};
 use crate::float::Float;
 use crate::rng::Rng;
-use ndarray::{Array2, ArrayView1};
+use ndarray::{Array1, Array2, ArrayView1};
 use serde::{Deserialize, Serialize};
 
 /// Sizes of one stored transition.
@@ -14,6 +14,25 @@ pub struct LatentDims {
     pub param: usize,
     pub embed: usize,
     pub latent: usize,
+}
+
+/// `dst` <- `src` as f32, zero-padded (or cut) to `len`; reallocates only when `len` changes,
+/// so an agent converting each env step's f64 vectors for storage allocates nothing.
+pub fn fill_f32(dst: &mut Array1<f32>, src: &[f64], len: usize) {
+    if dst.len() != len {
+        *dst = Array1::zeros(len);
+    }
+    for (i, d) in dst.iter_mut().enumerate() {
+        *d = src.get(i).map_or(0.0, |&v| v as f32);
+    }
+}
+
+/// An env step's f64 vectors as f32 rows, kept between steps for storing transitions.
+#[derive(Clone, Debug, Default)]
+pub struct StoreRows {
+    pub s: Array1<f32>,
+    pub s_next: Array1<f32>,
+    pub x: Array1<f32>,
 }
 
 /// One transition: s, executed (k, x_k), the actor-space latents (e, z_a) it came from,

@@ -323,8 +323,7 @@ impl Run {
     fn finish_greedily(&mut self, rec: &mut EpisodeRecord) -> Result<()> {
         while !self.env.episode_over() {
             let (k, x) = self.agent.inner().act(self.env.obs(), false)?;
-            let x = x.to_vec();
-            let step = self.env.step(k, &x)?;
+            let step = self.env.step(k, x)?;
             rec.ret += step.reward;
             rec.success |= step.success;
         }
