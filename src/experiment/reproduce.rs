@@ -338,6 +338,29 @@ fn font() {
 
 type Panel = (EnvId, BTreeMap<String, Vec<(f64, f64, f64)>>);
 
+/// One colour per algorithm in every panel (a ten-colour qualitative palette in Table 2's
+/// column order), so a line's colour names the same algorithm everywhere.
+fn color(algo: &str) -> RGBColor {
+    const PALETTE: [RGBColor; 10] = [
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(255, 127, 14),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+        RGBColor(31, 119, 180),
+    ];
+    let i = algo
+        .parse::<Algo>()
+        .ok()
+        .and_then(|a| Algo::TABLE2.iter().position(|&t| t == a))
+        .unwrap_or(0);
+    PALETTE[i % PALETTE.len()]
+}
+
 fn draw<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>, panels: &[Panel]) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -347,12 +370,6 @@ where
     let cols = 4.min(panels.len().max(1));
     let rows = panels.len().div_ceil(cols).max(1);
     let areas = root.split_evenly((rows, cols));
-    let palette = [
-        RGBColor(31, 119, 180),
-        RGBColor(214, 39, 40),
-        RGBColor(44, 160, 44),
-        RGBColor(148, 103, 189),
-    ];
     for ((env, lines), area) in panels.iter().zip(areas) {
         let x_max = lines.values().flat_map(|l| l.iter().map(|p| p.0)).fold(1.0, f64::max);
         // Both metrics (Platform's return, the others' success rate) lie in [0, 1].
@@ -378,8 +395,8 @@ where
             .label_style(("sans-serif", 11))
             .draw()
             .map_err(|e| err(&e))?;
-        for (i, (algo, pts)) in lines.iter().enumerate() {
-            let c = palette[i % palette.len()];
+        for (algo, pts) in lines {
+            let c = color(algo);
             let upper: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, (p.1 + p.2).min(y_hi))).collect();
             let lower: Vec<(f64, f64)> = pts.iter().rev().map(|p| (p.0, (p.1 - p.2).max(y_lo))).collect();
             let poly: Vec<(f64, f64)> = upper.into_iter().chain(lower).collect();
