@@ -273,7 +273,16 @@ impl Grid {
                     lines.insert(algo.to_string(), band);
                 }
             }
-            panels.push((env, lines));
+            // The env's budget sets the x range, so a panel without runs yet still shows it.
+            let steps = self
+                .config(&Job {
+                    env,
+                    algo: self.algos[0],
+                    seed: 0,
+                })?
+                .train
+                .total_steps;
+            panels.push((env, steps as f64, lines));
         }
         font();
         let svg = self.results_dir.join("curves.svg");
@@ -336,7 +345,8 @@ fn font() {
     });
 }
 
-type Panel = (EnvId, BTreeMap<String, Vec<(f64, f64, f64)>>);
+/// An env, its step budget and the (steps, mean, std) points of each algorithm.
+type Panel = (EnvId, f64, BTreeMap<String, Vec<(f64, f64, f64)>>);
 
 /// One colour per algorithm in every panel (a ten-colour qualitative palette in Table 2's
 /// column order), so a line's colour names the same algorithm everywhere.
@@ -370,8 +380,11 @@ where
     let cols = 4.min(panels.len().max(1));
     let rows = panels.len().div_ceil(cols).max(1);
     let areas = root.split_evenly((rows, cols));
-    for ((env, lines), area) in panels.iter().zip(areas) {
-        let x_max = lines.values().flat_map(|l| l.iter().map(|p| p.0)).fold(1.0, f64::max);
+    for ((env, budget, lines), area) in panels.iter().zip(areas) {
+        let x_max = lines
+            .values()
+            .flat_map(|l| l.iter().map(|p| p.0))
+            .fold(budget.max(1.0), f64::max);
         // Both metrics (Platform's return, the others' success rate) lie in [0, 1].
         let (y_lo, y_hi) = (0.0, 1.0);
         let mut chart = ChartBuilder::on(&area)
