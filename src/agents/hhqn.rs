@@ -139,7 +139,7 @@ impl<T: Float> Hierarchy<T> {
         Ok(())
     }
 
-    /// Backpropagate dL/da_K (direct) and dL/dx_P after `forward`: the low level gets dL/dx,
+    /// Backpropagate dL/da_K (direct) and dL/dx_P after `forward` or `run`: the low level gets dL/dx,
     /// the high level its own part plus the low level's gradient with respect to its a_K input.
     pub fn backward(&mut self, da: ArrayView2<T>, dx: ArrayView2<T>) -> Result<()> {
         let sd = self.hi.inputs();
