@@ -14,7 +14,7 @@
 use crate::agents::TrainStats;
 use crate::agents::agent::{Experience, HybridAgent};
 use crate::agents::networks::Critic;
-use crate::agents::replay::{StoreRows, fill_f32};
+use crate::agents::replay::StoreRows;
 use crate::agents::{LatentBatch, LatentDims, LatentReplay, LatentTransition};
 use crate::error::{Error, Result};
 use crate::float::Float;
@@ -510,9 +510,7 @@ impl HybridAgent for Hhqn {
     fn observe(&mut self, e: &Experience) -> Result<()> {
         let xd = self.replay.dims().param;
         let st = &mut self.store;
-        fill_f32(&mut st.s, e.s, e.s.len());
-        fill_f32(&mut st.s_next, e.s_next, e.s_next.len());
-        fill_f32(&mut st.x, e.x, xd);
+        st.fill(e.s, e.s_next, e.x, xd);
         self.replay.push(LatentTransition {
             s: st.s.view(),
             k: e.k,

@@ -11,6 +11,7 @@
 //! - every 10 episodes from episode 1000: one VAE step and new LSC bounds.
 
 use crate::agents::agent::{Experience, HybridAgent};
+use crate::agents::replay::StoreRows;
 use crate::agents::{
     Ddpg, DdpgConfig, LatentActor, LatentBatch, LatentDims, LatentReplay, LatentTransition, Rsc, Td3, Td3Config,
     TrainStats,
@@ -148,9 +149,8 @@ struct Scratch {
     z: Array2<f32>,
     x: Vec<f64>,
     k: [usize; 1],
-    x32: Array1<f32>,
-    s32: Array1<f32>,
-    s_next32: Array1<f32>,
+    /// The last env step as f32 rows for the buffers.
+    store: StoreRows,
     /// The latents of the last explored action, which `observe` stores. Greedy acting
     /// (evaluation in the middle of a training episode) must not overwrite them.
     pending_e: Array1<f32>,
@@ -257,18 +257,7 @@ impl HyarAgent {
     /// s, s' and the zero-padded executed x in f32 scratch rows (sized once, then reused).
     fn stage(&mut self, e: &Experience) {
         let x_dim = self.rl.dims().param;
-        let sc = &mut self.sc;
-        let fill = |dst: &mut Array1<f32>, src: &[f64], n: usize| {
-            if dst.len() != n {
-                *dst = Array1::zeros(n);
-            }
-            for (i, v) in dst.iter_mut().enumerate() {
-                *v = src.get(i).map_or(0.0, |&x| x as f32);
-            }
-        };
-        fill(&mut sc.s32, e.s, e.s.len());
-        fill(&mut sc.s_next32, e.s_next, e.s_next.len());
-        fill(&mut sc.x32, e.x, x_dim);
+        self.sc.store.fill(e.s, e.s_next, e.x, x_dim);
     }
 
     /// One VAE step on a batch from the embedding buffer; returns the total loss.
@@ -389,13 +378,13 @@ impl HybridAgent for HyarAgent {
         let sc = &self.sc;
         let (ev, zv) = (sc.pending_e.view(), sc.pending_z.view());
         self.rl.push(LatentTransition {
-            s: sc.s32.view(),
+            s: sc.store.s.view(),
             k: e.k,
-            x: sc.x32.view(),
+            x: sc.store.x.view(),
             e: ev,
             z: zv,
             r: e.r as f32,
-            s_next: sc.s_next32.view(),
+            s_next: sc.store.s_next.view(),
             terminal: e.terminal,
         })?;
         self.push_embed_k(e.k)
@@ -477,13 +466,13 @@ impl HyarAgent {
         let empty = Array1::<f32>::zeros(0);
         let sc = &self.sc;
         self.embed.push(LatentTransition {
-            s: sc.s32.view(),
+            s: sc.store.s.view(),
             k,
-            x: sc.x32.view(),
+            x: sc.store.x.view(),
             e: empty.view(),
             z: empty.view(),
             r: 0.0,
-            s_next: sc.s_next32.view(),
+            s_next: sc.store.s_next.view(),
             terminal: false,
         })
     }

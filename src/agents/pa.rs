@@ -9,7 +9,7 @@
 //! Exploration: constant N(0, 0.1^2) on every actor output, clipped to [-1, 1].
 
 use crate::agents::agent::{Experience, HybridAgent};
-use crate::agents::replay::fill_f32;
+use crate::agents::replay::StoreRows;
 use crate::agents::{
     Ddpg, DdpgConfig, LatentBatch, LatentDims, LatentReplay, LatentTransition, Td3, Td3Config, TrainStats,
 };
@@ -85,9 +85,7 @@ struct Scratch {
     a: Array1<f32>,
     x: Vec<f64>,
     pending: Array1<f32>,
-    s32: Array1<f32>,
-    s_next32: Array1<f32>,
-    x32: Array1<f32>,
+    store: StoreRows,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -204,18 +202,16 @@ impl HybridAgent for PaAgent {
         let kk = self.param_sizes.len();
         let x_dim = self.replay.dims().param;
         let sc = &mut self.sc;
-        fill_f32(&mut sc.s32, e.s, e.s.len());
-        fill_f32(&mut sc.s_next32, e.s_next, e.s_next.len());
-        fill_f32(&mut sc.x32, e.x, x_dim);
+        sc.store.fill(e.s, e.s_next, e.x, x_dim);
         let (a_k, x_p) = sc.pending.view().split_at(ndarray::Axis(0), kk);
         self.replay.push(LatentTransition {
-            s: sc.s32.view(),
+            s: sc.store.s.view(),
             k: e.k,
-            x: sc.x32.view(),
+            x: sc.store.x.view(),
             e: a_k,
             z: x_p,
             r: e.r as f32,
-            s_next: sc.s_next32.view(),
+            s_next: sc.store.s_next.view(),
             terminal: e.terminal,
         })
     }

@@ -15,7 +15,7 @@
 
 use crate::agents::TrainStats;
 use crate::agents::agent::{Experience, HybridAgent};
-use crate::agents::replay::{StoreRows, fill_f32};
+use crate::agents::replay::StoreRows;
 use crate::agents::{LatentBatch, LatentDims, LatentReplay, LatentTransition};
 use crate::error::{Error, Result};
 use crate::float::Float;
@@ -235,14 +235,8 @@ impl Layout {
         self.sizes.iter().sum::<usize>().max(1)
     }
 
-    /// The Q network's input rows: [s, x] (B rows), or for MP-DQN K rows per sample, row
-    /// (n, k) = [s_n, x_n with every slice but k zeroed].
-    pub fn q_input<T: Float>(&self, s: ArrayView2<T>, x: ArrayView2<T>) -> Array2<T> {
-        let mut buf = Buf::new();
-        self.q_input_into(s, x, &mut buf).to_owned()
-    }
-
-    /// `q_input` written into `buf`.
+    /// The Q network's input rows, written into `buf`: [s, x] (B rows), or for MP-DQN K rows
+    /// per sample, row (n, k) = [s_n, x_n with every slice but k zeroed].
     pub fn q_input_into<'a, T: Float>(
         &self,
         s: ArrayView2<T>,
@@ -279,12 +273,7 @@ impl Layout {
         }
     }
 
-    /// Q values (B x K) from the network output on `q_input` rows.
-    pub fn q_values<T: Float>(&self, out: ArrayView2<T>, b: usize) -> Array2<T> {
-        self.q_values_into(out, b, &mut Buf::new()).to_owned()
-    }
-
-    /// `q_values` written into `buf`.
+    /// Q values (B x K) from the network output on `q_input_into` rows, written into `buf`.
     pub fn q_values_into<'a, T: Float>(&self, out: ArrayView2<T>, b: usize, buf: &'a mut Buf<T>) -> ArrayView2<'a, T> {
         let mut q = buf.rows(b, self.k());
         for n in 0..b {
@@ -317,12 +306,8 @@ impl Layout {
         buf.view()
     }
 
-    /// dL/dx (B x P) from dL/d(input rows): pass k contributes only to slice k.
-    pub fn x_grad<T: Float>(&self, d_in: ArrayView2<T>, b: usize) -> Array2<T> {
-        self.x_grad_into(d_in, b, &mut Buf::new()).to_owned()
-    }
-
-    /// `x_grad` written into `buf`.
+    /// dL/dx (B x P) from dL/d(input rows), written into `buf`: pass k contributes only to
+    /// slice k.
     pub fn x_grad_into<'a, T: Float>(&self, d_in: ArrayView2<T>, b: usize, buf: &'a mut Buf<T>) -> ArrayView2<'a, T> {
         let sd = self.state_dim;
         let mut g = buf.rows(b, self.p());
@@ -677,9 +662,7 @@ impl HybridAgent for Pdqn {
     fn observe(&mut self, e: &Experience) -> Result<()> {
         let p = self.layout.p();
         let st = &mut self.store;
-        fill_f32(&mut st.s, e.s, e.s.len());
-        fill_f32(&mut st.s_next, e.s_next, e.s_next.len());
-        fill_f32(&mut st.x, &self.pending, p);
+        st.fill(e.s, e.s_next, &self.pending, p);
         self.replay.push(LatentTransition {
             s: st.s.view(),
             k: e.k,

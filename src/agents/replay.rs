@@ -18,7 +18,7 @@ pub struct LatentDims {
 
 /// `dst` <- `src` as f32, zero-padded (or cut) to `len`; reallocates only when `len` changes,
 /// so an agent converting each env step's f64 vectors for storage allocates nothing.
-pub fn fill_f32(dst: &mut Array1<f32>, src: &[f64], len: usize) {
+fn fill_f32(dst: &mut Array1<f32>, src: &[f64], len: usize) {
     if dst.len() != len {
         *dst = Array1::zeros(len);
     }
@@ -33,6 +33,15 @@ pub struct StoreRows {
     pub s: Array1<f32>,
     pub s_next: Array1<f32>,
     pub x: Array1<f32>,
+}
+
+impl StoreRows {
+    /// s, s' and the parameters `x` zero-padded to `x_dim`, as f32 (sized once, then reused).
+    pub fn fill(&mut self, s: &[f64], s_next: &[f64], x: &[f64], x_dim: usize) {
+        fill_f32(&mut self.s, s, s.len());
+        fill_f32(&mut self.s_next, s_next, s_next.len());
+        fill_f32(&mut self.x, x, x_dim);
+    }
 }
 
 /// One transition: s, executed (k, x_k), the actor-space latents (e, z_a) it came from,

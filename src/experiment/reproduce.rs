@@ -118,6 +118,16 @@ impl Grid {
         Ok(failures.into_inner().unwrap())
     }
 
+    /// The env's RL step budget (every algorithm's run on it has the same).
+    fn budget(&self, env: EnvId) -> Result<u64> {
+        let job = Job {
+            env,
+            algo: self.algos[0],
+            seed: 0,
+        };
+        Ok(self.config(&job)?.train.total_steps)
+    }
+
     /// This grid extended by every env, algorithm and seed that has a run directory under
     /// `runs_dir` (`<env>/<algo>/seed<N>`), in Table 2's env and column order (other envs
     /// after), so a summary of a partial grid keeps the cells of earlier runs.
@@ -202,14 +212,7 @@ impl Grid {
         writeln!(md, "{header}\n{rule}").unwrap();
         let mut details = String::new();
         for &env in &self.envs {
-            let steps = self
-                .config(&Job {
-                    env,
-                    algo: self.algos[0],
-                    seed: 0,
-                })?
-                .train
-                .total_steps;
+            let steps = self.budget(env)?;
             let mut row = format!("| {env} | {steps} |");
             for &algo in &self.algos {
                 let mut finals: Vec<FinalScore> = Vec::new();
@@ -274,14 +277,7 @@ impl Grid {
                 }
             }
             // The env's budget sets the x range, so a panel without runs yet still shows it.
-            let steps = self
-                .config(&Job {
-                    env,
-                    algo: self.algos[0],
-                    seed: 0,
-                })?
-                .train
-                .total_steps;
+            let steps = self.budget(env)?;
             panels.push((env, steps as f64, lines));
         }
         font();
