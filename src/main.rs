@@ -46,7 +46,8 @@ struct ReproduceArgs {
     /// hyar-td3 and hyar-ddpg).
     #[arg(long)]
     algos: Option<String>,
-    /// A config profile for every run (e.g. `paper`); runs then go under runs/<profile>/.
+    /// A config profile for every run (`paper`: the paper's hyperparameter table; `release`: the
+    /// baselines' release bugs switched back on); runs then go under runs/<profile>/.
     #[arg(long)]
     profile: Option<String>,
     /// Comma-separated envs (default: the paper's eight).
@@ -91,7 +92,8 @@ struct TrainArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
     /// A config profile merged before the --set overrides: `paper` uses the paper's table
-    /// values where they differ from the official code's.
+    /// values where they differ from the official code's; `release` switches the baselines'
+    /// release bugs back on (PDQN's always-random exploration, HHQN-TD3's identical twins, ...).
     #[arg(long)]
     profile: Option<String>,
     /// Run directory (default runs/<env>/<algo>/seed<seed>).

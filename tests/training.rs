@@ -209,6 +209,65 @@ fn killed_run_resumes_to_the_uninterrupted_curve() {
 }
 
 #[test]
+fn profiles_merge_the_algorithm_file_then_the_env_file_then_the_overrides() {
+    let load = |env: EnvId, algo: Algo, set: &[&str]| {
+        let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+        RunConfig::load(Path::new(CONFIGS), env, algo, 0, &set).unwrap()
+    };
+    let release = |env, algo| load(env, algo, &["profile=release"]);
+
+    // PDQN's always-random bug only where the release's scripts had it, and the release's
+    // shorter Goal budget.
+    for env in [EnvId::Platform, EnvId::Goal, EnvId::HardGoal] {
+        assert!(release(env, Algo::Pdqn).pdqn.release_bug_always_random, "{env}");
+    }
+    for env in [EnvId::CatchPoint, EnvId::HardMove(8)] {
+        assert!(!release(env, Algo::Pdqn).pdqn.release_bug_always_random, "{env}");
+    }
+    assert_eq!(release(EnvId::Goal, Algo::Pdqn).train.total_steps, 200_000);
+    assert_eq!(release(EnvId::Goal, Algo::Hppo).train.total_steps, 200_000);
+    assert_eq!(release(EnvId::Platform, Algo::Pdqn).train.total_steps, 200_000);
+    assert_eq!(release(EnvId::Goal, Algo::PdqnTd3).train.total_steps, 300_000);
+
+    let td3 = release(EnvId::Platform, Algo::PdqnTd3).pdqn;
+    assert!(td3.release_bug_shared_q2_head && !td3.release_bug_always_random);
+    let h = release(EnvId::Platform, Algo::Hhqn).hhqn;
+    assert!(h.release_bug_frozen_low_target && h.release_bug_next_state_actor_grad);
+    assert!(!h.release_bug_identical_twins);
+    assert!(release(EnvId::Platform, Algo::HhqnTd3).hhqn.release_bug_identical_twins);
+    let p = release(EnvId::Platform, Algo::Hppo).hppo;
+    assert!(p.release_bug_discrete_ratio && p.release_bug_terminal_bootstrap);
+    // Algorithms without a release bug are unchanged.
+    for algo in [Algo::Paddpg, Algo::Patd3, Algo::Mpdqn, Algo::HyarTd3] {
+        assert_eq!(
+            release(EnvId::Platform, algo).to_toml(),
+            load(EnvId::Platform, algo, &[]).to_toml(),
+            "{algo}"
+        );
+    }
+
+    // A --set override wins over the profile; `paper` changes the paper's table values.
+    let off = load(
+        EnvId::Platform,
+        Algo::Pdqn,
+        &["profile=release", "pdqn.release_bug_always_random=false"],
+    );
+    assert!(!off.pdqn.release_bug_always_random);
+    assert_eq!(load(EnvId::Platform, Algo::Pdqn, &[]).pdqn.gamma, 0.9);
+    assert_eq!(load(EnvId::Platform, Algo::Pdqn, &["profile=paper"]).pdqn.gamma, 0.99);
+    let e = RunConfig::load(
+        Path::new(CONFIGS),
+        EnvId::Platform,
+        Algo::Pdqn,
+        0,
+        &["profile=nonesuch".to_string()],
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("no profile"), "{e}");
+}
+
+#[test]
 fn bad_configs_and_checkpoints_are_clear_errors() {
     let load = |set: &[&str]| {
         let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();

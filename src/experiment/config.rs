@@ -210,8 +210,9 @@ pub struct RunConfig {
 impl RunConfig {
     /// Load `<dir>/<env stem>.toml`, set env/algo/seed, then apply `key=value` overrides
     /// (dotted keys, TOML values; a bare word is taken as a string). The override
-    /// `profile=NAME` first merges `<dir>/profiles/NAME/<algo>.toml` (e.g. `paper`: the paper's
-    /// table values where they differ from the code's).
+    /// `profile=NAME` first merges `<dir>/profiles/NAME/<algo>.toml` and then
+    /// `<algo>.<env stem>.toml` (`paper`: the paper's table values where they differ from the
+    /// code's; `release`: the baselines' release bugs switched back on, spec section 8).
     pub fn load(config_dir: &Path, env: EnvId, algo: Algo, seed: u64, overrides: &[String]) -> Result<Self> {
         let path = config_dir.join(format!("{}.toml", env.config_stem()));
         let text = std::fs::read_to_string(&path)
@@ -233,12 +234,18 @@ impl RunConfig {
                     format!("no profile {name:?} under {}", dir.display()),
                 ));
             }
-            let file = dir.join(format!("{algo}.toml"));
-            if let Ok(text) = std::fs::read_to_string(&file) {
-                let extra: toml::Table = text
-                    .parse()
-                    .map_err(|e| Error::config("profile", format!("{}: {e}", file.display())))?;
-                merge(&mut table, extra);
+            // The algorithm's file, then its env-specific one (a release bug can be confined
+            // to the envs whose scripts had it).
+            for file in [
+                dir.join(format!("{algo}.toml")),
+                dir.join(format!("{algo}.{}.toml", env.config_stem())),
+            ] {
+                if let Ok(text) = std::fs::read_to_string(&file) {
+                    let extra: toml::Table = text
+                        .parse()
+                        .map_err(|e| Error::config("profile", format!("{}: {e}", file.display())))?;
+                    merge(&mut table, extra);
+                }
             }
         }
         for o in overrides {
