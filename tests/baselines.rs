@@ -44,6 +44,42 @@ fn pdqn_family_learns_platform() {
 }
 
 #[test]
+fn pdqn_on_goal_starts_from_the_hand_made_passthrough_policy() {
+    // Goal's passthrough (MP-DQN's hand-made kick-to / shoot parameters) keeps the ball in play
+    // on a kick-to (1.17 steps per episode over the first 400 steps, seed 0); parameters near 0
+    // kick it out of the pitch, ending every episode at once.
+    let mean_length = |extra: &[&str]| {
+        let mut set = vec![
+            "train.total_steps=400".to_string(),
+            "train.eval_every=200".to_string(),
+            "train.final_evals=1".to_string(),
+            "train.eval_episodes=5".to_string(),
+            "train.checkpoint_secs=0".to_string(),
+        ];
+        set.extend(extra.iter().map(|s| s.to_string()));
+        let cfg = RunConfig::load(Path::new(CONFIGS), EnvId::Goal, Algo::Pdqn, 0, &set).unwrap();
+        let dir = std::env::temp_dir().join(format!("hyar-goal-pdqn-{}-{}", std::process::id(), extra.len()));
+        let _ = std::fs::remove_dir_all(&dir);
+        RunDir::new(&dir).train(cfg, &mut Quiet).unwrap();
+        let p = std::fs::read_to_string(dir.join("progress.csv")).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        let lengths: Vec<f64> = p
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+            .collect();
+        lengths.iter().sum::<f64>() / lengths.len() as f64
+    };
+    let hand_made = mean_length(&[]);
+    let zero = mean_length(&["pdqn.initial_params=[]", "pdqn.initial_weights=[]"]);
+    assert!(
+        hand_made > 1.1,
+        "mean episode length {hand_made} with the hand-made passthrough"
+    );
+    assert_eq!(zero, 1.0, "mean episode length {zero} with a zero passthrough");
+}
+
+#[test]
 fn release_bug_flags_change_behaviour() {
     // The release's `rnd < 1.0` test makes PDQN a random policy during training, so its
     // greedy evaluations follow an untrained parameter net's initial behaviour.

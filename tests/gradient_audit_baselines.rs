@@ -2,7 +2,7 @@
 //! backward passes: P-DQN's summed-over-actions parameter objective through the passthrough
 //! and the Q network, the multi-pass Q of MP-DQN, and the Q step's chosen-action loss.
 
-use hyar::agents::pdqn::{Layout, ParamNet, param_loss_and_grad, param_objective, q_forward};
+use hyar::agents::pdqn::{Layout, ParamNet, Passthrough, param_loss_and_grad, param_objective, q_forward};
 use hyar::nn::gradcheck::{STEP, assert_all_pass, check_input, check_params};
 use hyar::nn::{Activation, Mlp, Module};
 use hyar::rng::Rng;
@@ -25,7 +25,10 @@ fn layout(multipass: bool) -> Layout {
 fn nets(rng: &mut Rng, lay: &Layout) -> (ParamNet<f64>, Mlp<f64>) {
     let x = ParamNet::new(
         Mlp::new("x", &[lay.state_dim, 12, 12, lay.p()], Activation::Identity, rng).unwrap(),
-        vec![0.3, -0.2, 0.5, 0.1],
+        Passthrough {
+            bias: vec![0.3, -0.2, 0.5, 0.1],
+            weights: Vec::new(),
+        },
     );
     let q = Mlp::new(
         "q",
@@ -68,6 +71,29 @@ fn parameter_objective_gradient_single_and_multi_pass() {
         q.visit(&mut |p| untouched &= p.grad.iter().all(|&g| g == 0.0));
         assert!(untouched);
     }
+}
+
+#[test]
+fn the_passthrough_adds_w_s_plus_b_and_has_no_parameters() {
+    // Goal's passthrough depends on the state; it is frozen, so the parameter net's gradient
+    // (audited above) is all there is. Its forward against a naive sum:
+    let lay = layout(false);
+    let mut rng = Rng::new(13);
+    let (mut xnet, _) = nets(&mut rng, &lay);
+    let s = randn(&mut rng, 4, lay.state_dim, 1.0);
+    let plain = xnet.forward(s.view()).unwrap().to_owned();
+    let w = randn(&mut rng, lay.p(), lay.state_dim, 0.5);
+    xnet.passthrough.weights = w.iter().copied().collect();
+    let with_w = xnet.forward(s.view()).unwrap().to_owned();
+    for n in 0..4 {
+        for j in 0..lay.p() {
+            let ws: f64 = (0..lay.state_dim).map(|i| w[[j, i]] * s[[n, i]]).sum();
+            assert!((with_w[[n, j]] - plain[[n, j]] - ws).abs() < 1e-12, "({n}, {j})");
+        }
+    }
+    let mut tensors = 0;
+    xnet.visit(&mut |_| tensors += 1);
+    assert_eq!(tensors, 6, "the passthrough must not be a trained parameter");
 }
 
 #[test]

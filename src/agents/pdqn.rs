@@ -1,8 +1,8 @@
 //! P-DQN (Xiong et al. 2018), its TD3-style twin variant PDQN-TD3, and MP-DQN (Bester et al.
 //! 2019), as specs/algorithms.md 8.3-8.5 describe the code behind the paper's numbers.
 //!
-//! A parameter network x(s) (s -> 256 -> 256 -> P, linear, plus a frozen passthrough that adds
-//! hand-made initial parameters) proposes every action's parameters; a Q network on [s, x]
+//! A parameter network x(s) (s -> 256 -> 256 -> P, linear, plus a frozen linear passthrough
+//! W s + b holding hand-made initial parameters) proposes every action's parameters; a Q network on [s, x]
 //! scores the K discrete actions. MP-DQN evaluates the Q network K times, pass k seeing only
 //! x_k (the other slices zeroed), and keeps output k of pass k.
 //!
@@ -21,7 +21,7 @@ use crate::error::{Error, Result};
 use crate::float::Float;
 use crate::nn::{Activation, Adam, Buf, Mlp, Module, Param, clip_grad_norm, invert_gradients, soft_update};
 use crate::rng::Rng;
-use ndarray::{Array2, ArrayView1, ArrayView2, s};
+use ndarray::{Array2, ArrayView1, ArrayView2, ArrayViewMut2, s};
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -54,8 +54,11 @@ pub struct PdqnConfig {
     /// OU noise on the chosen parameters (theta 0.15, sigma 1e-4, never reset).
     pub ou_theta: f64,
     pub ou_sigma: f64,
-    /// The passthrough's constant initial parameters in [-1, 1] (length P; empty: zeros).
+    /// The passthrough's bias: the initial parameters in [-1, 1] (length P; empty: zeros).
     pub initial_params: Vec<f64>,
+    /// The passthrough's weights on the scaled state, one row of state_dim values per
+    /// parameter (P rows; empty: zeros, a constant passthrough).
+    pub initial_weights: Vec<Vec<f64>>,
     /// The release's `rnd < 1.0` epsilon test (Platform / Goal / Hard Goal scripts): every
     /// action is random.
     pub release_bug_always_random: bool,
@@ -83,6 +86,7 @@ impl Default for PdqnConfig {
             ou_theta: 0.15,
             ou_sigma: 1e-4,
             initial_params: Vec::new(),
+            initial_weights: Vec::new(),
             release_bug_always_random: false,
             release_bug_shared_q2_head: false,
         }
@@ -90,7 +94,7 @@ impl Default for PdqnConfig {
 }
 
 impl PdqnConfig {
-    pub fn check(&self, total_params: usize) -> Result<()> {
+    pub fn check(&self, state_dim: usize, total_params: usize) -> Result<()> {
         for (f, v) in [
             ("pdqn.q_lr", self.q_lr),
             ("pdqn.x_lr", self.x_lr),
@@ -126,6 +130,21 @@ impl PdqnConfig {
                 ),
             ));
         }
+        let rows_ok = self.initial_weights.iter().all(|r| r.len() == state_dim);
+        if !self.initial_weights.is_empty() && (self.initial_weights.len() != total_params || !rows_ok) {
+            return Err(Error::config(
+                "pdqn.initial_weights",
+                format!("needs {total_params} rows (one per parameter) of {state_dim} values (one per state feature)"),
+            ));
+        }
+        if let Some(v) = self
+            .initial_params
+            .iter()
+            .chain(self.initial_weights.iter().flatten())
+            .find(|v| !v.is_finite())
+        {
+            return Err(Error::config("pdqn.initial_params", format!("must be finite, got {v}")));
+        }
         Ok(())
     }
 }
@@ -159,12 +178,40 @@ impl<T: Float> Module<T> for QNets<T> {
     }
 }
 
-/// The parameter network with its frozen passthrough (a constant: its weights are zero).
+/// The frozen passthrough x0(s) = W s + b of the hand-made initial parameters (never trained).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct Passthrough<T: Float> {
+    /// P values.
+    pub bias: Vec<T>,
+    /// P x state_dim, row-major; empty when W = 0 (Platform: a constant).
+    pub weights: Vec<T>,
+}
+
+impl<T: Float> Passthrough<T> {
+    /// x += W s + b, row by row.
+    fn add_to(&self, s: ArrayView2<T>, mut x: ArrayViewMut2<T>) {
+        let sd = s.ncols();
+        for (srow, mut row) in s.rows().into_iter().zip(x.rows_mut()) {
+            for (j, (v, &b)) in row.iter_mut().zip(&self.bias).enumerate() {
+                let mut x0 = b;
+                if !self.weights.is_empty() {
+                    for (&w, &si) in self.weights[j * sd..(j + 1) * sd].iter().zip(srow) {
+                        x0 += w * si;
+                    }
+                }
+                *v += x0;
+            }
+        }
+    }
+}
+
+/// The parameter network with its frozen passthrough.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct ParamNet<T: Float> {
     pub net: Mlp<T>,
-    pub passthrough: Vec<T>,
+    pub passthrough: Passthrough<T>,
     #[serde(skip)]
     out: Buf<T>,
 }
@@ -182,7 +229,7 @@ impl<T: Float> Module<T> for ParamNet<T> {
 }
 
 impl<T: Float> ParamNet<T> {
-    pub fn new(net: Mlp<T>, passthrough: Vec<T>) -> Self {
+    pub fn new(net: Mlp<T>, passthrough: Passthrough<T>) -> Self {
         ParamNet {
             net,
             passthrough,
@@ -190,16 +237,12 @@ impl<T: Float> ParamNet<T> {
         }
     }
 
-    /// x(s) = net(s) + passthrough (B x P).
+    /// x(s) = net(s) + W s + b (B x P).
     pub fn forward(&mut self, s: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
         let y = self.net.forward(s)?;
         let mut x = self.out.rows(y.nrows(), y.ncols());
         x.assign(&y);
-        for mut row in x.rows_mut() {
-            for (v, &b) in row.iter_mut().zip(&self.passthrough) {
-                *v += b;
-            }
-        }
+        self.passthrough.add_to(s, x);
         Ok(self.out.view())
     }
 }
@@ -446,7 +489,7 @@ struct TrainScratch {
 impl Pdqn {
     pub fn new(cfg: PdqnConfig, variant: PdqnVariant, state_dim: usize, sizes: Vec<usize>, seed: u64) -> Result<Self> {
         let layout = Layout::new(state_dim, sizes, variant == PdqnVariant::MpDqn);
-        cfg.check(layout.p())?;
+        cfg.check(state_dim, layout.p())?;
         let (k, p, h) = (layout.k(), layout.p(), cfg.hidden);
         let mut init = Rng::derive(seed, 3);
         let q1 = Mlp::new("q1", &[state_dim + p, h, h, k], Activation::Identity, &mut init)?;
@@ -460,10 +503,13 @@ impl Pdqn {
             _ => None,
         };
         let q = QNets { q1, q2 };
-        let passthrough = if cfg.initial_params.is_empty() {
-            vec![0.0; p]
-        } else {
-            cfg.initial_params.iter().map(|&v| v as f32).collect()
+        let passthrough = Passthrough {
+            bias: if cfg.initial_params.is_empty() {
+                vec![0.0; p]
+            } else {
+                cfg.initial_params.iter().map(|&v| v as f32).collect()
+            },
+            weights: cfg.initial_weights.iter().flatten().map(|&v| v as f32).collect(),
         };
         let x = ParamNet::new(
             Mlp::new("x", &[state_dim, h, h, p], Activation::Identity, &mut init)?,

@@ -12,7 +12,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-const FORMAT: &str = "hyar-checkpoint-3";
+const FORMAT: &str = "hyar-checkpoint-4";
 const PROGRESS_HEADER: &str = "episode,total_steps,length,return,success,updates,critic_loss,actor_loss,rsc_discrete,rsc_continuous,repr_loss,wall_s\n";
 const EVAL_HEADER: &str =
     "total_steps,episode,score,mean_return,success_rate,mean_length,train_return_last100,wall_s\n";
