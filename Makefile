@@ -22,7 +22,8 @@ fmt:
 # The paper's Table 2 (all nine algorithms and MP-DQN, 8 envs x 5 seeds): runs/ and results/.
 # Resumable: rerun after an interruption. ALGOS= and ENVS= (comma-separated) select a subset
 # (the table covers every finished run under runs/, so subsets add up),
-# PROFILE=paper uses the paper's hyperparameter table.
+# PROFILE=paper uses the paper's hyperparameter table, PROFILE=release the baselines' release
+# bugs. MP-DQN is left out on Hard Move n >= 6 unless ALGOS and ENVS both name it.
 reproduce: build
 	./target/release/hyar reproduce --jobs $(JOBS) $(if $(ALGOS),--algos $(ALGOS)) $(if $(ENVS),--envs $(ENVS)) $(if $(SEEDS),--seeds $(SEEDS)) $(if $(PROFILE),--profile $(PROFILE))
 

@@ -43,7 +43,8 @@ enum Command {
 #[derive(clap::Args)]
 struct ReproduceArgs {
     /// Comma-separated algorithms (default: all nine of Table 2 and MP-DQN; with --quick,
-    /// hyar-td3 and hyar-ddpg).
+    /// hyar-td3 and hyar-ddpg). MP-DQN is left out on Hard Move n >= 6 (K >= 64 Q passes per
+    /// state, days per run) unless both --algos and --envs are given.
     #[arg(long)]
     algos: Option<String>,
     /// A config profile for every run (`paper`: the paper's hyperparameter table; `release`: the
@@ -513,6 +514,7 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
         jobs: a
             .jobs
             .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)),
+        every_cell: a.algos.is_some() && a.envs.is_some(),
     };
     if grid.envs.is_empty() || grid.algos.is_empty() || grid.seeds.is_empty() {
         return Err(hyar::Error::config("reproduce", "the grid is empty"));
@@ -541,6 +543,15 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
     let failed = if a.summarise_only {
         0
     } else {
+        for &env in &grid.envs {
+            if grid.left_out(env, Algo::Mpdqn) && grid.algos.contains(&Algo::Mpdqn) {
+                eprintln!(
+                    "leaving out mpdqn on {env}: K = {} Q passes per state take days per run; name both \
+                     --algos mpdqn and --envs {env} to run it",
+                    env.discrete_actions()
+                );
+            }
+        }
         let n = grid.jobs().len();
         eprintln!("{} runs ({} parallel) under {}", n, grid.jobs, grid.runs_dir.display());
         let t0 = std::time::Instant::now();

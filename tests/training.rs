@@ -1,7 +1,7 @@
 //! The training loop end to end at small scale: it learns, it is deterministic, a killed run
 //! resumes to exactly the uninterrupted curve, and bad configs and checkpoints are clear errors.
 
-use hyar::envs::EnvId;
+use hyar::envs::{EnvId, HybridEnv};
 use hyar::experiment::run_dir::{Quiet, RunDir};
 use hyar::experiment::{Algo, RunConfig};
 use std::path::{Path, PathBuf};
@@ -342,6 +342,7 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
         runs_dir: root.join("runs"),
         results_dir: root.join("results"),
         jobs: 2,
+        every_cell: false,
     };
     let lines = std::sync::Mutex::new(Vec::new());
     let failed = grid.run(&|l| lines.lock().unwrap().push(l.to_string())).unwrap();
@@ -376,6 +377,36 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
         seeds: vec![1],
         ..grid.clone()
     };
+    // MP-DQN is left out where its K passes per state are impractical, unless asked for.
+    let table_grid = Grid {
+        envs: EnvId::TABLE2.to_vec(),
+        algos: vec![Algo::Mpdqn, Algo::Pdqn],
+        seeds: vec![0],
+        ..grid.clone()
+    };
+    let cells = |g: &Grid| {
+        g.jobs()
+            .iter()
+            .filter(|j| j.algo == Algo::Mpdqn)
+            .map(|j| j.env)
+            .collect::<Vec<_>>()
+    };
+    let small_k: Vec<EnvId> = EnvId::TABLE2
+        .into_iter()
+        .filter(|e| !matches!(e, EnvId::HardMove(n) if *n >= 6))
+        .collect();
+    assert_eq!(cells(&table_grid), small_k);
+    assert_eq!(table_grid.jobs().iter().filter(|j| j.algo == Algo::Pdqn).count(), 8);
+    let every = Grid {
+        every_cell: true,
+        ..table_grid.clone()
+    };
+    assert_eq!(cells(&every), EnvId::TABLE2.to_vec());
+    for env in EnvId::TABLE2 {
+        let built = hyar::envs::Env::new(env, &Default::default(), 0).unwrap();
+        assert_eq!(env.discrete_actions(), built.action_space().num_actions(), "{env}");
+    }
+
     let wide = subset.widened_to_runs_on_disk();
     assert_eq!(wide.envs, vec![EnvId::Platform, EnvId::HardMove(4)]);
     assert_eq!(wide.algos, vec![Algo::Pdqn, Algo::HyarTd3]);

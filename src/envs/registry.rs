@@ -35,6 +35,16 @@ impl EnvId {
     ];
 
     /// The file stem of the env's config (`data/configs/<stem>.toml`).
+    /// K, without building the env (a test checks it against each env's action space).
+    pub fn discrete_actions(self) -> usize {
+        match self {
+            EnvId::Platform | EnvId::Goal => 3,
+            EnvId::HardGoal => 11,
+            EnvId::CatchPoint => 2,
+            EnvId::HardMove(n) => 1 << n,
+        }
+    }
+
     pub fn config_stem(self) -> &'static str {
         match self {
             EnvId::Platform => "platform",

@@ -28,7 +28,15 @@ pub struct Grid {
     pub runs_dir: PathBuf,
     pub results_dir: PathBuf,
     pub jobs: usize,
+    /// Also run MP-DQN where it is impractical ([`Grid::left_out`]); the CLI sets it when both
+    /// `--algos` and `--envs` are named.
+    pub every_cell: bool,
 }
+
+/// MP-DQN runs its Q network once per discrete action and state. At K = 16 (Hard Move 4) an
+/// update costs 4.8x Platform's (K = 3), at K = 64 (Hard Move 6) 26x: about two days per 1M-step
+/// run on one core, a week at K = 256. A default grid leaves MP-DQN out above this K.
+pub const MPDQN_MAX_K: usize = 16;
 
 #[derive(Clone, Debug)]
 pub struct Job {
@@ -53,10 +61,18 @@ impl Grid {
         RunConfig::load(&self.config_dir, j.env, j.algo, j.seed, &set)
     }
 
+    /// MP-DQN on an env with more than [`MPDQN_MAX_K`] discrete actions, unless `every_cell`.
+    pub fn left_out(&self, env: EnvId, algo: Algo) -> bool {
+        !self.every_cell && algo == Algo::Mpdqn && env.discrete_actions() > MPDQN_MAX_K
+    }
+
     pub fn jobs(&self) -> Vec<Job> {
         let mut jobs = Vec::new();
         for &env in &self.envs {
             for &algo in &self.algos {
+                if self.left_out(env, algo) {
+                    continue;
+                }
                 for &seed in &self.seeds {
                     jobs.push(Job { env, algo, seed });
                 }
