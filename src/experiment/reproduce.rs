@@ -3,7 +3,7 @@
 //! are skipped, interrupted ones resume from their checkpoints), then summarised as
 //! `results/table2.md` and `results/curves.{png,svg}`.
 
-use super::config::{Algo, RunConfig};
+use super::config::{Algo, RunConfig, TrainSettings};
 use super::paper;
 use super::run_dir::{FinalScore, Quiet, RunDir};
 use crate::envs::EnvId;
@@ -276,16 +276,26 @@ impl Grid {
     }
 
     /// One panel per env, one line per algorithm: the evaluation score against env steps,
-    /// mean over seeds with a +-1 std band (like the paper's Figure 6).
+    /// each run smoothed by a trailing mean, then the mean over seeds with a +-1 std band (like
+    /// the paper's Figure 6).
     fn plot_curves(&self) -> Result<()> {
         let mut panels = Vec::new();
         for &env in &self.envs {
             let mut lines = BTreeMap::new();
             for &algo in &self.algos {
+                // Each run's curve is the trailing mean of its last `final_evals` evaluations,
+                // so a curve ends at the run's table score.
                 let curves: Vec<Vec<(u64, f64)>> = self
                     .seeds
                     .iter()
-                    .map(|&seed| read_curve(&self.run_dir(&Job { env, algo, seed })))
+                    .map(|&seed| {
+                        let dir = self.run_dir(&Job { env, algo, seed });
+                        let window = std::fs::read_to_string(dir.join("config.toml"))
+                            .ok()
+                            .and_then(|t| RunConfig::from_toml(&t).ok())
+                            .map_or(TrainSettings::default().final_evals, |c| c.train.final_evals);
+                        trailing_mean(&read_curve(&dir), window)
+                    })
                     .filter(|c| !c.is_empty())
                     .collect();
                 if let Some(band) = band(&curves) {
@@ -325,6 +335,17 @@ pub fn read_curve(dir: &Path) -> Vec<(u64, f64)> {
             let _episode = it.next()?;
             let score = it.next()?.parse().ok()?;
             Some((steps, score))
+        })
+        .collect()
+}
+
+/// Point i becomes the mean of points i+1-w ..= i (fewer at the start): with w = the run's
+/// `final_evals`, the last point is the run's table score.
+pub fn trailing_mean(curve: &[(u64, f64)], w: usize) -> Vec<(u64, f64)> {
+    (0..curve.len())
+        .map(|i| {
+            let win = &curve[(i + 1).saturating_sub(w.max(1))..=i];
+            (curve[i].0, win.iter().map(|p| p.1).sum::<f64>() / win.len() as f64)
         })
         .collect()
 }
@@ -412,9 +433,9 @@ where
             .y_labels(5)
             .x_desc("env steps")
             .y_desc(if *env == EnvId::Platform {
-                "eval return"
+                "eval return, trailing mean"
             } else {
-                "eval success rate"
+                "eval success rate, trailing mean"
             })
             .x_label_formatter(&|v| format!("{:.0}k", v / 1000.0))
             .label_style(("sans-serif", 11))
@@ -449,4 +470,20 @@ where
     }
     root.present().map_err(|e| err(&e))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::trailing_mean;
+
+    #[test]
+    fn trailing_mean_ends_at_the_mean_of_the_last_window() {
+        let c: Vec<(u64, f64)> = (0..6).map(|i| (100 * i, i as f64)).collect();
+        let m = trailing_mean(&c, 3);
+        let want = [0.0, 0.5, 1.0, 2.0, 3.0, 4.0];
+        assert_eq!(m.iter().map(|p| p.1).collect::<Vec<_>>(), want);
+        assert_eq!(m.iter().map(|p| p.0).collect::<Vec<_>>(), [0, 100, 200, 300, 400, 500]);
+        assert_eq!(trailing_mean(&c, 1), c);
+        assert!(trailing_mean(&[], 10).is_empty());
+    }
 }
