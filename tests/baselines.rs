@@ -2,13 +2,17 @@
 //! policy's 0.155 mean return (spec 8). Broken updates stay near (or below) it.
 
 use hyar::envs::EnvId;
-use hyar::experiment::run_dir::{Quiet, RunDir};
+use hyar::experiment::run_dir::{FinalScore, Quiet, RunDir};
 use hyar::experiment::{Algo, RunConfig};
 use std::path::Path;
 
 const CONFIGS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/configs");
 
 fn platform_score(algo: Algo, steps: u64, seed: u64) -> f64 {
+    platform_run(algo, steps, seed).score
+}
+
+fn platform_run(algo: Algo, steps: u64, seed: u64) -> FinalScore {
     let set = vec![
         format!("train.total_steps={steps}"),
         "train.final_evals=3".to_string(),
@@ -20,7 +24,7 @@ fn platform_score(algo: Algo, steps: u64, seed: u64) -> f64 {
     let fin = RunDir::new(&dir).train(cfg, &mut Quiet).unwrap();
     let _ = std::fs::remove_dir_all(&dir);
     eprintln!("{algo} seed {seed}: Platform {:.3} after {steps} steps", fin.score);
-    fin.score
+    fin
 }
 
 #[test]
@@ -118,6 +122,8 @@ fn hhqn_family_learns_platform() {
 
 #[test]
 fn hppo_learns_platform() {
-    let s = platform_score(Algo::Hppo, 20_000, 0);
-    assert!(s > 0.25, "HPPO Platform score {s} (random 0.155)");
+    let fin = platform_run(Algo::Hppo, 20_000, 0);
+    assert!(fin.score > 0.25, "HPPO Platform score {} (random 0.155)", fin.score);
+    // HPPO is evaluated with its sampling policy (the CODE's), and final.json says so.
+    assert!(fin.how.contains("sampled-policy"), "{}", fin.how);
 }

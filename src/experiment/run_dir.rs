@@ -3,7 +3,7 @@
 //! checkpoint and reproduces the uninterrupted curve: rows written after that checkpoint are
 //! cut off on resume, and the whole random state is part of the checkpoint.
 
-use super::config::RunConfig;
+use super::config::{Algo, RunConfig};
 use super::run::{EpisodeRecord, EvalRecord, Run};
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -245,9 +245,15 @@ impl RunDir {
             metric: run.metric().name().into(),
             score,
             how: format!(
-                "mean of the last {k} evaluations of the {} ({} greedy episodes each, every {} env steps)",
+                "mean of the last {k} evaluations of the {} ({} {} episodes each, every {} env steps)",
                 run.metric().name(),
                 t.eval_episodes,
+                // HPPO evaluates with its sampling policy, as the CODE does (spec 8.8).
+                if run.cfg.algo == Algo::Hppo && run.cfg.hppo.stochastic_eval {
+                    "sampled-policy"
+                } else {
+                    "greedy"
+                },
                 t.eval_every
             ),
             evaluations: run.evals.len(),
