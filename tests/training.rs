@@ -304,6 +304,25 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
     let e = RunDir::new(&dir).train(other, &mut Quiet).unwrap_err().to_string();
     assert!(e.contains("different configuration"), "{e}");
     let ck = dir.join("checkpoint.bin");
+    // A format-3 checkpoint still loads, except for the PDQN family (whose passthrough changed).
+    let as_format_3 = |path: &Path| {
+        let mut b = std::fs::read(path).unwrap();
+        let at = b.windows(17).position(|w| w == b"hyar-checkpoint-4").unwrap();
+        b[at + 16] = b'3';
+        std::fs::write(path, &b).unwrap();
+    };
+    as_format_3(&ck);
+    assert!(RunDir::new(&dir).load_checkpoint(Some(&cfg)).is_ok());
+    let pdqn_dir = tmp("format3-pdqn");
+    let pdqn = small(EnvId::CatchPoint, Algo::Pdqn, 0, &["pdqn.hidden=16"]);
+    RunDir::new(&pdqn_dir).train(pdqn.clone(), &mut Quiet).unwrap();
+    as_format_3(&pdqn_dir.join("checkpoint.bin"));
+    let e = RunDir::new(&pdqn_dir)
+        .load_checkpoint(Some(&pdqn))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("format \"hyar-checkpoint-3\" (pdqn)"), "{e}");
+    let _ = std::fs::remove_dir_all(&pdqn_dir);
     let mut bytes = std::fs::read(&ck).unwrap();
     bytes.truncate(bytes.len() / 2);
     std::fs::write(&ck, &bytes).unwrap();

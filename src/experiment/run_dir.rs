@@ -13,9 +13,19 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 const FORMAT: &str = "hyar-checkpoint-4";
+/// Format 3 differs only in the PDQN family's passthrough (format 4 adds its weights), so the
+/// other algorithms' format-3 checkpoints still load.
+const FORMAT_3: &str = "hyar-checkpoint-3";
 const PROGRESS_HEADER: &str = "episode,total_steps,length,return,success,updates,critic_loss,actor_loss,rsc_discrete,rsc_continuous,repr_loss,wall_s\n";
 const EVAL_HEADER: &str =
     "total_steps,episode,score,mean_return,success_rate,mean_length,train_return_last100,wall_s\n";
+
+/// The leading fields of a [`Checkpoint`], read first to check the format.
+#[derive(Deserialize)]
+struct Header {
+    format: String,
+    config_toml: String,
+}
 
 #[derive(Serialize, Deserialize)]
 struct Checkpoint {
@@ -93,7 +103,7 @@ impl RunDir {
     pub fn load_checkpoint(&self, cfg: Option<&RunConfig>) -> Result<(Run, u64, u64, f64)> {
         let path = self.checkpoint_path();
         let bytes = fs::read(&path).map_err(|e| io(&path, e))?;
-        let ck: Checkpoint = postcard::from_bytes(&bytes).map_err(|e| {
+        let corrupt = |e: postcard::Error| {
             Error::config(
                 "checkpoint",
                 format!(
@@ -101,15 +111,25 @@ impl RunDir {
                     path.display()
                 ),
             )
-        })?;
-        if ck.format != FORMAT {
+        };
+        let (head, _) = postcard::take_from_bytes::<Header>(&bytes).map_err(corrupt)?;
+        let ck_cfg = RunConfig::from_toml(&head.config_toml)?;
+        let pdqn_family = matches!(ck_cfg.algo, Algo::Pdqn | Algo::PdqnTd3 | Algo::Mpdqn);
+        let readable = head.format == FORMAT || (head.format == FORMAT_3 && !pdqn_family);
+        if !readable {
             return Err(Error::config(
                 "checkpoint",
-                format!("format {:?}, expected {FORMAT:?}", ck.format),
+                format!(
+                    "{}: format {:?} ({}), expected {FORMAT:?}",
+                    path.display(),
+                    head.format,
+                    ck_cfg.algo
+                ),
             ));
         }
+        let ck: Checkpoint = postcard::from_bytes(&bytes).map_err(corrupt)?;
         let mut run = ck.run;
-        run.cfg = RunConfig::from_toml(&ck.config_toml)?;
+        run.cfg = ck_cfg;
         if let Some(cfg) = cfg
             && run.cfg != *cfg
         {
