@@ -143,7 +143,10 @@ impl PdqnConfig {
             .chain(self.initial_weights.iter().flatten())
             .find(|v| !v.is_finite())
         {
-            return Err(Error::config("pdqn.initial_params", format!("must be finite, got {v}")));
+            return Err(Error::config(
+                "pdqn.initial_params / initial_weights",
+                format!("must be finite, got {v}"),
+            ));
         }
         Ok(())
     }
