@@ -375,8 +375,9 @@ impl Hhqn {
             sc.a.rows(b, k).assign(&self.actor.hi.output());
             let xs = self.actor.low(batch.s_next.view(), sc.a.view())?;
             sc.x_eval.rows(b, xs.ncols()).assign(&xs);
-            // Re-run the current-state pass so the backward goes through lo(s, hi(s)).
-            self.actor.run(batch.s.view())?;
+            // Re-run the low level at the current state so the backward goes through
+            // lo(s, hi(s)); the high level's pass on s is still cached.
+            self.actor.low(batch.s.view(), sc.a.view())?;
             join(&mut sc.joint, self.actor.hi.output(), sc.x_eval.view());
         } else {
             join(&mut sc.joint, self.actor.hi.output(), self.actor.lo.output());

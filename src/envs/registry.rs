@@ -34,7 +34,6 @@ impl EnvId {
         EnvId::HardMove(10),
     ];
 
-    /// The file stem of the env's config (`data/configs/<stem>.toml`).
     /// K, without building the env (a test checks it against each env's action space).
     pub fn discrete_actions(self) -> usize {
         match self {
@@ -45,6 +44,7 @@ impl EnvId {
         }
     }
 
+    /// The file stem of the env's config (`data/configs/<stem>.toml`).
     pub fn config_stem(self) -> &'static str {
         match self {
             EnvId::Platform => "platform",
