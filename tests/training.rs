@@ -137,7 +137,7 @@ fn evaluation_does_not_perturb_training() {
 #[test]
 fn killed_run_resumes_to_the_uninterrupted_curve() {
     let bin = env!("CARGO_BIN_EXE_hyar");
-    let args = |out: &Path| -> Vec<String> {
+    let args = |out: &Path, extra: &[&str]| -> Vec<String> {
         let mut v: Vec<String> = ["train", "--env", "goal", "--algo", "hyar-td3", "--seed", "5", "--quiet"]
             .iter()
             .map(|s| s.to_string())
@@ -160,18 +160,21 @@ fn killed_run_resumes_to_the_uninterrupted_curve() {
             "td3.hidden=32",
             "repr.hidden=32",
             "repr.update_start_episode=50",
-        ] {
+        ]
+        .iter()
+        .chain(extra)
+        {
             v.push("--set".into());
-            v.push(s.into());
+            v.push(s.to_string());
         }
         v
     };
     let whole = tmp("whole");
-    let st = Command::new(bin).args(args(&whole)).output().unwrap();
+    let st = Command::new(bin).args(args(&whole, &[])).output().unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
 
     let killed = tmp("killed");
-    let mut child = Command::new(bin).args(args(&killed)).spawn().unwrap();
+    let mut child = Command::new(bin).args(args(&killed, &[])).spawn().unwrap();
     // Kill it mid-run: after some progress rows exist beyond a checkpoint.
     let progress = killed.join("progress.csv");
     let t0 = std::time::Instant::now();
@@ -190,7 +193,9 @@ fn killed_run_resumes_to_the_uninterrupted_curve() {
         !killed.join("final.json").exists(),
         "the run was killed before it finished"
     );
-    let st = Command::new(bin).args(args(&killed)).output().unwrap();
+    // Resumed under settings HyAR-TD3 never reads and another checkpoint cadence: the same run.
+    let unread = ["pdqn.hidden=8", "train.checkpoint_episodes=30"];
+    let st = Command::new(bin).args(args(&killed, &unread)).output().unwrap();
     assert!(
         st.status.success(),
         "resume failed: {}",
@@ -204,6 +209,8 @@ fn killed_run_resumes_to_the_uninterrupted_curve() {
     let fb: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(killed.join("final.json")).unwrap()).unwrap();
     assert_eq!(fa["score"], fb["score"]);
+    let resumed = RunConfig::from_toml(&std::fs::read_to_string(killed.join("config.toml")).unwrap()).unwrap();
+    assert_eq!((resumed.pdqn.hidden, resumed.train.checkpoint_episodes), (8, 30));
     let _ = std::fs::remove_dir_all(&whole);
     let _ = std::fs::remove_dir_all(&killed);
 }
@@ -302,7 +309,26 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
     RunDir::new(&dir).train(cfg.clone(), &mut Quiet).unwrap();
     let other = small(EnvId::CatchPoint, Algo::HyarTd3, 0, &["td3.tau=0.01"]);
     let e = RunDir::new(&dir).train(other, &mut Quiet).unwrap_err().to_string();
-    assert!(e.contains("different configuration"), "{e}");
+    assert!(e.contains("different configuration (td3.tau differs)"), "{e}");
+    // What HyAR-TD3 never reads (another algorithm's section, the checkpoint cadence) does
+    // not make another run: the checkpoint loads and takes the requested config.
+    let unread = small(
+        EnvId::CatchPoint,
+        Algo::HyarTd3,
+        0,
+        &[
+            "pdqn.hidden=8",
+            "hppo.gamma=0.5",
+            "ddpg.tau_actor=0.5",
+            "train.checkpoint_episodes=7",
+        ],
+    );
+    assert_eq!(cfg.differences(&unread), Vec::<String>::new());
+    let (run, ..) = RunDir::new(&dir).load_checkpoint(Some(&unread)).unwrap();
+    assert_eq!(run.cfg, unread);
+    let pdqn_a = small(EnvId::CatchPoint, Algo::Pdqn, 0, &[]);
+    let pdqn_b = small(EnvId::CatchPoint, Algo::Pdqn, 0, &["pdqn.hidden=8", "td3.tau=0.01"]);
+    assert_eq!(pdqn_a.differences(&pdqn_b), vec!["pdqn.hidden".to_string()]);
     let ck = dir.join("checkpoint.bin");
     // A format-3 checkpoint still loads, except for the PDQN family (whose passthrough changed).
     let as_format_3 = |path: &Path| {

@@ -289,6 +289,68 @@ impl RunConfig {
         }
     }
 
+    /// What makes two configs the same run: every section the algorithm reads, with the
+    /// checkpoint cadence (which changes no number) and the sections it never reads reset to
+    /// their defaults. A checkpoint resumes under any config of the same identity.
+    pub fn identity(&self) -> RunConfig {
+        let d = RunConfig::placeholder();
+        let mut id = self.clone();
+        id.train.checkpoint_secs = d.train.checkpoint_secs;
+        id.train.checkpoint_episodes = d.train.checkpoint_episodes;
+        let a = self.algo;
+        if !a.is_hyar() {
+            id.repr = d.repr;
+        }
+        if a != Algo::HyarTd3 {
+            id.td3 = d.td3;
+        }
+        if a != Algo::HyarDdpg {
+            id.ddpg = d.ddpg;
+        }
+        if !matches!(a, Algo::Paddpg | Algo::Patd3) {
+            id.baseline = d.baseline;
+        }
+        if a != Algo::Paddpg {
+            id.paddpg = d.paddpg;
+        }
+        if a != Algo::Patd3 {
+            id.patd3 = d.patd3;
+        }
+        if !matches!(a, Algo::Pdqn | Algo::PdqnTd3 | Algo::Mpdqn) {
+            id.pdqn = d.pdqn;
+        }
+        if !matches!(a, Algo::Hhqn | Algo::HhqnTd3) {
+            id.hhqn = d.hhqn;
+        }
+        if a != Algo::Hppo {
+            id.hppo = d.hppo;
+        }
+        id
+    }
+
+    /// The dotted keys at which two configs' identities differ (empty: the same run).
+    pub fn differences(&self, other: &RunConfig) -> Vec<String> {
+        fn walk(prefix: &str, a: &toml::Table, b: &toml::Table, out: &mut Vec<String>) {
+            let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+            for k in keys {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                match (a.get(k), b.get(k)) {
+                    (Some(toml::Value::Table(x)), Some(toml::Value::Table(y))) => walk(&key, x, y, out),
+                    (x, y) if x != y => out.push(key),
+                    _ => {}
+                }
+            }
+        }
+        let table = |c: &RunConfig| toml::Table::try_from(c.identity()).expect("a run config always serialises");
+        let mut out = Vec::new();
+        walk("", &table(self), &table(other), &mut out);
+        out
+    }
+
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a run config always serialises")
     }

@@ -127,20 +127,23 @@ impl RunDir {
                 ),
             ));
         }
+        if let Some(cfg) = cfg {
+            let diff = ck_cfg.differences(cfg);
+            if !diff.is_empty() {
+                return Err(Error::config(
+                    "checkpoint",
+                    format!(
+                        "{} was written by a different configuration ({} differs); use another --out or delete it",
+                        path.display(),
+                        diff.join(", ")
+                    ),
+                ));
+            }
+        }
         let ck: Checkpoint = postcard::from_bytes(&bytes).map_err(corrupt)?;
         let mut run = ck.run;
-        run.cfg = ck_cfg;
-        if let Some(cfg) = cfg
-            && run.cfg != *cfg
-        {
-            return Err(Error::config(
-                "checkpoint",
-                format!(
-                    "{} was written by a different configuration; use another --out or delete it",
-                    path.display()
-                ),
-            ));
-        }
+        // Same identity: the requested config differs at most in what this run never reads.
+        run.cfg = cfg.cloned().unwrap_or(ck_cfg);
         run.restore();
         Ok((run, ck.progress_bytes, ck.eval_bytes, ck.wall_s))
     }
@@ -182,14 +185,23 @@ impl RunDir {
         fs::create_dir_all(&self.dir).map_err(|e| io(&self.dir, e))?;
         let config_path = self.path("config.toml");
         let (mut run, progress_bytes, eval_bytes, wall0) = if self.checkpoint_path().exists() {
-            self.load_checkpoint(Some(&cfg))?
+            let resumed = self.load_checkpoint(Some(&cfg))?;
+            fs::write(&config_path, cfg.to_toml()).map_err(|e| io(&config_path, e))?;
+            resumed
         } else {
             if config_path.exists() {
                 let old = fs::read_to_string(&config_path).map_err(|e| io(&config_path, e))?;
-                if RunConfig::from_toml(&old).ok().as_ref() != Some(&cfg) {
+                let diff = match RunConfig::from_toml(&old) {
+                    Ok(o) => o.differences(&cfg).join(", "),
+                    Err(e) => format!("its config.toml does not parse: {e}"),
+                };
+                if !diff.is_empty() {
                     return Err(Error::config(
                         "run directory",
-                        format!("{} holds a different run; use another --out", self.dir.display()),
+                        format!(
+                            "{} holds a different run ({diff}); use another --out",
+                            self.dir.display()
+                        ),
                     ));
                 }
             }
