@@ -30,7 +30,7 @@ enum Command {
     #[command(subcommand)]
     Env(EnvCommand),
     /// Train one algorithm on one env and seed; resumes if the run directory holds a
-    /// checkpoint of the same configuration.
+    /// checkpoint of the same run (a config that agrees on everything the algorithm reads).
     Train(TrainArgs),
     /// Evaluate a run directory's last checkpoint with the greedy policy.
     Eval(EvalArgs),
