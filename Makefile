@@ -1,5 +1,5 @@
 # hyar: the commands a user runs.
-.PHONY: test bench build fmt reproduce reproduce-quick
+.PHONY: test bench build fmt reproduce reproduce-status reproduce-quick
 
 JOBS ?= $(shell nproc)
 
@@ -26,6 +26,10 @@ fmt:
 # bugs. MP-DQN is left out on Hard Move n >= 6 unless ALGOS and ENVS both name it.
 reproduce: build
 	./target/release/hyar reproduce --jobs $(JOBS) $(if $(ALGOS),--algos $(ALGOS)) $(if $(ENVS),--envs $(ENVS)) $(if $(SEEDS),--seeds $(SEEDS)) $(if $(PROFILE),--profile $(PROFILE))
+
+# Where the same grid stands (finished / started / not started, env steps left); runs nothing.
+reproduce-status: build
+	./target/release/hyar reproduce --status $(if $(ALGOS),--algos $(ALGOS)) $(if $(ENVS),--envs $(ENVS)) $(if $(SEEDS),--seeds $(SEEDS)) $(if $(PROFILE),--profile $(PROFILE))
 
 # A reduced grid (4 envs, 1 seed, short budgets) in about 20 minutes on 2 cores.
 reproduce-quick: build

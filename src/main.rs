@@ -68,6 +68,10 @@ struct ReproduceArgs {
     /// Only rewrite the table and curves from existing runs.
     #[arg(long)]
     summarise_only: bool,
+    /// Only say where every run of the grid stands (finished with its score, started with its
+    /// steps, or not started) and how many env steps are left; runs nothing, writes nothing.
+    #[arg(long, conflicts_with = "summarise_only")]
+    status: bool,
     #[arg(long, default_value = "runs")]
     runs: std::path::PathBuf,
     #[arg(long, default_value = "results")]
@@ -540,6 +544,10 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
         grid.runs_dir = grid.runs_dir.join("quick");
         grid.results_dir = grid.results_dir.join("quick");
     }
+    if a.status {
+        print_status(&grid)?;
+        return Ok(true);
+    }
     let failed = if a.summarise_only {
         0
     } else {
@@ -565,6 +573,35 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
         eprintln!("error: {failed} run(s) failed; their directories keep the last good checkpoint");
     }
     Ok(failed == 0)
+}
+
+fn print_status(grid: &Grid) -> Result<(), hyar::Error> {
+    use hyar::experiment::reproduce::Progress;
+    let (mut finished, mut started, mut fresh, mut left) = (0, 0, 0, 0u64);
+    for (j, p) in grid.status()? {
+        let what = match p {
+            Progress::Finished { score } => {
+                finished += 1;
+                format!("finished, {score:.4}")
+            }
+            Progress::Started { steps, total } => {
+                started += 1;
+                left += total.saturating_sub(steps);
+                format!("{steps} / {total} steps ({:.0} %)", 100.0 * steps as f64 / total as f64)
+            }
+            Progress::NotStarted { total } => {
+                fresh += 1;
+                left += total;
+                format!("not started ({total} steps)")
+            }
+        };
+        println!("{} {} seed {}: {what}", j.env, j.algo, j.seed);
+    }
+    println!(
+        "{finished} finished, {started} started, {fresh} not started under {}; {left} env steps left",
+        grid.runs_dir.display()
+    );
+    Ok(())
 }
 
 fn main() -> ExitCode {

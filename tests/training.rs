@@ -402,6 +402,42 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
         again.lock().unwrap().iter().all(|l| l.starts_with("skip")),
         "finished runs are skipped"
     );
+    // --status: every run of the grid finished; a third seed not started, or started where a
+    // run directory holds evaluations.
+    use hyar::experiment::reproduce::Progress;
+    let st = grid.status().unwrap();
+    assert_eq!(st.len(), 8);
+    assert!(
+        st.iter()
+            .all(|(_, p)| matches!(p, Progress::Finished { score } if score.is_finite()))
+    );
+    let wider = Grid {
+        seeds: vec![0, 1, 2],
+        ..grid.clone()
+    };
+    let started = root.join("runs/platform/pdqn/seed2");
+    std::fs::create_dir_all(&started).unwrap();
+    std::fs::write(
+        started.join("eval.csv"),
+        "total_steps,episode,score\n100,30,0.1\n200,61,0.2\n",
+    )
+    .unwrap();
+    let st = wider.status().unwrap();
+    let of = |env: EnvId, algo: Algo, seed: u64| {
+        st.iter()
+            .find(|(j, _)| (j.env, j.algo, j.seed) == (env, algo, seed))
+            .map(|(_, p)| p.clone())
+            .unwrap()
+    };
+    assert_eq!(
+        of(EnvId::Platform, Algo::Pdqn, 2),
+        Progress::Started { steps: 200, total: 300 }
+    );
+    assert_eq!(
+        of(EnvId::HardMove(4), Algo::Pdqn, 2),
+        Progress::NotStarted { total: 300 }
+    );
+    std::fs::remove_dir_all(&started).unwrap();
     let table = std::fs::read_to_string(grid.summarise().unwrap()).unwrap();
     assert!(table.contains("| platform | 300 |"), "{table}");
     assert!(

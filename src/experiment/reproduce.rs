@@ -38,6 +38,28 @@ pub struct Grid {
 /// run on one core, a week at K = 256. A default grid leaves MP-DQN out above this K.
 pub const MPDQN_MAX_K: usize = 16;
 
+/// How far a job of the grid has got ([`Grid::status`]).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Progress {
+    Finished {
+        score: f64,
+    },
+    /// Env steps at its last evaluation (0 when it has a checkpoint but no evaluation yet).
+    Started {
+        steps: u64,
+        total: u64,
+    },
+    NotStarted {
+        total: u64,
+    },
+}
+
+/// The total_steps column of a run's last evaluation row.
+fn last_eval_steps(path: &Path) -> Option<u64> {
+    let text = std::fs::read_to_string(path).ok()?;
+    text.lines().skip(1).last()?.split(',').next()?.parse().ok()
+}
+
 #[derive(Clone, Debug)]
 pub struct Job {
     pub env: EnvId,
@@ -79,6 +101,25 @@ impl Grid {
             }
         }
         jobs
+    }
+
+    /// Where every job of the grid stands, without touching any run.
+    pub fn status(&self) -> Result<Vec<(Job, Progress)>> {
+        let mut out = Vec::new();
+        for j in self.jobs() {
+            let total = self.config(&j)?.train.total_steps;
+            let dir = RunDir::new(self.run_dir(&j));
+            let progress = match dir.read_final() {
+                Some(f) if f.total_steps >= total => Progress::Finished { score: f.score },
+                _ => match last_eval_steps(&dir.dir.join("eval.csv")) {
+                    Some(steps) => Progress::Started { steps, total },
+                    None if dir.checkpoint_path().exists() => Progress::Started { steps: 0, total },
+                    None => Progress::NotStarted { total },
+                },
+            };
+            out.push((j, progress));
+        }
+        Ok(out)
     }
 
     /// Run every unfinished job; `log` receives one line per start / finish / failure.
