@@ -357,6 +357,60 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Each algorithm's run identity holds exactly the sections it reads: a change in one of them
+/// makes another run, a change anywhere else does not.
+#[test]
+fn a_run_is_identified_by_the_sections_its_algorithm_reads() {
+    let sections = [
+        ("repr", "repr.hidden=64"),
+        ("td3", "td3.hidden=64"),
+        ("ddpg", "ddpg.hidden=64"),
+        ("baseline", "baseline.noise_std=0.3"),
+        ("paddpg", "paddpg.hidden=64"),
+        ("patd3", "patd3.hidden=64"),
+        ("pdqn", "pdqn.hidden=64"),
+        ("hhqn", "hhqn.hidden=64"),
+        ("hppo", "hppo.hidden=64"),
+        ("train", "train.total_steps=123"),
+        ("env_options", "env_options.max_steps=50"),
+    ];
+    let reads = |algo: Algo| -> Vec<&str> {
+        let own: &[&str] = match algo {
+            Algo::HyarTd3 => &["repr", "td3"],
+            Algo::HyarDdpg => &["repr", "ddpg"],
+            Algo::Paddpg => &["baseline", "paddpg"],
+            Algo::Patd3 => &["baseline", "patd3"],
+            Algo::Pdqn | Algo::PdqnTd3 | Algo::Mpdqn => &["pdqn"],
+            Algo::Hhqn | Algo::HhqnTd3 => &["hhqn"],
+            Algo::Hppo => &["hppo"],
+        };
+        own.iter().copied().chain(["train", "env_options"]).collect()
+    };
+    for algo in Algo::ALL {
+        let base = small(EnvId::Platform, algo, 0, &[]);
+        for (section, set) in sections {
+            let changed = small(EnvId::Platform, algo, 0, &[set]);
+            let diff = base.differences(&changed);
+            if reads(algo).contains(&section) {
+                assert_eq!(diff.len(), 1, "{algo}: {set} must make another run, got {diff:?}");
+                assert!(diff[0].starts_with(section), "{algo}: {diff:?}");
+            } else {
+                assert!(diff.is_empty(), "{algo} never reads {section}, got {diff:?}");
+            }
+        }
+        // A partly given section keeps the rest of its own defaults.
+        let pa = small(EnvId::Platform, algo, 0, &["paddpg.hidden=64", "patd3.hidden=64"]);
+        assert_eq!((pa.paddpg.actor_lr, pa.paddpg.tau_critic), (3e-4, 5e-3));
+        assert_eq!(pa.patd3.policy_noise, 0.2);
+        let cadence = small(EnvId::Platform, algo, 0, &["train.checkpoint_secs=7"]);
+        assert!(base.differences(&cadence).is_empty(), "{algo}");
+        assert_eq!(
+            base.differences(&small(EnvId::Platform, algo, 1, &[])),
+            vec!["seed".to_string()]
+        );
+    }
+}
+
 #[test]
 fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
     use hyar::experiment::reproduce::Grid;

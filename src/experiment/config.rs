@@ -261,7 +261,21 @@ impl RunConfig {
         Self::from_table(table)
     }
 
-    fn from_table(table: toml::Table) -> Result<Self> {
+    fn from_table(mut table: toml::Table) -> Result<Self> {
+        // PADDPG's and PATD3's sections default to their own values, not to HyAR-DDPG's and
+        // HyAR-TD3's: a partly given table is completed from them, key by key, before serde
+        // would fill the rest from the shared struct's defaults.
+        let own = [
+            ("paddpg", toml::Table::try_from(paddpg_default())),
+            ("patd3", toml::Table::try_from(patd3_default())),
+        ];
+        for (key, defaults) in own {
+            if let Some(toml::Value::Table(given)) = table.get(key) {
+                let mut full = defaults.expect("a section's defaults always serialise");
+                merge(&mut full, given.clone());
+                table.insert(key.into(), toml::Value::Table(full));
+            }
+        }
         let cfg: RunConfig = toml::Value::Table(table)
             .try_into()
             .map_err(|e: toml::de::Error| Error::config("config", e.message().to_string()))?;
