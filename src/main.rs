@@ -577,12 +577,20 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
 
 fn print_status(grid: &Grid) -> Result<(), hyar::Error> {
     use hyar::experiment::reproduce::Progress;
-    let (mut finished, mut started, mut fresh, mut left) = (0, 0, 0, 0u64);
+    let (mut finished, mut stale, mut started, mut fresh, mut left) = (0, 0, 0, 0, 0u64);
     for (j, p) in grid.status()? {
         let what = match p {
-            Progress::Finished { score } => {
+            Progress::Finished { score, differs } => {
                 finished += 1;
-                format!("finished, {score:.4}")
+                if differs.is_empty() {
+                    format!("finished, {score:.4}")
+                } else {
+                    stale += 1;
+                    format!(
+                        "finished, {score:.4}, under another config ({} differs)",
+                        differs.join(", ")
+                    )
+                }
             }
             Progress::Started { steps, total } => {
                 started += 1;
@@ -598,7 +606,8 @@ fn print_status(grid: &Grid) -> Result<(), hyar::Error> {
         println!("{} {} seed {}: {what}", j.env, j.algo, j.seed);
     }
     println!(
-        "{finished} finished, {started} started, {fresh} not started under {}; {left} env steps left",
+        "{finished} finished ({stale} under another config than the current one), {started} started, {fresh} not \
+         started under {}; {left} env steps left",
         grid.runs_dir.display()
     );
     Ok(())

@@ -462,8 +462,38 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
     let st = grid.status().unwrap();
     assert_eq!(st.len(), 8);
     assert!(
-        st.iter()
-            .all(|(_, p)| matches!(p, Progress::Finished { score } if score.is_finite()))
+        st.iter().all(
+            |(_, p)| matches!(p, Progress::Finished { score, differs } if score.is_finite() && differs.is_empty())
+        )
+    );
+    // After a config change, finished runs are kept and said to be another config's, for the
+    // algorithm that reads the changed key only.
+    let mut moved = grid.clone();
+    moved.overrides.push("pdqn.hidden=8".into());
+    for (j, p) in moved.status().unwrap() {
+        let Progress::Finished { differs, .. } = p else {
+            panic!("{j:?} is finished")
+        };
+        let expect: Vec<String> = match j.algo {
+            Algo::Pdqn => vec!["pdqn.hidden".into()],
+            _ => vec![],
+        };
+        assert_eq!(differs, expect, "{j:?}");
+    }
+    let moved_log = std::sync::Mutex::new(Vec::new());
+    moved.run(&|l| moved_log.lock().unwrap().push(l.to_string())).unwrap();
+    let moved_log = moved_log.into_inner().unwrap();
+    assert_eq!(
+        moved_log
+            .iter()
+            .filter(|l| l.contains("made under another config (pdqn.hidden differs)"))
+            .count(),
+        4,
+        "{moved_log:?}"
+    );
+    assert!(
+        moved_log.iter().all(|l| l.starts_with("skip")),
+        "finished runs are never overwritten"
     );
     let wider = Grid {
         seeds: vec![0, 1, 2],

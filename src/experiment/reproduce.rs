@@ -41,8 +41,11 @@ pub const MPDQN_MAX_K: usize = 16;
 /// How far a job of the grid has got ([`Grid::status`]).
 #[derive(Clone, Debug, PartialEq)]
 pub enum Progress {
+    /// `differs`: the keys at which the run's `config.toml` is another run than the grid's
+    /// config (empty when it is the grid's run).
     Finished {
         score: f64,
+        differs: Vec<String>,
     },
     /// Env steps at its last evaluation (0 when it has a checkpoint but no evaluation yet).
     Started {
@@ -52,6 +55,16 @@ pub enum Progress {
     NotStarted {
         total: u64,
     },
+}
+
+/// Where a finished run's `config.toml` makes it another run than `cfg` (see
+/// [`RunConfig::differences`]); an unreadable one is reported as such.
+fn made_by_another_config(dir: &RunDir, cfg: &RunConfig) -> Vec<String> {
+    let path = dir.dir.join("config.toml");
+    match std::fs::read_to_string(&path).map(|t| RunConfig::from_toml(&t)) {
+        Ok(Ok(old)) => old.differences(cfg),
+        _ => vec![format!("{} (unreadable)", path.display())],
+    }
 }
 
 /// The total_steps column of a run's last evaluation row.
@@ -107,10 +120,14 @@ impl Grid {
     pub fn status(&self) -> Result<Vec<(Job, Progress)>> {
         let mut out = Vec::new();
         for j in self.jobs() {
-            let total = self.config(&j)?.train.total_steps;
+            let cfg = self.config(&j)?;
+            let total = cfg.train.total_steps;
             let dir = RunDir::new(self.run_dir(&j));
             let progress = match dir.read_final() {
-                Some(f) if f.total_steps >= total => Progress::Finished { score: f.score },
+                Some(f) if f.total_steps >= total => Progress::Finished {
+                    score: f.score,
+                    differs: made_by_another_config(&dir, &cfg),
+                },
                 _ => match last_eval_steps(&dir.dir.join("eval.csv")) {
                     Some(steps) => Progress::Started { steps, total },
                     None if dir.checkpoint_path().exists() => Progress::Started { steps: 0, total },
@@ -130,10 +147,22 @@ impl Grid {
             let cfg = self.config(&j)?;
             let dir = RunDir::new(self.run_dir(&j));
             match dir.read_final() {
-                Some(f) if f.total_steps >= cfg.train.total_steps => log(&format!(
-                    "skip {} {} seed {} (finished: {:.4})",
-                    j.env, j.algo, j.seed, f.score
-                )),
+                Some(f) if f.total_steps >= cfg.train.total_steps => {
+                    // A finished run is never overwritten; say when the configs have moved on.
+                    let differs = made_by_another_config(&dir, &cfg);
+                    let note = if differs.is_empty() {
+                        String::new()
+                    } else {
+                        format!(
+                            "; made under another config ({} differs): move it away to rerun",
+                            differs.join(", ")
+                        )
+                    };
+                    log(&format!(
+                        "skip {} {} seed {} (finished: {:.4}{note})",
+                        j.env, j.algo, j.seed, f.score
+                    ))
+                }
                 _ => todo.push((j, cfg)),
             }
         }
