@@ -60,6 +60,9 @@ struct ReproduceArgs {
     /// Parallel runs (default: the number of cores).
     #[arg(long)]
     jobs: Option<usize>,
+    /// Seconds between a running job's progress lines (steps, last evaluation, speed).
+    #[arg(long, default_value_t = 600)]
+    progress_secs: u64,
     /// The reduced grid (Platform, Goal, Catch Point, Hard Move 4; one seed; 20k-30k steps;
     /// HyAR-TD3 and HyAR-DDPG unless --algos), about 10-20 minutes on 2 cores; runs under
     /// runs/quick, results under results/quick.
@@ -519,6 +522,7 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
             .jobs
             .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)),
         every_cell: a.algos.is_some() && a.envs.is_some(),
+        progress_every: std::time::Duration::from_secs(a.progress_secs),
     };
     if grid.envs.is_empty() || grid.algos.is_empty() || grid.seeds.is_empty() {
         return Err(hyar::Error::config("reproduce", "the grid is empty"));

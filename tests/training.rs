@@ -442,6 +442,7 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
         results_dir: root.join("results"),
         jobs: 2,
         every_cell: false,
+        progress_every: std::time::Duration::ZERO,
     };
     let lines = std::sync::Mutex::new(Vec::new());
     let failed = grid.run(&|l| lines.lock().unwrap().push(l.to_string())).unwrap();
@@ -449,6 +450,16 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
     assert_eq!(
         lines.lock().unwrap().iter().filter(|l| l.starts_with("done")).count(),
         8
+    );
+    // Progress lines (here after every episode) name the run, its steps and its budget.
+    assert!(
+        lines
+            .lock()
+            .unwrap()
+            .iter()
+            .any(|l| l.starts_with("progress platform pdqn seed 1: ") && l.contains(" / 300 steps, last evaluation ")),
+        "{:?}",
+        lines.lock().unwrap()
     );
     let again = std::sync::Mutex::new(Vec::new());
     grid.run(&|l| again.lock().unwrap().push(l.to_string())).unwrap();

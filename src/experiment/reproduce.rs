@@ -5,7 +5,8 @@
 
 use super::config::{Algo, RunConfig, TrainSettings};
 use super::paper;
-use super::run_dir::{FinalScore, Quiet, RunDir};
+use super::run::{EpisodeRecord, Run};
+use super::run_dir::{FinalScore, Observer, RunDir};
 use crate::envs::EnvId;
 use crate::error::{Error, Result};
 use plotters::prelude::*;
@@ -31,6 +32,33 @@ pub struct Grid {
     /// Also run MP-DQN where it is impractical ([`Grid::left_out`]); the CLI sets it when both
     /// `--algos` and `--envs` are named.
     pub every_cell: bool,
+    /// How often a running job logs its progress (steps, last evaluation, speed).
+    pub progress_every: std::time::Duration,
+}
+
+/// A job's progress lines for [`Grid::run`]'s log, at most one per `every`.
+struct Progressing<'a> {
+    label: String,
+    every: std::time::Duration,
+    last: std::time::Instant,
+    log: &'a (dyn Fn(&str) + Sync),
+}
+
+impl Observer for Progressing<'_> {
+    fn episode(&mut self, run: &Run, _rec: &EpisodeRecord, steps_per_s: f64) {
+        if self.last.elapsed() < self.every {
+            return;
+        }
+        self.last = std::time::Instant::now();
+        let last_eval = run.evals.last().map_or_else(
+            || "no evaluation yet".to_string(),
+            |e| format!("last evaluation {:.4}", e.score),
+        );
+        (self.log)(&format!(
+            "progress {}: {} / {} steps, {last_eval}, {steps_per_s:.0} steps/s",
+            self.label, run.total_steps, run.cfg.train.total_steps
+        ));
+    }
 }
 
 /// MP-DQN runs its Q network once per discrete action and state. At K = 16 (Hard Move 4) an
@@ -187,7 +215,13 @@ impl Grid {
                             j.seed,
                             cfg.train.total_steps
                         ));
-                        match dir.train(cfg, &mut Quiet) {
+                        let mut progress = Progressing {
+                            label: format!("{} {} seed {}", j.env, j.algo, j.seed),
+                            every: self.progress_every,
+                            last: std::time::Instant::now(),
+                            log,
+                        };
+                        match dir.train(cfg, &mut progress) {
                             Ok(f) => log(&format!(
                                 "done {} {} seed {}: {} {:.4} in {:.0} s",
                                 j.env, j.algo, j.seed, f.metric, f.score, f.wall_s
