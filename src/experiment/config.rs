@@ -63,6 +63,11 @@ impl Algo {
     pub fn is_hyar(self) -> bool {
         matches!(self, Algo::HyarTd3 | Algo::HyarDdpg)
     }
+
+    /// PDQN, PDQN-TD3 and MP-DQN: one agent, one `[pdqn]` section.
+    pub fn is_pdqn_family(self) -> bool {
+        matches!(self, Algo::Pdqn | Algo::PdqnTd3 | Algo::Mpdqn)
+    }
 }
 
 impl fmt::Display for Algo {
@@ -330,7 +335,7 @@ impl RunConfig {
         if a != Algo::Patd3 {
             id.patd3 = d.patd3;
         }
-        if !matches!(a, Algo::Pdqn | Algo::PdqnTd3 | Algo::Mpdqn) {
+        if !a.is_pdqn_family() {
             id.pdqn = d.pdqn;
         }
         if !matches!(a, Algo::Hhqn | Algo::HhqnTd3) {

@@ -85,14 +85,17 @@ pub enum Progress {
     },
 }
 
-/// Where a finished run's `config.toml` makes it another run than `cfg` (see
-/// [`RunConfig::differences`]); an unreadable one is reported as such.
-fn made_by_another_config(dir: &RunDir, cfg: &RunConfig) -> Vec<String> {
+/// The job's finished run, if its final score covers `cfg`'s budget, with the keys at which its
+/// `config.toml` makes it another run than `cfg` (see [`RunConfig::differences`]; an
+/// unreadable one is reported as such). Both `run` (which skips it) and `status` ask this.
+fn finished(dir: &RunDir, cfg: &RunConfig) -> Option<(FinalScore, Vec<String>)> {
+    let f = dir.read_final().filter(|f| f.total_steps >= cfg.train.total_steps)?;
     let path = dir.dir.join("config.toml");
-    match std::fs::read_to_string(&path).map(|t| RunConfig::from_toml(&t)) {
+    let differs = match std::fs::read_to_string(&path).map(|t| RunConfig::from_toml(&t)) {
         Ok(Ok(old)) => old.differences(cfg),
         _ => vec![format!("{} (unreadable)", path.display())],
-    }
+    };
+    Some((f, differs))
 }
 
 /// The total_steps column of a run's last evaluation row.
@@ -151,12 +154,12 @@ impl Grid {
             let cfg = self.config(&j)?;
             let total = cfg.train.total_steps;
             let dir = RunDir::new(self.run_dir(&j));
-            let progress = match dir.read_final() {
-                Some(f) if f.total_steps >= total => Progress::Finished {
+            let progress = match finished(&dir, &cfg) {
+                Some((f, differs)) => Progress::Finished {
                     score: f.score,
-                    differs: made_by_another_config(&dir, &cfg),
+                    differs,
                 },
-                _ => match last_eval_steps(&dir.dir.join("eval.csv")) {
+                None => match last_eval_steps(&dir.dir.join("eval.csv")) {
                     Some(steps) => Progress::Started { steps, total },
                     None if dir.checkpoint_path().exists() => Progress::Started { steps: 0, total },
                     None => Progress::NotStarted { total },
@@ -174,10 +177,9 @@ impl Grid {
         for j in self.jobs() {
             let cfg = self.config(&j)?;
             let dir = RunDir::new(self.run_dir(&j));
-            match dir.read_final() {
-                Some(f) if f.total_steps >= cfg.train.total_steps => {
+            match finished(&dir, &cfg) {
+                Some((f, differs)) => {
                     // A finished run is never overwritten; say when the configs have moved on.
-                    let differs = made_by_another_config(&dir, &cfg);
                     let note = if differs.is_empty() {
                         String::new()
                     } else {
@@ -191,7 +193,7 @@ impl Grid {
                         j.env, j.algo, j.seed, f.score
                     ))
                 }
-                _ => todo.push((j, cfg)),
+                None => todo.push((j, cfg)),
             }
         }
         // Longest runs first, so the pool drains evenly.

@@ -114,8 +114,7 @@ impl RunDir {
         };
         let (head, _) = postcard::take_from_bytes::<Header>(&bytes).map_err(corrupt)?;
         let ck_cfg = RunConfig::from_toml(&head.config_toml)?;
-        let pdqn_family = matches!(ck_cfg.algo, Algo::Pdqn | Algo::PdqnTd3 | Algo::Mpdqn);
-        let readable = head.format == FORMAT || (head.format == FORMAT_3 && !pdqn_family);
+        let readable = head.format == FORMAT || (head.format == FORMAT_3 && !ck_cfg.algo.is_pdqn_family());
         if !readable {
             return Err(Error::config(
                 "checkpoint",
