@@ -330,24 +330,34 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
     let pdqn_b = small(EnvId::CatchPoint, Algo::Pdqn, 0, &["pdqn.hidden=8", "td3.tau=0.01"]);
     assert_eq!(pdqn_a.differences(&pdqn_b), vec!["pdqn.hidden".to_string()]);
     let ck = dir.join("checkpoint.bin");
-    // A format-3 checkpoint still loads, except for the PDQN family (whose passthrough changed).
-    let as_format_3 = |path: &Path| {
+    // Format-3 and format-4 checkpoints still load, except for the PDQN family (whose config
+    // grew the passthrough's weights in 4 and the parameter network's output init in 5).
+    let as_format = |path: &Path, from: u8, to: u8| {
         let mut b = std::fs::read(path).unwrap();
-        let at = b.windows(17).position(|w| w == b"hyar-checkpoint-4").unwrap();
-        b[at + 16] = b'3';
+        let at = b
+            .windows(17)
+            .position(|w| &w[..16] == b"hyar-checkpoint-" && w[16] == from)
+            .unwrap();
+        b[at + 16] = to;
         std::fs::write(path, &b).unwrap();
     };
-    as_format_3(&ck);
+    as_format(&ck, b'5', b'4');
+    assert!(RunDir::new(&dir).load_checkpoint(Some(&cfg)).is_ok());
+    as_format(&ck, b'4', b'3');
     assert!(RunDir::new(&dir).load_checkpoint(Some(&cfg)).is_ok());
     let pdqn_dir = tmp("format3-pdqn");
     let pdqn = small(EnvId::CatchPoint, Algo::Pdqn, 0, &["pdqn.hidden=16"]);
     RunDir::new(&pdqn_dir).train(pdqn.clone(), &mut Quiet).unwrap();
-    as_format_3(&pdqn_dir.join("checkpoint.bin"));
-    let e = RunDir::new(&pdqn_dir)
-        .load_checkpoint(Some(&pdqn))
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("format \"hyar-checkpoint-3\" (pdqn)"), "{e}");
+    let ck_pdqn = pdqn_dir.join("checkpoint.bin");
+    for (from, to) in [(b'5', b'4'), (b'4', b'3')] {
+        as_format(&ck_pdqn, from, to);
+        let e = RunDir::new(&pdqn_dir)
+            .load_checkpoint(Some(&pdqn))
+            .unwrap_err()
+            .to_string();
+        let want = format!("format \"hyar-checkpoint-{}\" (pdqn)", to as char);
+        assert!(e.contains(&want), "{e}");
+    }
     let _ = std::fs::remove_dir_all(&pdqn_dir);
     let mut bytes = std::fs::read(&ck).unwrap();
     bytes.truncate(bytes.len() / 2);
@@ -506,6 +516,18 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
         moved_log.iter().all(|l| l.starts_with("skip")),
         "finished runs are never overwritten"
     );
+    // The table keeps their scores but says which cells mix in another config's runs.
+    let moved_table = std::fs::read_to_string(moved.summarise().unwrap()).unwrap();
+    assert_eq!(
+        moved_table.matches("(2) (another config, see Runs)").count(),
+        2,
+        "the two PDQN cells:\n{moved_table}"
+    );
+    assert_eq!(
+        moved_table.matches("under another config: pdqn.hidden differs").count(),
+        4,
+        "{moved_table}"
+    );
     let wider = Grid {
         seeds: vec![0, 1, 2],
         ..grid.clone()
@@ -540,6 +562,7 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
         "paper values beside ours:\n{table}"
     );
     assert!(table.contains("(2) |"), "two finished seeds per cell:\n{table}");
+    assert!(!table.contains("another config"), "{table}");
     for f in ["curves.png", "curves.svg"] {
         assert!(std::fs::metadata(root.join("results").join(f)).unwrap().len() > 1000);
     }

@@ -32,6 +32,19 @@ pub enum PdqnVariant {
     MpDqn,
 }
 
+/// How the parameter network's output layer starts (its hidden layers always take the PyTorch
+/// default).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum XOutputInit {
+    /// The PyTorch default U(-1/sqrt(fan_in), 1/sqrt(fan_in)), as the release.
+    Default,
+    /// Weights and bias 0: x(s) starts exactly at the passthrough's hand-made parameters.
+    Zeros,
+    /// Weights N(0, x_output_std^2), bias 0: x(s) starts within a tiny spread of the passthrough.
+    Normal,
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PdqnConfig {
@@ -59,6 +72,11 @@ pub struct PdqnConfig {
     /// The passthrough's weights on the scaled state, one row of state_dim values per
     /// parameter (P rows; empty: zeros, a constant passthrough).
     pub initial_weights: Vec<Vec<f64>>,
+    /// The parameter network's output-layer init. On Goal it decides whether a seed's greedy
+    /// policy collapses to shooting from the kick-off (results/README.md).
+    pub x_output_init: XOutputInit,
+    /// The weights' standard deviation under `x_output_init = "normal"`.
+    pub x_output_std: f64,
     /// The release's `rnd < 1.0` epsilon test (Platform / Goal / Hard Goal scripts): every
     /// action is random.
     pub release_bug_always_random: bool,
@@ -87,6 +105,8 @@ impl Default for PdqnConfig {
             ou_sigma: 1e-4,
             initial_params: Vec::new(),
             initial_weights: Vec::new(),
+            x_output_init: XOutputInit::Default,
+            x_output_std: 1e-5,
             release_bug_always_random: false,
             release_bug_shared_q2_head: false,
         }
@@ -99,6 +119,7 @@ impl PdqnConfig {
             ("pdqn.q_lr", self.q_lr),
             ("pdqn.x_lr", self.x_lr),
             ("pdqn.clip_norm", self.clip_norm),
+            ("pdqn.x_output_std", self.x_output_std),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(Error::config(f, format!("must be positive, got {v}")));
@@ -514,10 +535,22 @@ impl Pdqn {
             },
             weights: cfg.initial_weights.iter().flatten().map(|&v| v as f32).collect(),
         };
-        let x = ParamNet::new(
-            Mlp::new("x", &[state_dim, h, h, p], Activation::Identity, &mut init)?,
-            passthrough,
-        );
+        // The default draw comes first whatever the option, so the Q networks and hidden layers
+        // are the same networks under every output init.
+        let mut x_net = Mlp::new("x", &[state_dim, h, h, p], Activation::Identity, &mut init)?;
+        let out = x_net.layers.last_mut().expect("three layers");
+        match cfg.x_output_init {
+            XOutputInit::Default => {}
+            XOutputInit::Zeros => out.w.value.fill(0.0),
+            XOutputInit::Normal => {
+                let std = cfg.x_output_std;
+                out.w.value.mapv_inplace(|_| (std * init.normal()) as f32);
+            }
+        }
+        if cfg.x_output_init != XOutputInit::Default {
+            out.b.value.fill(0.0);
+        }
+        let x = ParamNet::new(x_net, passthrough);
         let dims = LatentDims {
             state: state_dim,
             param: p,
@@ -769,4 +802,64 @@ pub fn param_loss_and_grad<T: Float>(
     let (value, g) = param_objective(q, layout, s, x.view())?;
     xnet.net.backward_params(g.view())?;
     Ok(value)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::Array2;
+
+    fn agent(init: XOutputInit) -> Pdqn {
+        let cfg = PdqnConfig {
+            hidden: 16,
+            initial_params: vec![0.5, -0.25, 0.75],
+            initial_weights: vec![vec![0.1, 0.0], vec![0.0, -0.2], vec![0.3, 0.3]],
+            x_output_init: init,
+            ..PdqnConfig::default()
+        };
+        Pdqn::new(cfg, PdqnVariant::PdqnTd3, 2, vec![1, 1, 1], 7).unwrap()
+    }
+
+    /// x(s) minus the passthrough W s + b, on a few states.
+    fn learned_part(a: &mut Pdqn) -> Array2<f32> {
+        let s = Array2::from_shape_fn((4, 2), |(i, j)| i as f32 * 0.3 - j as f32 * 0.7);
+        let x = a.x.forward(s.view()).unwrap().to_owned();
+        let mut pass = Array2::zeros(x.raw_dim());
+        a.x.passthrough.add_to(s.view(), pass.view_mut());
+        x - pass
+    }
+
+    #[test]
+    fn the_output_init_sets_only_the_parameter_networks_last_layer() {
+        let mut default = agent(XOutputInit::Default);
+        let mut zeros = agent(XOutputInit::Zeros);
+        let mut normal = agent(XOutputInit::Normal);
+        // Zeros: x(s) is exactly the passthrough; normal: within a few std of it.
+        assert!(learned_part(&mut zeros).iter().all(|&v| v == 0.0));
+        let spread = learned_part(&mut normal).iter().fold(0.0f32, |m, v| m.max(v.abs()));
+        assert!(spread > 0.0 && spread < 1e-3, "normal(1e-5) output spread {spread}");
+        assert!(learned_part(&mut default).iter().any(|v| v.abs() > 1e-2));
+        // Every other weight is the same draw, and so are the targets.
+        for other in [&zeros, &normal] {
+            assert_eq!(other.q.q1.layers[2].w.value, default.q.q1.layers[2].w.value);
+            let (q2, q2d) = (other.q.q2.as_ref().unwrap(), default.q.q2.as_ref().unwrap());
+            assert_eq!(q2.layers[0].w.value, q2d.layers[0].w.value);
+            assert_eq!(other.x.net.layers[1].w.value, default.x.net.layers[1].w.value);
+            assert_ne!(other.x.net.layers[2].w.value, default.x.net.layers[2].w.value);
+            assert_eq!(other.x_target.net.layers[2].w.value, other.x.net.layers[2].w.value);
+        }
+    }
+
+    #[test]
+    fn a_non_positive_output_std_is_refused() {
+        let cfg = PdqnConfig {
+            x_output_std: 0.0,
+            ..PdqnConfig::default()
+        };
+        let e = Pdqn::new(cfg, PdqnVariant::Pdqn, 2, vec![1], 0)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("pdqn.x_output_std"), "{e}");
+    }
 }

@@ -12,10 +12,11 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-const FORMAT: &str = "hyar-checkpoint-4";
-/// Format 3 differs only in the PDQN family's passthrough (format 4 adds its weights), so the
-/// other algorithms' format-3 checkpoints still load.
-const FORMAT_3: &str = "hyar-checkpoint-3";
+const FORMAT: &str = "hyar-checkpoint-5";
+/// Formats 3 and 4 differ only in the PDQN family's config (format 4 added the passthrough's
+/// weights, format 5 the parameter network's output init), so the other algorithms' checkpoints
+/// in them still load.
+const FORMATS_WITHOUT_PDQN: [&str; 2] = ["hyar-checkpoint-3", "hyar-checkpoint-4"];
 const PROGRESS_HEADER: &str = "episode,total_steps,length,return,success,updates,critic_loss,actor_loss,rsc_discrete,rsc_continuous,repr_loss,wall_s\n";
 const EVAL_HEADER: &str =
     "total_steps,episode,score,mean_return,success_rate,mean_length,train_return_last100,wall_s\n";
@@ -114,7 +115,8 @@ impl RunDir {
         };
         let (head, _) = postcard::take_from_bytes::<Header>(&bytes).map_err(corrupt)?;
         let ck_cfg = RunConfig::from_toml(&head.config_toml)?;
-        let readable = head.format == FORMAT || (head.format == FORMAT_3 && !ck_cfg.algo.is_pdqn_family());
+        let readable = head.format == FORMAT
+            || (FORMATS_WITHOUT_PDQN.contains(&head.format.as_str()) && !ck_cfg.algo.is_pdqn_family());
         if !readable {
             return Err(Error::config(
                 "checkpoint",
