@@ -241,13 +241,14 @@ impl Grid {
     }
 
     /// The env's RL step budget (every algorithm's run on it has the same).
+    /// The env's budget in the table: the longest of its algorithms' (a profile may shorten
+    /// some, as the release's 2e5-step Goal runs of PDQN and HPPO).
     fn budget(&self, env: EnvId) -> Result<u64> {
-        let job = Job {
-            env,
-            algo: self.algos[0],
-            seed: 0,
-        };
-        Ok(self.config(&job)?.train.total_steps)
+        let mut most = 0;
+        for &algo in &self.algos {
+            most = most.max(self.config(&Job { env, algo, seed: 0 })?.train.total_steps);
+        }
+        Ok(most)
     }
 
     /// This grid extended by every env, algorithm and seed that has a run directory under
@@ -339,12 +340,30 @@ impl Grid {
             for &algo in &self.algos {
                 let mut finals: Vec<FinalScore> = Vec::new();
                 let mut partial = Vec::new();
+                let mut stale = false;
+                // The algorithm's own budget: a profile may give it another one than the
+                // env's (the release's 2e5-step Goal runs of PDQN and HPPO).
+                let budget = self.config(&Job { env, algo, seed: 0 })?.train.total_steps;
                 for &seed in &self.seeds {
                     let j = Job { env, algo, seed };
                     let dir = RunDir::new(self.run_dir(&j));
-                    match dir.read_final() {
-                        Some(f) if f.total_steps >= steps => finals.push(f),
-                        _ => {
+                    match finished(&dir, &self.config(&j)?) {
+                        Some((f, differs)) => {
+                            let note = if differs.is_empty() {
+                                String::new()
+                            } else {
+                                stale = true;
+                                format!(", under another config: {} differs", differs.join(", "))
+                            };
+                            writeln!(
+                                details,
+                                "- {env} {algo} seed {}: {:.4} ({} steps, {} episodes, {:.0} s{note})",
+                                f.seed, f.score, f.total_steps, f.episodes, f.wall_s
+                            )
+                            .unwrap();
+                            finals.push(f);
+                        }
+                        None => {
                             if let Some(last) = read_curve(&self.run_dir(&j)).last() {
                                 partial.push(format!("seed {seed} at {} steps: {:.3}", last.0, last.1));
                             }
@@ -356,18 +375,16 @@ impl Grid {
                 } else {
                     let v: Vec<f64> = finals.iter().map(|f| f.score).collect();
                     let (m, s) = mean_std(&v);
-                    format!("{m:.3} +- {s:.3} ({})", v.len())
+                    let at = if budget != steps {
+                        format!(" at {budget} steps")
+                    } else {
+                        String::new()
+                    };
+                    let mark = if stale { " (another config, see Runs)" } else { "" };
+                    format!("{m:.3} +- {s:.3} ({}){at}{mark}", v.len())
                 };
                 let theirs = paper::reference(env, &algo.to_string()).unwrap_or_else(|| "-".into());
                 write!(row, " {ours} | {theirs} |").unwrap();
-                for f in &finals {
-                    writeln!(
-                        details,
-                        "- {env} {algo} seed {}: {:.4} ({} steps, {} episodes, {:.0} s)",
-                        f.seed, f.score, f.total_steps, f.episodes, f.wall_s
-                    )
-                    .unwrap();
-                }
                 for p in partial {
                     writeln!(details, "- {env} {algo} unfinished, {p}").unwrap();
                 }
