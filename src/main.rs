@@ -54,9 +54,10 @@ struct ReproduceArgs {
     /// Comma-separated envs (default: the paper's eight).
     #[arg(long)]
     envs: Option<String>,
-    /// Number of seeds (0..N).
-    #[arg(long, default_value_t = 5)]
-    seeds: u64,
+    /// Seeds: N for seeds 0..N-1, A..B for seeds A to B-1, or a comma-separated list (e.g. 2..5 or
+    /// 1,3), so a grid can be split across machines or sessions.
+    #[arg(long, default_value = "5")]
+    seeds: String,
     /// Parallel runs (default: the number of cores).
     #[arg(long)]
     jobs: Option<usize>,
@@ -500,6 +501,29 @@ where
         .collect()
 }
 
+/// `--seeds`: "N" (0..N), "A..B" (A..B) or "a,b,c".
+fn seed_set(text: &str) -> Result<Vec<u64>, hyar::Error> {
+    let bad = |why: &str| hyar::Error::config("--seeds", format!("{text:?}: {why} (N, A..B or a,b,c)"));
+    let num = |t: &str| t.trim().parse::<u64>().map_err(|_| bad("not a seed number"));
+    let seeds: Vec<u64> = if let Some((a, b)) = text.split_once("..") {
+        (num(a)?..num(b)?).collect()
+    } else if text.contains(',') {
+        text.split(',').map(num).collect::<Result<_, _>>()?
+    } else {
+        (0..num(text)?).collect()
+    };
+    if seeds.is_empty() {
+        return Err(bad("no seeds"));
+    }
+    let mut sorted = seeds.clone();
+    sorted.sort_unstable();
+    sorted.dedup();
+    if sorted.len() != seeds.len() {
+        return Err(bad("a seed is repeated"));
+    }
+    Ok(seeds)
+}
+
 fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
     let algos: Vec<Algo> = match &a.algos {
         Some(text) => list(text)?,
@@ -512,7 +536,7 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
             None => EnvId::TABLE2.to_vec(),
         },
         algos,
-        seeds: (0..a.seeds).collect(),
+        seeds: seed_set(&a.seeds)?,
         overrides: Vec::new(),
         steps: None,
         config_dir: a.config_dir.clone(),
@@ -536,7 +560,7 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
         if a.envs.is_none() {
             grid.envs = vec![EnvId::Platform, EnvId::Goal, EnvId::CatchPoint, EnvId::HardMove(4)];
         }
-        if a.seeds == 5 {
+        if a.seeds == "5" {
             grid.seeds = vec![0];
         }
         grid.steps = Some(quick_steps);

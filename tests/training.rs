@@ -703,3 +703,45 @@ fn every_algorithm_trains_on_after_loading_its_checkpoint() {
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
+
+#[test]
+fn reproduce_seeds_take_a_count_a_range_or_a_list() {
+    let bin = env!("CARGO_BIN_EXE_hyar");
+    let runs = tmp("seed-sets");
+    let status = |seeds: &str| {
+        let out = std::process::Command::new(bin)
+            .args([
+                "reproduce",
+                "--status",
+                "--algos",
+                "pdqn",
+                "--envs",
+                "platform",
+                "--seeds",
+                seeds,
+            ])
+            .args(["--config-dir", CONFIGS, "--runs"])
+            .arg(&runs)
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+        let seeds: Vec<String> = text
+            .lines()
+            .filter_map(|l| {
+                l.strip_prefix("platform pdqn seed ")?
+                    .split(':')
+                    .next()
+                    .map(String::from)
+            })
+            .collect();
+        (out.status.success(), seeds, text)
+    };
+    assert_eq!(status("2").1, ["0", "1"]);
+    assert_eq!(status("2..4").1, ["2", "3"]);
+    assert_eq!(status("4,1").1, ["4", "1"]);
+    for bad in ["1,1", "3..3", "x", "0"] {
+        let (ok, seeds, text) = status(bad);
+        assert!(!ok && seeds.is_empty() && text.contains("--seeds"), "{bad}: {text}");
+    }
+    let _ = std::fs::remove_dir_all(&runs);
+}
