@@ -745,3 +745,55 @@ fn reproduce_seeds_take_a_count_a_range_or_a_list() {
     }
     let _ = std::fs::remove_dir_all(&runs);
 }
+
+/// A profile may give one algorithm a shorter budget than the env's (the release's 2e5-step Goal
+/// runs of PDQN and HPPO): the table counts its runs against its own budget and says so.
+#[test]
+fn the_table_counts_each_run_against_its_own_algorithms_budget() {
+    use hyar::experiment::reproduce::Grid;
+    let root = tmp("own-budget");
+    let configs = root.join("configs");
+    std::fs::create_dir_all(configs.join("profiles/short")).unwrap();
+    let platform = std::fs::read_to_string(Path::new(CONFIGS).join("platform.toml")).unwrap();
+    std::fs::write(
+        configs.join("platform.toml"),
+        platform.replace("total_steps = 200_000", "total_steps = 300"),
+    )
+    .unwrap();
+    std::fs::write(
+        configs.join("profiles/short/pdqn.platform.toml"),
+        "[train]\ntotal_steps = 200\n",
+    )
+    .unwrap();
+    let grid = Grid {
+        envs: vec![EnvId::Platform],
+        algos: vec![Algo::Hppo, Algo::Pdqn],
+        seeds: vec![0],
+        overrides: [
+            "profile=short",
+            "train.eval_every=100",
+            "train.eval_episodes=5",
+            "train.final_evals=1",
+            "train.checkpoint_secs=0",
+            "pdqn.hidden=16",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect(),
+        steps: None,
+        config_dir: configs,
+        runs_dir: root.join("runs"),
+        results_dir: root.join("results"),
+        jobs: 2,
+        every_cell: false,
+        progress_every: std::time::Duration::ZERO,
+    };
+    assert_eq!(grid.run(&|_| {}).unwrap(), 0);
+    let table = std::fs::read_to_string(grid.summarise().unwrap()).unwrap();
+    let row = table.lines().find(|l| l.starts_with("| platform |")).unwrap();
+    assert!(row.starts_with("| platform | 300 |"), "{row}");
+    let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+    assert!(cells[3].ends_with("(1)"), "HPPO at the env's budget: {row}");
+    assert!(cells[5].ends_with("(1) at 200 steps"), "PDQN at its own: {row}");
+    let _ = std::fs::remove_dir_all(&root);
+}
