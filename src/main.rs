@@ -55,9 +55,9 @@ struct ReproduceArgs {
     #[arg(long)]
     envs: Option<String>,
     /// Seeds: N for seeds 0..N-1, A..B for seeds A to B-1, or a comma-separated list (e.g. 2..5 or
-    /// 1,3), so a grid can be split across machines or sessions.
-    #[arg(long, default_value = "5")]
-    seeds: String,
+    /// 1,3), so a grid can be split across machines or sessions (default: 5, with --quick 1).
+    #[arg(long)]
+    seeds: Option<String>,
     /// Parallel runs (default: the number of cores).
     #[arg(long)]
     jobs: Option<usize>,
@@ -536,7 +536,11 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
             None => EnvId::TABLE2.to_vec(),
         },
         algos,
-        seeds: seed_set(&a.seeds)?,
+        seeds: match &a.seeds {
+            Some(text) => seed_set(text)?,
+            None if a.quick => vec![0],
+            None => (0..5).collect(),
+        },
         overrides: Vec::new(),
         steps: None,
         config_dir: a.config_dir.clone(),
@@ -559,9 +563,6 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
     if a.quick {
         if a.envs.is_none() {
             grid.envs = vec![EnvId::Platform, EnvId::Goal, EnvId::CatchPoint, EnvId::HardMove(4)];
-        }
-        if a.seeds == "5" {
-            grid.seeds = vec![0];
         }
         grid.steps = Some(quick_steps);
         grid.overrides.extend([

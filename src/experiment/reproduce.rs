@@ -240,7 +240,6 @@ impl Grid {
         Ok(failures.into_inner().unwrap())
     }
 
-    /// The env's RL step budget (every algorithm's run on it has the same).
     /// The env's budget in the table: the longest of its algorithms' (a profile may shorten
     /// some, as the release's 2e5-step Goal runs of PDQN and HPPO).
     fn budget(&self, env: EnvId) -> Result<u64> {
