@@ -611,14 +611,12 @@ fn print_status(grid: &Grid) -> Result<(), hyar::Error> {
         let what = match p {
             Progress::Finished { score, differs } => {
                 finished += 1;
-                if differs.is_empty() {
-                    format!("finished, {score:.4}")
-                } else {
-                    stale += 1;
-                    format!(
-                        "finished, {score:.4}, under another config ({} differs)",
-                        differs.join(", ")
-                    )
+                match hyar::experiment::reproduce::another_config(&differs) {
+                    None => format!("finished, {score:.4}"),
+                    Some(note) => {
+                        stale += 1;
+                        format!("finished, {score:.4}, {note}")
+                    }
                 }
             }
             Progress::Started { steps, total } => {

@@ -507,7 +507,7 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
     assert_eq!(
         moved_log
             .iter()
-            .filter(|l| l.contains("made under another config (pdqn.hidden differs)"))
+            .filter(|l| l.contains("under another config (pdqn.hidden differs): move it away to rerun"))
             .count(),
         4,
         "{moved_log:?}"
@@ -524,7 +524,9 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
         "the two PDQN cells:\n{moved_table}"
     );
     assert_eq!(
-        moved_table.matches("under another config: pdqn.hidden differs").count(),
+        moved_table
+            .matches("under another config (pdqn.hidden differs)")
+            .count(),
         4,
         "{moved_table}"
     );

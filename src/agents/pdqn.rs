@@ -541,14 +541,15 @@ impl Pdqn {
         let out = x_net.layers.last_mut().expect("three layers");
         match cfg.x_output_init {
             XOutputInit::Default => {}
-            XOutputInit::Zeros => out.w.value.fill(0.0),
+            XOutputInit::Zeros => {
+                out.w.value.fill(0.0);
+                out.b.value.fill(0.0);
+            }
             XOutputInit::Normal => {
                 let std = cfg.x_output_std;
                 out.w.value.mapv_inplace(|_| (std * init.normal()) as f32);
+                out.b.value.fill(0.0);
             }
-        }
-        if cfg.x_output_init != XOutputInit::Default {
-            out.b.value.fill(0.0);
         }
         let x = ParamNet::new(x_net, passthrough);
         let dims = LatentDims {

@@ -98,6 +98,11 @@ fn finished(dir: &RunDir, cfg: &RunConfig) -> Option<(FinalScore, Vec<String>)> 
     Some((f, differs))
 }
 
+/// How the skip line, `--status` and the table say that a finished run is another config's.
+pub fn another_config(differs: &[String]) -> Option<String> {
+    (!differs.is_empty()).then(|| format!("under another config ({} differs)", differs.join(", ")))
+}
+
 /// The total_steps column of a run's last evaluation row.
 fn last_eval_steps(path: &Path) -> Option<u64> {
     let text = std::fs::read_to_string(path).ok()?;
@@ -180,14 +185,8 @@ impl Grid {
             match finished(&dir, &cfg) {
                 Some((f, differs)) => {
                     // A finished run is never overwritten; say when the configs have moved on.
-                    let note = if differs.is_empty() {
-                        String::new()
-                    } else {
-                        format!(
-                            "; made under another config ({} differs): move it away to rerun",
-                            differs.join(", ")
-                        )
-                    };
+                    let note =
+                        another_config(&differs).map_or_else(String::new, |n| format!(", {n}: move it away to rerun"));
                     log(&format!(
                         "skip {} {} seed {} (finished: {:.4}{note})",
                         j.env, j.algo, j.seed, f.score
@@ -348,12 +347,8 @@ impl Grid {
                     let dir = RunDir::new(self.run_dir(&j));
                     match finished(&dir, &self.config(&j)?) {
                         Some((f, differs)) => {
-                            let note = if differs.is_empty() {
-                                String::new()
-                            } else {
-                                stale = true;
-                                format!(", under another config: {} differs", differs.join(", "))
-                            };
+                            let note = another_config(&differs).map_or_else(String::new, |n| format!(", {n}"));
+                            stale |= !differs.is_empty();
                             writeln!(
                                 details,
                                 "- {env} {algo} seed {}: {:.4} ({} steps, {} episodes, {:.0} s{note})",
