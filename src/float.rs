@@ -26,6 +26,10 @@ pub trait Float:
     + DivAssign
     + Neg<Output = Self>
 {
+    /// The smallest positive normal value; below it lie the subnormals.
+    const MIN_POSITIVE: Self;
+    /// The machine epsilon: the gap between 1 and the next larger value.
+    const EPSILON: Self;
     fn from_f64(v: f64) -> Self;
     fn to_f64(self) -> f64;
     fn exp(self) -> Self;
@@ -47,6 +51,8 @@ pub trait Float:
 macro_rules! impl_float {
     ($t:ty) => {
         impl Float for $t {
+            const MIN_POSITIVE: Self = <$t>::MIN_POSITIVE;
+            const EPSILON: Self = <$t>::EPSILON;
             #[inline(always)]
             fn from_f64(v: f64) -> Self {
                 v as $t
