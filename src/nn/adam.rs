@@ -61,30 +61,19 @@ impl<T: Float> Adam<T> {
         self.t
     }
 
-    // Subnormal moments are set to zero where that cannot change a weight. Why: weights whose
-    // gradient is zero on most batches (behind ReLU units that rarely fire) see m decay by beta1
-    // per step through the subnormal range, and v by beta2 into it; arithmetic on subnormals takes
-    // a microcode assist on x86, about 75x slower per element. In a Hard Move 8 PDQN run half of
-    // the hidden layers' m were subnormal and Adam took a third of the run's time.
-
-    /// Below what v is set to zero: `T::MIN_POSITIVE` when that leaves every step unchanged, else
-    /// 0 (no flush). A subnormal v adds at most sqrt(MIN_POSITIVE / (1 - beta2^t)) to a
-    /// denominator of at least eps; while that is under a quarter of eps's rounding unit in `T`,
-    /// the sum rounds to what v = 0 gives.
-    fn v_flush(&self, bc2: f64) -> f64 {
-        let min = T::MIN_POSITIVE.to_f64();
-        // eps's rounding unit in T is at least eps * EPSILON / 2.
-        let negligible = 0.125 * self.eps * T::EPSILON.to_f64();
-        if (min / bc2).sqrt() < negligible { min } else { 0.0 }
-    }
-
-    /// The smallest |w| whose subnormal m is set to zero. A subnormal m moves w by at most
-    /// lr / (1 - beta1^t) * MIN_POSITIVE / eps; from this |w| on, that is under a quarter of w's
-    /// rounding unit (at least |w| * EPSILON / 2), so w - step rounds back to w, as for m = 0.
-    fn m_flush_floor(&self, bc1: f64) -> f64 {
-        let max_step = self.lr / bc1 * T::MIN_POSITIVE.to_f64() / self.eps;
-        8.0 * max_step / T::EPSILON.to_f64()
-    }
+    // Adam stores no subnormals: a gradient, squared gradient, moment or weight that would be
+    // subnormal is taken as 0 (flush to zero, for these arrays only). Arithmetic on subnormals
+    // takes a microcode assist on x86, about 75x slower per element, and training produces them:
+    // - weights whose gradient is zero on most batches (behind ReLU units that rarely fire) see m
+    //   decay by beta1 per step through the subnormal range, and v by beta2 into it. In a Hard
+    //   Move 8 PDQN run half the hidden layers' m were subnormal and Adam took a third of the time.
+    // - under weight decay (HHQN's critic) such weights themselves shrink geometrically, with
+    //   gradients wd * w, through the subnormal range, and every product with them takes the
+    //   assist: a Platform HHQN run had a quarter of its critic's hidden weights subnormal and
+    //   ran several times slower than the seeds before it.
+    // Each flush moves a value by less than MIN_POSITIVE (1.2e-38 in f32). A moment that small
+    // changes no step at the usual eps (1e-8): a subnormal v adds under 1e-19 to a denominator of
+    // at least eps, a subnormal m moves w by under lr * 1e-30, which only |w| < 1e-23 would keep.
 
     /// Apply one update from the module's accumulated gradients (the gradients are left as they are).
     pub fn step<M: Module<T>>(&mut self, module: &mut M) {
@@ -107,9 +96,10 @@ impl<T: Float> Adam<T> {
         let step_size = T::from_f64(self.lr / bc1);
         let inv_sqrt_bc2 = T::from_f64(1.0 / bc2.sqrt());
         let eps = T::from_f64(self.eps);
-        let v_flush = T::from_f64(self.v_flush(bc2));
-        let w_floor = T::from_f64(self.m_flush_floor(bc1));
         let min = T::MIN_POSITIVE;
+        // Below these, (1 - beta1) g and (1 - beta2) g^2 would be subnormal.
+        let g_min = min / c1;
+        let g_min_sq = (min / c2).sqrt();
         let mut i = 0;
         let (ms, vs) = (&mut self.m, &mut self.v);
         module.visit_mut(&mut |p| {
@@ -120,16 +110,14 @@ impl<T: Float> Adam<T> {
             let v = vs[i].as_slice_memory_order_mut().expect("moments are contiguous");
             assert!(g.len() == w.len() && m.len() == w.len() && v.len() == w.len());
             for j in 0..w.len() {
-                let gj = g[j];
+                let gj = if g[j].abs() < g_min { T::zero() } else { g[j] };
+                let g2 = if gj.abs() < g_min_sq { T::zero() } else { c2 * gj * gj };
                 let mj = b1 * m[j] + c1 * gj;
-                m[j] = if mj.abs() < min && w[j].abs() >= w_floor {
-                    T::zero()
-                } else {
-                    mj
-                };
-                let vj = b2 * v[j] + c2 * gj * gj;
-                v[j] = if vj < v_flush { T::zero() } else { vj };
-                w[j] -= step_size * m[j] / (v[j].sqrt() * inv_sqrt_bc2 + eps);
+                m[j] = if mj.abs() < min { T::zero() } else { mj };
+                let vj = b2 * v[j] + g2;
+                v[j] = if vj < min { T::zero() } else { vj };
+                let wj = w[j] - step_size * m[j] / (v[j].sqrt() * inv_sqrt_bc2 + eps);
+                w[j] = if wj.abs() < min { T::zero() } else { wj };
             }
             i += 1;
         });
@@ -166,12 +154,12 @@ mod tests {
         (w - step * m / (v.sqrt() * inv + opt.eps as f32), m, v)
     }
 
-    /// One step from given moments, at t = 1 (the largest bias corrections) and late: weights take
-    /// exactly the unflushed step; subnormal moments become 0, except m where |w| is tiny.
+    /// One step from subnormal moments, at t = 1 (the largest bias corrections) and late: weights
+    /// take exactly the unflushed step; the moments that would be subnormal are 0.
     #[test]
-    fn flushing_subnormal_moments_leaves_the_step_unchanged() {
+    fn subnormal_moments_are_zero_and_the_step_unchanged() {
         let sub = f32::MIN_POSITIVE / 3.0;
-        let w0 = [0.5f32, -1e-3, 0.0, 2.0, 0.0];
+        let w0 = [0.5f32, -1e-3, 0.25, 2.0, 1.0];
         let m0 = [1e-6f32, -3e-39, sub, 1e-3, 0.0];
         let v0 = [sub, sub, sub, 1e-6, 0.0];
         let g = [0.0f32, 0.0, 0.0, 1e-2, 1e-22];
@@ -189,13 +177,15 @@ mod tests {
                 let (w, m, v) = reference_step(&opt, t0 + 1, (w0[j], m0[j], v0[j]), g[j]);
                 let (ow, om, ov) = (p.0.value[[0, j]], opt.m[0][[0, j]], opt.v[0][[0, j]]);
                 assert_eq!(ow.to_bits(), w.to_bits(), "t0 {t0}: weight {j}");
-                let m_flushed = m != 0.0 && m.abs() < f32::MIN_POSITIVE && w0[j] != 0.0;
-                assert_eq!(om, if m_flushed { 0.0 } else { m }, "t0 {t0}: m {j} ({m:e})");
-                let v_flushed = v != 0.0 && v < f32::MIN_POSITIVE;
-                assert_eq!(ov, if v_flushed { 0.0 } else { v }, "t0 {t0}: v {j} ({v:e})");
+                let flushed = |x: f32| if x.abs() < f32::MIN_POSITIVE { 0.0 } else { x };
+                assert_eq!(om, flushed(m), "t0 {t0}: m {j} ({m:e})");
+                assert_eq!(ov, flushed(v), "t0 {t0}: v {j} ({v:e})");
             }
-            // The cases the test is about did occur: m kept beside w = 0, m and v flushed.
-            assert!(opt.m[0][[0, 2]] != 0.0 && opt.m[0][[0, 1]] == 0.0 && opt.v[0][[0, 0]] == 0.0);
+            // The cases the test is about did occur: subnormal m and v, and a tiny gradient
+            // whose square underflows.
+            let (_, m1, v1) = reference_step(&opt, t0 + 1, (w0[1], m0[1], v0[1]), 0.0);
+            assert!(m1 != 0.0 && m1.abs() < f32::MIN_POSITIVE && v1 != 0.0 && v1 < f32::MIN_POSITIVE);
+            assert!(opt.m[0][[0, 4]] > 0.0 && opt.v[0][[0, 4]] == 0.0);
         }
     }
 
@@ -232,23 +222,42 @@ mod tests {
         );
     }
 
-    /// With an eps so small that a subnormal moment could reach the step, nothing is flushed.
+    /// Under weight decay a weight that no batch reaches gets only g = wd * w and shrinks towards
+    /// zero: unflushed, it and its moments pass through the subnormal range; here none of them
+    /// is ever stored subnormal. (The weight stops near 1e-34 where wd * w falls below what m can
+    /// hold as a normal number.)
     #[test]
-    fn no_flush_when_a_subnormal_moment_could_reach_the_step() {
-        let usual = Adam::<f32>::new(1e-3).unwrap();
-        assert_eq!(usual.v_flush(1.0 - 0.999), f32::MIN_POSITIVE as f64);
-        assert!(usual.m_flush_floor(0.1) < 1e-22);
-        let mut opt = Adam::<f32>::with(1e-3, 0.9, 0.999, 1e-40, false).unwrap();
-        assert_eq!(opt.v_flush(1.0), 0.0);
-        let mut p = One(Param::new("p", Array2::from_elem((1, 1), 1.0f32)));
-        opt.step(&mut p);
-        opt.m[0].fill(f32::MIN_POSITIVE / 4.0);
-        opt.v[0].fill(f32::MIN_POSITIVE / 4.0);
-        p.0.grad.fill(0.0);
-        opt.step(&mut p);
+    fn weight_decay_on_a_dead_weight_leaves_no_subnormal() {
+        let wd = 3e-4f32;
+        let mut opt = Adam::<f32>::new(1e-3).unwrap();
+        let mut p = One(Param::new("p", Array2::from_elem((1, 4), 0.0f32)));
+        p.0.value
+            .assign(&Array2::from_shape_vec((1, 4), vec![0.3, -0.05, 1e-3, 2.0]).unwrap());
+        let mut reference: Vec<(f32, f32, f32)> = p.0.value.iter().map(|&w| (w, 0.0, 0.0)).collect();
+        let is_sub = |x: f32| x != 0.0 && x.abs() < f32::MIN_POSITIVE;
+        let mut reference_subnormals = 0;
+        for t in 1..=60_000u64 {
+            let w_now: Vec<f32> = p.0.value.iter().copied().collect();
+            for (j, &w) in w_now.iter().enumerate() {
+                p.0.grad[[0, j]] = wd * w;
+            }
+            opt.step(&mut p);
+            for r in reference.iter_mut() {
+                *r = reference_step(&opt, t, *r, wd * r.0);
+                reference_subnormals += usize::from(is_sub(r.0) || is_sub(r.1) || is_sub(r.2));
+            }
+            for j in 0..4 {
+                let (w, m, v) = (p.0.value[[0, j]], opt.m[0][[0, j]], opt.v[0][[0, j]]);
+                assert!(
+                    !is_sub(w) && !is_sub(m) && !is_sub(v),
+                    "step {t}, element {j}: {w:e} {m:e} {v:e}"
+                );
+            }
+        }
         assert!(
-            opt.m[0][[0, 0]] > 0.0 && opt.v[0][[0, 0]] > 0.0,
-            "subnormal moments are kept when they matter"
+            reference_subnormals > 1000,
+            "unflushed Adam met {reference_subnormals} subnormals"
         );
+        assert!(p.0.value.iter().all(|&w| w.abs() < 1e-30), "{:?}", p.0.value);
     }
 }

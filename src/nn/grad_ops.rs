@@ -49,7 +49,12 @@ pub fn soft_update<T: Float, M: Module<T>>(target: &mut M, online: &M, tau: f64)
         let t = t.value.as_slice_memory_order_mut().expect("parameters are contiguous");
         let o = o.value.as_slice_memory_order().expect("parameters are contiguous");
         assert_eq!(t.len(), o.len());
-        t.iter_mut().zip(o).for_each(|(t, &o)| *t = a * o + b * *t);
+        t.iter_mut().zip(o).for_each(|(t, &o)| {
+            // A target weight decaying towards a zero online weight would pass through the
+            // subnormal range, slow to compute with (see nn::adam): stored as 0 instead.
+            let v = a * o + b * *t;
+            *t = if v.abs() < T::MIN_POSITIVE { T::zero() } else { v };
+        });
     });
 }
 
@@ -110,5 +115,26 @@ mod tests {
         clip_grad_norm(&mut layer, 1.5);
         let want = 1.5 * before / (before + 1e-6);
         assert!((grad_norm(&layer) - want).abs() < 1e-12);
+    }
+
+    /// A target following an online weight of 0 decays by (1 - tau) per update; it goes from the
+    /// normal range straight to 0, never through the subnormals, and is otherwise the plain blend.
+    #[test]
+    fn soft_update_stores_no_subnormal() {
+        let mut online = Linear::<f32>::new("l", 2, 1, Activation::Identity, &mut Rng::new(2)).unwrap();
+        let mut target = online.clone();
+        online.visit_mut(&mut |p| p.value.fill(0.0));
+        target.visit_mut(&mut |p| p.value.fill(1e-30));
+        let mut reached_zero = false;
+        for _ in 0..2000 {
+            let before = target.w.value[[0, 0]];
+            soft_update(&mut target, &online, 0.05);
+            let after = target.w.value[[0, 0]];
+            let plain = 0.95f32 * before;
+            assert!(after == 0.0 || after.abs() >= f32::MIN_POSITIVE, "{after:e}");
+            assert!(after == plain || (plain.abs() < f32::MIN_POSITIVE && after == 0.0));
+            reached_zero |= before != 0.0 && after == 0.0;
+        }
+        assert!(reached_zero && target.w.value.iter().all(|&w| w == 0.0));
     }
 }
