@@ -93,13 +93,19 @@ impl<T: Float> Adam<T> {
         let (c1, c2) = (T::one() - b1, T::one() - b2);
         let bc1 = 1.0 - self.beta1.powi(self.t as i32);
         let bc2 = 1.0 - self.beta2.powi(self.t as i32);
-        let step_size = T::from_f64(self.lr / bc1);
-        let inv_sqrt_bc2 = T::from_f64(1.0 / bc2.sqrt());
-        let eps = T::from_f64(self.eps);
         let min = T::MIN_POSITIVE;
-        // Below these, (1 - beta1) g and (1 - beta2) g^2 would be subnormal.
-        let g_min = min / c1;
-        let g_min_sq = (min / c2).sqrt();
+        let k = Coefs {
+            b1,
+            b2,
+            c1,
+            c2,
+            step_size: T::from_f64(self.lr / bc1),
+            inv_sqrt_bc2: T::from_f64(1.0 / bc2.sqrt()),
+            eps: T::from_f64(self.eps),
+            // Below these, (1 - beta1) g and (1 - beta2) g^2 would be subnormal.
+            g_min: min / c1,
+            g_min_sq: (min / c2).sqrt(),
+        };
         let mut i = 0;
         let (ms, vs) = (&mut self.m, &mut self.v);
         module.visit_mut(&mut |p| {
@@ -108,19 +114,71 @@ impl<T: Float> Adam<T> {
             let g = p.grad.as_slice_memory_order().expect("gradients are contiguous");
             let m = ms[i].as_slice_memory_order_mut().expect("moments are contiguous");
             let v = vs[i].as_slice_memory_order_mut().expect("moments are contiguous");
-            assert!(g.len() == w.len() && m.len() == w.len() && v.len() == w.len());
-            for j in 0..w.len() {
-                let gj = if g[j].abs() < g_min { T::zero() } else { g[j] };
-                let g2 = if gj.abs() < g_min_sq { T::zero() } else { c2 * gj * gj };
-                let mj = b1 * m[j] + c1 * gj;
-                m[j] = if mj.abs() < min { T::zero() } else { mj };
-                let vj = b2 * v[j] + g2;
-                v[j] = if vj < min { T::zero() } else { vj };
-                let wj = w[j] - step_size * m[j] / (v[j].sqrt() * inv_sqrt_bc2 + eps);
-                w[j] = if wj.abs() < min { T::zero() } else { wj };
-            }
+            update(w, g, m, v, k);
             i += 1;
         });
+    }
+}
+
+/// One step's constants.
+#[derive(Clone, Copy)]
+struct Coefs<T> {
+    b1: T,
+    b2: T,
+    c1: T,
+    c2: T,
+    step_size: T,
+    inv_sqrt_bc2: T,
+    eps: T,
+    g_min: T,
+    g_min_sq: T,
+}
+
+/// The step over one tensor, compiled for the widest vectors the CPU has (AVX-512 or AVX2; no
+/// FMA, so the rounding is the portable build's). A function of its own: its slices cannot
+/// alias each other or the constants, so the loop vectorises (inside the visiting closure it
+/// ran scalar, 7x slower).
+fn update<T: Float>(w: &mut [T], g: &[T], m: &mut [T], v: &mut [T], k: Coefs<T>) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports the features the function was compiled for.
+            return unsafe { update_avx512(w, g, m, v, k) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: as above.
+            return unsafe { update_avx2(w, g, m, v, k) };
+        }
+    }
+    update_body(w, g, m, v, k)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn update_avx512<T: Float>(w: &mut [T], g: &[T], m: &mut [T], v: &mut [T], k: Coefs<T>) {
+    update_body(w, g, m, v, k)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn update_avx2<T: Float>(w: &mut [T], g: &[T], m: &mut [T], v: &mut [T], k: Coefs<T>) {
+    update_body(w, g, m, v, k)
+}
+
+#[inline(always)]
+fn update_body<T: Float>(w: &mut [T], g: &[T], m: &mut [T], v: &mut [T], k: Coefs<T>) {
+    let min = T::MIN_POSITIVE;
+    assert!(g.len() == w.len() && m.len() == w.len() && v.len() == w.len());
+    for (((w, &g), m), v) in w.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+        // Selects, not branches, so the loop stays vectorised.
+        let g = if g.abs() < k.g_min { T::zero() } else { g };
+        let g2 = if g.abs() < k.g_min_sq { T::zero() } else { k.c2 * g * g };
+        let mj = k.b1 * *m + k.c1 * g;
+        *m = if mj.abs() < min { T::zero() } else { mj };
+        let vj = k.b2 * *v + g2;
+        *v = if vj < min { T::zero() } else { vj };
+        let wj = *w - k.step_size * *m / (v.sqrt() * k.inv_sqrt_bc2 + k.eps);
+        *w = if wj.abs() < min { T::zero() } else { wj };
     }
 }
 

@@ -1,0 +1,120 @@
+//! One Adam step over 331k f32 parameters (the size of PDQN's Q and parameter networks on Hard
+//! Move 8), with half the gradients zero, as behind ReLU units that rarely fire. Against it, the
+//! plain IEEE loop (the same update with no flushing) on the same state, once with ordinary
+//! moments and once with the zero-gradient half's m at subnormal magnitude, where that run's m
+//! were before `nn::adam` flushed them: the cost a subnormal moment carries.
+
+use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
+use hyar::nn::{Adam, Module, Param};
+use ndarray::Array2;
+use std::hint::black_box;
+
+mod common;
+
+const N: usize = 331_264;
+
+struct Flat(Param<f32>);
+impl Module<f32> for Flat {
+    fn visit(&self, f: &mut dyn FnMut(&Param<f32>)) {
+        f(&self.0)
+    }
+    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<f32>)) {
+        f(&mut self.0)
+    }
+    fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut Param<f32>, &Param<f32>)) {
+        f(&mut self.0, &o.0)
+    }
+}
+
+/// Half the gradients zero (every other element), the rest of order 1e-2.
+fn gradients() -> Vec<f32> {
+    (0..N)
+        .map(|i| {
+            if i % 2 == 0 {
+                0.0
+            } else {
+                ((i % 97) as f32 - 48.0) * 2e-4
+            }
+        })
+        .collect()
+}
+
+/// The plain loop: Adam at t = 10000, lr 1e-3, betas (0.9, 0.999), eps 1e-8.
+fn plain_step(w: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]) {
+    let (b1, b2) = (0.9f32, 0.999f32);
+    let step = 1e-3f32;
+    let inv_sqrt_bc2 = (1.0 / (1.0 - 0.999f64.powi(10_000)).sqrt()) as f32;
+    assert!(g.len() == w.len() && m.len() == w.len() && v.len() == w.len());
+    for j in 0..w.len() {
+        m[j] = b1 * m[j] + (1.0 - b1) * g[j];
+        v[j] = b2 * v[j] + (1.0 - b2) * g[j] * g[j];
+        w[j] -= step * m[j] / (v[j].sqrt() * inv_sqrt_bc2 + 1e-8);
+    }
+}
+
+fn adam(c: &mut Criterion) {
+    let mut group = c.benchmark_group("adam");
+    common::sgemm_baseline(&mut group);
+    let g = gradients();
+    let w0: Vec<f32> = (0..N).map(|i| ((i % 89) as f32 - 44.0) * 1e-3).collect();
+    let v0: Vec<f32> = (0..N).map(|i| if i % 2 == 0 { 1e-9 } else { 1e-6 }).collect();
+    for (name, m_dead) in [
+        ("plain_loop_normal_moments", 1e-7f32),
+        ("plain_loop_subnormal_m", f32::MIN_POSITIVE / 8.0),
+    ] {
+        let m0: Vec<f32> = (0..N).map(|i| if i % 2 == 0 { m_dead } else { 1e-4 }).collect();
+        group.bench_function(name, |b| {
+            b.iter_batched_ref(
+                || (w0.clone(), m0.clone(), v0.clone()),
+                |(w, m, v)| {
+                    plain_step(w, &g, m, v);
+                    black_box(w[1])
+                },
+                BatchSize::LargeInput,
+            )
+        });
+    }
+    // Dense gradients keep the plain loop's state normal at every step: the two updates' cost
+    // on the same state in steady state (the flushes' selects against none).
+    let dense: Vec<f32> = (0..N).map(|i| ((i % 97) as f32 - 48.5) * 2e-4).collect();
+    let (mut w, mut m, mut v) = (w0.clone(), vec![1e-4f32; N], v0.clone());
+    group.bench_function("plain_loop_dense_gradients", |b| {
+        b.iter(|| {
+            plain_step(&mut w, &dense, &mut m, &mut v);
+            black_box(w[1])
+        })
+    });
+    let mut p = Flat(Param::new(
+        "p",
+        Array2::from_shape_vec((1, N), w0.clone()).expect("shape"),
+    ));
+    p.0.grad
+        .assign(&Array2::from_shape_vec((1, N), dense.clone()).expect("shape"));
+    let mut opt = Adam::<f32>::new(1e-3).expect("valid");
+    group.bench_function("adam_step_dense_gradients", |b| {
+        b.iter(|| {
+            opt.step(&mut p);
+            black_box(p.0.value[[0, 1]])
+        })
+    });
+    let mut p = Flat(Param::new(
+        "p",
+        Array2::from_shape_vec((1, N), w0.clone()).expect("shape"),
+    ));
+    p.0.grad
+        .assign(&Array2::from_shape_vec((1, N), g.clone()).expect("shape"));
+    let mut opt = Adam::<f32>::new(1e-3).expect("valid");
+    for _ in 0..200 {
+        opt.step(&mut p); // the zero-gradient half's m decays to 0 on the way
+    }
+    group.bench_function("adam_step", |b| {
+        b.iter(|| {
+            opt.step(&mut p);
+            black_box(p.0.value[[0, 1]])
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, adam);
+criterion_main!(benches);
