@@ -4,6 +4,24 @@
 //! `reset_every_step` zeroes m, v and t before each step, reproducing the official VAE code,
 //! which builds a fresh optimiser inside every training call: the step is then exactly
 //! -lr * g / (|g| + eps), a sign-SGD (specs/algorithms.md 2.5).
+//!
+//! One departure from the plain f32 arithmetic: no subnormal is stored. A moment or weight that
+//! would be subnormal is 0, and so is a gradient term, (1 - b1) g or (1 - b2) g^2, that would be.
+//! Arithmetic on subnormals takes a microcode assist on x86, about 75x slower per element
+//! (benches/adam.rs), and training produces them:
+//! - weights whose gradient is zero on most batches (behind ReLU units that rarely fire) see m
+//!   decay by b1 per step through the subnormal range, and v by b2 into it. In a Hard Move 8 PDQN
+//!   run half the hidden layers' m were subnormal and Adam took a third of the time.
+//! - under weight decay (HHQN's critic) such weights shrink geometrically, with gradients wd w,
+//!   through the subnormal range, and every product with them takes the assist: a Platform HHQN
+//!   run had a quarter of its critic's hidden weights subnormal and ran several times slower
+//!   than the seeds before it.
+//!
+//! Each flush moves a value by under MIN_POSITIVE (1.2e-38 in f32). At the usual eps (1e-8) a
+//! flushed moment changes no step: a subnormal v adds under 1e-19 to a denominator of at least
+//! eps, and a subnormal m moves w by under 1.2e-30 lr / (1 - b1^t), which rounds away unless
+//! |w| < 1e-23. Runs without such weights are bit-identical to the plain update (tests below,
+//! and docs/performance.md).
 
 use crate::error::{Error, Result};
 use crate::float::Float;
@@ -60,20 +78,6 @@ impl<T: Float> Adam<T> {
     pub fn steps(&self) -> u64 {
         self.t
     }
-
-    // Adam stores no subnormals: a gradient, squared gradient, moment or weight that would be
-    // subnormal is taken as 0 (flush to zero, for these arrays only). Arithmetic on subnormals
-    // takes a microcode assist on x86, about 75x slower per element, and training produces them:
-    // - weights whose gradient is zero on most batches (behind ReLU units that rarely fire) see m
-    //   decay by beta1 per step through the subnormal range, and v by beta2 into it. In a Hard
-    //   Move 8 PDQN run half the hidden layers' m were subnormal and Adam took a third of the time.
-    // - under weight decay (HHQN's critic) such weights themselves shrink geometrically, with
-    //   gradients wd * w, through the subnormal range, and every product with them takes the
-    //   assist: a Platform HHQN run had a quarter of its critic's hidden weights subnormal and
-    //   ran several times slower than the seeds before it.
-    // Each flush moves a value by less than MIN_POSITIVE (1.2e-38 in f32). A moment that small
-    // changes no step at the usual eps (1e-8): a subnormal v adds under 1e-19 to a denominator of
-    // at least eps, a subnormal m moves w by under lr * 1e-30, which only |w| < 1e-23 would keep.
 
     /// Apply one update from the module's accumulated gradients (the gradients are left as they are).
     pub fn step<M: Module<T>>(&mut self, module: &mut M) {
