@@ -28,8 +28,6 @@ pub trait Float:
 {
     /// The smallest positive normal value; below it lie the subnormals.
     const MIN_POSITIVE: Self;
-    /// The machine epsilon: the gap between 1 and the next larger value.
-    const EPSILON: Self;
     fn from_f64(v: f64) -> Self;
     fn to_f64(self) -> f64;
     fn exp(self) -> Self;
@@ -52,7 +50,6 @@ macro_rules! impl_float {
     ($t:ty) => {
         impl Float for $t {
             const MIN_POSITIVE: Self = <$t>::MIN_POSITIVE;
-            const EPSILON: Self = <$t>::EPSILON;
             #[inline(always)]
             fn from_f64(v: f64) -> Self {
                 v as $t
