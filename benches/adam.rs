@@ -5,26 +5,13 @@
 //! were before `nn::adam` flushed them: the cost a subnormal moment carries.
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
-use hyar::nn::{Adam, Module, Param};
-use ndarray::Array2;
+use hyar::nn::{Adam, Param};
+use ndarray::{Array2, ArrayView2};
 use std::hint::black_box;
 
 mod common;
 
 const N: usize = 331_264;
-
-struct Flat(Param<f32>);
-impl Module<f32> for Flat {
-    fn visit(&self, f: &mut dyn FnMut(&Param<f32>)) {
-        f(&self.0)
-    }
-    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<f32>)) {
-        f(&mut self.0)
-    }
-    fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut Param<f32>, &Param<f32>)) {
-        f(&mut self.0, &o.0)
-    }
-}
 
 /// Half the gradients zero (every other element), the rest of order 1e-2.
 fn gradients() -> Vec<f32> {
@@ -50,6 +37,13 @@ fn plain_step(w: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]) {
         v[j] = b2 * v[j] + (1.0 - b2) * g[j] * g[j];
         w[j] -= step * m[j] / (v[j].sqrt() * inv_sqrt_bc2 + 1e-8);
     }
+}
+
+/// A 1 x N tensor at `w` with gradient `g`, and a fresh Adam (lr 1e-3) for it.
+fn adam_on(w: &[f32], g: &[f32]) -> (Param<f32>, Adam<f32>) {
+    let mut p = Param::new("p", Array2::from_shape_vec((1, N), w.to_vec()).expect("shape"));
+    p.grad.assign(&ArrayView2::from_shape((1, N), g).expect("shape"));
+    (p, Adam::new(1e-3).expect("valid"))
 }
 
 fn adam(c: &mut Criterion) {
@@ -84,33 +78,21 @@ fn adam(c: &mut Criterion) {
             black_box(w[1])
         })
     });
-    let mut p = Flat(Param::new(
-        "p",
-        Array2::from_shape_vec((1, N), w0.clone()).expect("shape"),
-    ));
-    p.0.grad
-        .assign(&Array2::from_shape_vec((1, N), dense.clone()).expect("shape"));
-    let mut opt = Adam::<f32>::new(1e-3).expect("valid");
+    let (mut p, mut opt) = adam_on(&w0, &dense);
     group.bench_function("adam_step_dense_gradients", |b| {
         b.iter(|| {
             opt.step(&mut p);
-            black_box(p.0.value[[0, 1]])
+            black_box(p.value[[0, 1]])
         })
     });
-    let mut p = Flat(Param::new(
-        "p",
-        Array2::from_shape_vec((1, N), w0.clone()).expect("shape"),
-    ));
-    p.0.grad
-        .assign(&Array2::from_shape_vec((1, N), g.clone()).expect("shape"));
-    let mut opt = Adam::<f32>::new(1e-3).expect("valid");
+    let (mut p, mut opt) = adam_on(&w0, &g);
     for _ in 0..200 {
         opt.step(&mut p); // the zero-gradient half's m decays to 0 on the way
     }
     group.bench_function("adam_step", |b| {
         b.iter(|| {
             opt.step(&mut p);
-            black_box(p.0.value[[0, 1]])
+            black_box(p.value[[0, 1]])
         })
     });
     group.finish();

@@ -40,6 +40,16 @@ pub trait Float:
     fn is_finite(self) -> bool;
     /// self * a + b, fused (one rounding). Only fast where FMA instructions are enabled.
     fn mul_add(self, a: Self, b: Self) -> Self;
+    /// 0 where `self` is subnormal, else `self`: what `nn::adam` and soft updates store, since
+    /// arithmetic on subnormals is ~75x slower on x86. A select, so loops stay vectorised.
+    #[inline(always)]
+    fn flush_subnormal(self) -> Self {
+        if self.abs() < Self::MIN_POSITIVE {
+            Self::zero()
+        } else {
+            self
+        }
+    }
     /// `min(max(self, lo), hi)`.
     fn clamp_to(self, lo: Self, hi: Self) -> Self {
         self.max(lo).min(hi)

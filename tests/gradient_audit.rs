@@ -328,57 +328,43 @@ fn actor_gradient_through_critic_with_inverting_gradients() {
     assert_all_pass(&reports);
 }
 
-/// A parameter holder for the optimiser tests.
-struct One(Param<f64>);
-impl Module<f64> for One {
-    fn visit(&self, f: &mut dyn FnMut(&Param<f64>)) {
-        f(&self.0)
-    }
-    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<f64>)) {
-        f(&mut self.0)
-    }
-    fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut Param<f64>, &Param<f64>)) {
-        f(&mut self.0, &o.0)
-    }
-}
-
 #[test]
 fn adam_matches_hand_computed_steps() {
-    let mut p = One(Param::new("p", array![[1.0, -2.0]]));
+    let mut p = Param::new("p", array![[1.0, -2.0]]);
     let mut opt = Adam::<f64>::new(0.1).unwrap();
     // Step 1, g = (0.5, -3): m = 0.1 g, v = 0.001 g^2; m_hat = g, v_hat = g^2;
     // update = 0.1 * g / (|g| + 1e-8).
-    p.0.grad = array![[0.5, -3.0]];
+    p.grad = array![[0.5, -3.0]];
     opt.step(&mut p);
     let s1 = [1.0 - 0.1 * 0.5 / (0.5 + 1e-8), -2.0 + 0.1 * 3.0 / (3.0 + 1e-8)];
-    assert!((p.0.value[[0, 0]] - s1[0]).abs() < 1e-15 && (p.0.value[[0, 1]] - s1[1]).abs() < 1e-15);
+    assert!((p.value[[0, 0]] - s1[0]).abs() < 1e-15 && (p.value[[0, 1]] - s1[1]).abs() < 1e-15);
     // Step 2, g = (1, 1): m = 0.9 * 0.05 + 0.1 = 0.145 (el. 0), v = 0.999 * 0.00025 + 0.001;
     // m_hat = m / 0.19, v_hat = v / 0.001999.
-    p.0.grad = array![[1.0, 1.0]];
+    p.grad = array![[1.0, 1.0]];
     opt.step(&mut p);
     let m = 0.9 * 0.05 + 0.1;
     let v = 0.999 * 0.00025 + 0.001;
     let expect = s1[0] - 0.1 * (m / 0.19) / ((v / (1.0 - 0.999f64.powi(2))).sqrt() + 1e-8);
     assert!(
-        (p.0.value[[0, 0]] - expect).abs() < 1e-14,
+        (p.value[[0, 0]] - expect).abs() < 1e-14,
         "{} vs {expect}",
-        p.0.value[[0, 0]]
+        p.value[[0, 0]]
     );
     assert_eq!(opt.steps(), 2);
 }
 
 #[test]
 fn adam_reset_mode_is_sign_sgd() {
-    let mut p = One(Param::new("p", array![[0.0, 0.0, 0.0]]));
+    let mut p = Param::new("p", array![[0.0, 0.0, 0.0]]);
     let mut opt = Adam::<f64>::with(1e-4, 0.9, 0.999, 1e-8, true).unwrap();
     for step in 0..3 {
-        p.0.grad = array![[2.0, -1e-3, 0.0]];
+        p.grad = array![[2.0, -1e-3, 0.0]];
         opt.step(&mut p);
         let k = (step + 1) as f64;
         // Every step is -lr * g / (|g| + eps), independent of history.
         let e = [-1e-4 * 2.0 / (2.0 + 1e-8), 1e-4 * 1e-3 / (1e-3 + 1e-8), 0.0];
         for (j, ej) in e.iter().enumerate() {
-            assert!((p.0.value[[0, j]] - k * ej).abs() < 1e-15, "step {step} el {j}");
+            assert!((p.value[[0, j]] - k * ej).abs() < 1e-15, "step {step} el {j}");
         }
         assert_eq!(opt.steps(), 1);
     }

@@ -171,18 +171,14 @@ fn update_avx2<T: Float>(w: &mut [T], g: &[T], m: &mut [T], v: &mut [T], k: Coef
 
 #[inline(always)]
 fn update_body<T: Float>(w: &mut [T], g: &[T], m: &mut [T], v: &mut [T], k: Coefs<T>) {
-    let min = T::MIN_POSITIVE;
     assert!(g.len() == w.len() && m.len() == w.len() && v.len() == w.len());
     for (((w, &g), m), v) in w.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
         // Selects, not branches, so the loop stays vectorised.
         let g = if g.abs() < k.g_min { T::zero() } else { g };
         let g2 = if g.abs() < k.g_min_sq { T::zero() } else { k.c2 * g * g };
-        let mj = k.b1 * *m + k.c1 * g;
-        *m = if mj.abs() < min { T::zero() } else { mj };
-        let vj = k.b2 * *v + g2;
-        *v = if vj < min { T::zero() } else { vj };
-        let wj = *w - k.step_size * *m / (v.sqrt() * k.inv_sqrt_bc2 + k.eps);
-        *w = if wj.abs() < min { T::zero() } else { wj };
+        *m = (k.b1 * *m + k.c1 * g).flush_subnormal();
+        *v = (k.b2 * *v + g2).flush_subnormal();
+        *w = (*w - k.step_size * *m / (v.sqrt() * k.inv_sqrt_bc2 + k.eps)).flush_subnormal();
     }
 }
 
@@ -192,19 +188,6 @@ mod tests {
     use crate::nn::param::Param;
     use crate::rng::Rng;
     use ndarray::Array2;
-
-    struct One(Param<f32>);
-    impl Module<f32> for One {
-        fn visit(&self, f: &mut dyn FnMut(&Param<f32>)) {
-            f(&self.0)
-        }
-        fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<f32>)) {
-            f(&mut self.0)
-        }
-        fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut Param<f32>, &Param<f32>)) {
-            f(&mut self.0, &o.0)
-        }
-    }
 
     /// Adam in f32 as the header states it, with no flushing: (w, m, v) after step t.
     fn reference_step(opt: &Adam<f32>, t: u64, (w, m, v): (f32, f32, f32), g: f32) -> (f32, f32, f32) {
@@ -227,17 +210,17 @@ mod tests {
         let g = [0.0f32, 0.0, 0.0, 1e-2, 1e-22];
         for t0 in [0u64, 20_000] {
             let mut opt = Adam::<f32>::new(1e-3).unwrap();
-            let mut p = One(Param::new("p", Array2::from_shape_vec((1, 5), w0.to_vec()).unwrap()));
+            let mut p = Param::new("p", Array2::from_shape_vec((1, 5), w0.to_vec()).unwrap());
             opt.step(&mut p); // sizes the moments
             opt.t = t0;
             opt.m[0].assign(&Array2::from_shape_vec((1, 5), m0.to_vec()).unwrap());
             opt.v[0].assign(&Array2::from_shape_vec((1, 5), v0.to_vec()).unwrap());
-            p.0.value.assign(&Array2::from_shape_vec((1, 5), w0.to_vec()).unwrap());
-            p.0.grad.assign(&Array2::from_shape_vec((1, 5), g.to_vec()).unwrap());
+            p.value.assign(&Array2::from_shape_vec((1, 5), w0.to_vec()).unwrap());
+            p.grad.assign(&Array2::from_shape_vec((1, 5), g.to_vec()).unwrap());
             opt.step(&mut p);
             for j in 0..5 {
                 let (w, m, v) = reference_step(&opt, t0 + 1, (w0[j], m0[j], v0[j]), g[j]);
-                let (ow, om, ov) = (p.0.value[[0, j]], opt.m[0][[0, j]], opt.v[0][[0, j]]);
+                let (ow, om, ov) = (p.value[[0, j]], opt.m[0][[0, j]], opt.v[0][[0, j]]);
                 assert_eq!(ow.to_bits(), w.to_bits(), "t0 {t0}: weight {j}");
                 let flushed = |x: f32| if x.abs() < f32::MIN_POSITIVE { 0.0 } else { x };
                 assert_eq!(om, flushed(m), "t0 {t0}: m {j} ({m:e})");
@@ -260,20 +243,20 @@ mod tests {
         let mut rng = Rng::new(7);
         let mut opt = Adam::<f32>::with(1e-3, 0.9, 0.99, 1e-8, false).unwrap();
         let init: Vec<f32> = (0..n).map(|_| rng.normal() as f32 * 0.1).collect();
-        let mut p = One(Param::new("p", Array2::from_shape_vec((1, n), init.clone()).unwrap()));
+        let mut p = Param::new("p", Array2::from_shape_vec((1, n), init.clone()).unwrap());
         let mut reference: Vec<(f32, f32, f32)> = init.iter().map(|&w| (w, 0.0, 0.0)).collect();
         let (mut flushed_m, mut flushed_v) = (0, 0);
         for t in 1..=30_000u64 {
             for j in 0..n {
                 // Weight j fires with probability 2^-(j % 12): from every step to every 2048th.
                 let fires = rng.uniform() < 0.5f64.powi((j % 12) as i32);
-                p.0.grad[[0, j]] = if fires { (rng.normal() * 1e-2) as f32 } else { 0.0 };
+                p.grad[[0, j]] = if fires { (rng.normal() * 1e-2) as f32 } else { 0.0 };
             }
             opt.step(&mut p);
             for (j, r) in reference.iter_mut().enumerate() {
-                let (w, m, v) = reference_step(&opt, t, *r, p.0.grad[[0, j]]);
+                let (w, m, v) = reference_step(&opt, t, *r, p.grad[[0, j]]);
                 *r = (w, m, v);
-                assert_eq!(p.0.value[[0, j]].to_bits(), w.to_bits(), "step {t}, weight {j}");
+                assert_eq!(p.value[[0, j]].to_bits(), w.to_bits(), "step {t}, weight {j}");
                 flushed_m += usize::from(m != 0.0 && m.abs() < f32::MIN_POSITIVE && opt.m[0][[0, j]] == 0.0);
                 flushed_v += usize::from(v != 0.0 && v < f32::MIN_POSITIVE && opt.v[0][[0, j]] == 0.0);
             }
@@ -292,16 +275,16 @@ mod tests {
     fn weight_decay_on_a_dead_weight_leaves_no_subnormal() {
         let wd = 3e-4f32;
         let mut opt = Adam::<f32>::new(1e-3).unwrap();
-        let mut p = One(Param::new("p", Array2::from_elem((1, 4), 0.0f32)));
-        p.0.value
+        let mut p = Param::new("p", Array2::from_elem((1, 4), 0.0f32));
+        p.value
             .assign(&Array2::from_shape_vec((1, 4), vec![0.3, -0.05, 1e-3, 2.0]).unwrap());
-        let mut reference: Vec<(f32, f32, f32)> = p.0.value.iter().map(|&w| (w, 0.0, 0.0)).collect();
+        let mut reference: Vec<(f32, f32, f32)> = p.value.iter().map(|&w| (w, 0.0, 0.0)).collect();
         let is_sub = |x: f32| x != 0.0 && x.abs() < f32::MIN_POSITIVE;
         let mut reference_subnormals = 0;
         for t in 1..=60_000u64 {
-            let w_now: Vec<f32> = p.0.value.iter().copied().collect();
+            let w_now: Vec<f32> = p.value.iter().copied().collect();
             for (j, &w) in w_now.iter().enumerate() {
-                p.0.grad[[0, j]] = wd * w;
+                p.grad[[0, j]] = wd * w;
             }
             opt.step(&mut p);
             for r in reference.iter_mut() {
@@ -309,7 +292,7 @@ mod tests {
                 reference_subnormals += usize::from(is_sub(r.0) || is_sub(r.1) || is_sub(r.2));
             }
             for j in 0..4 {
-                let (w, m, v) = (p.0.value[[0, j]], opt.m[0][[0, j]], opt.v[0][[0, j]]);
+                let (w, m, v) = (p.value[[0, j]], opt.m[0][[0, j]], opt.v[0][[0, j]]);
                 assert!(
                     !is_sub(w) && !is_sub(m) && !is_sub(v),
                     "step {t}, element {j}: {w:e} {m:e} {v:e}"
@@ -320,6 +303,6 @@ mod tests {
             reference_subnormals > 1000,
             "unflushed Adam met {reference_subnormals} subnormals"
         );
-        assert!(p.0.value.iter().all(|&w| w.abs() < 1e-30), "{:?}", p.0.value);
+        assert!(p.value.iter().all(|&w| w.abs() < 1e-30), "{:?}", p.value);
     }
 }

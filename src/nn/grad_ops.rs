@@ -52,8 +52,7 @@ pub fn soft_update<T: Float, M: Module<T>>(target: &mut M, online: &M, tau: f64)
         t.iter_mut().zip(o).for_each(|(t, &o)| {
             // A target weight decaying towards a zero online weight would pass through the
             // subnormal range, slow to compute with (see nn::adam): stored as 0 instead.
-            let v = a * o + b * *t;
-            *t = if v.abs() < T::MIN_POSITIVE { T::zero() } else { v };
+            *t = (a * o + b * *t).flush_subnormal();
         });
     });
 }

@@ -33,6 +33,19 @@ impl<T: Float> Param<T> {
     }
 }
 
+/// A single tensor is the smallest module (optimiser tests and benchmarks step one directly).
+impl<T: Float> Module<T> for Param<T> {
+    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
+        f(self)
+    }
+    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
+        f(self)
+    }
+    fn visit_pair(&mut self, other: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
+        f(self, other)
+    }
+}
+
 /// Anything holding parameters. The visiting order is fixed, so two modules of the same
 /// structure (online and target networks) visit corresponding tensors in step.
 pub trait Module<T: Float> {
