@@ -17,6 +17,9 @@ pub enum Error {
     /// A loss that became NaN or infinite; the update was not applied.
     #[error("non-finite {what} ({value}) at update {step}")]
     NonFinite { what: &'static str, value: f64, step: u64 },
+    /// A run directory another process (pid, when it has written it) is training in.
+    #[error("{dir} is being trained by another process ({}); wait for it or stop it", match pid { Some(p) => format!("pid {p}"), None => "pid not written yet".into() })]
+    Busy { dir: String, pid: Option<u32> },
     /// An env rejected an action, option or initial state.
     #[error(transparent)]
     Env(#[from] crate::envs::EnvError),

@@ -619,10 +619,18 @@ fn print_status(grid: &Grid) -> Result<(), hyar::Error> {
                     }
                 }
             }
-            Progress::Started { steps, total } => {
+            Progress::Started { steps, total, running } => {
                 started += 1;
                 left += total.saturating_sub(steps);
-                format!("{steps} / {total} steps ({:.0} %)", 100.0 * steps as f64 / total as f64)
+                let now = match running {
+                    Some(0) => ", training now".to_string(),
+                    Some(pid) => format!(", training now in pid {pid}"),
+                    None => ", interrupted: resumes from its checkpoint".to_string(),
+                };
+                format!(
+                    "{steps} / {total} steps ({:.0} %){now}",
+                    100.0 * steps as f64 / total as f64
+                )
             }
             Progress::NotStarted { total } => {
                 fresh += 1;

@@ -550,7 +550,11 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
     };
     assert_eq!(
         of(EnvId::Platform, Algo::Pdqn, 2),
-        Progress::Started { steps: 200, total: 300 }
+        Progress::Started {
+            steps: 200,
+            total: 300,
+            running: None
+        }
     );
     assert_eq!(
         of(EnvId::HardMove(4), Algo::Pdqn, 2),
@@ -798,4 +802,75 @@ fn the_table_counts_each_run_against_its_own_algorithms_budget() {
     assert!(cells[3].ends_with("(1)"), "HPPO at the env's budget: {row}");
     assert!(cells[5].ends_with("(1) at 200 steps"), "PDQN at its own: {row}");
     let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn a_run_directory_another_process_trains_in_is_left_alone() {
+    use hyar::experiment::reproduce::{Grid, Progress};
+    use hyar::experiment::run_lock::RunLock;
+    let root = tmp("locked");
+    let grid = Grid {
+        envs: vec![EnvId::Platform],
+        algos: vec![Algo::Pdqn],
+        seeds: vec![0],
+        overrides: [
+            "train.total_steps=200",
+            "train.eval_every=100",
+            "train.eval_episodes=2",
+            "pdqn.hidden=8",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect(),
+        steps: None,
+        config_dir: CONFIGS.into(),
+        runs_dir: root.join("runs"),
+        results_dir: root.join("results"),
+        jobs: 1,
+        every_cell: false,
+        progress_every: std::time::Duration::ZERO,
+    };
+    let job = grid.jobs().remove(0);
+    let dir = grid.run_dir(&job);
+    std::fs::create_dir_all(&dir).unwrap();
+    // Another handle stands for the other process: flock locks of two opens conflict.
+    let other = RunLock::acquire(&dir).unwrap();
+    let pid = std::process::id();
+    let e = RunDir::new(&dir)
+        .train(grid.config(&job).unwrap(), &mut Quiet)
+        .unwrap_err();
+    assert_eq!(
+        e,
+        hyar::Error::Busy {
+            dir: dir.display().to_string(),
+            pid: Some(pid)
+        }
+    );
+    assert!(e.to_string().contains(&format!("pid {pid}")), "{e}");
+    let files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|f| f.unwrap().file_name())
+        .collect();
+    assert_eq!(files, ["lock"], "nothing written beside the lock");
+    let st = grid.status().unwrap();
+    assert!(
+        matches!(st[0].1, Progress::Started { steps: 0, running: Some(p), .. } if p == pid),
+        "{st:?}"
+    );
+    // The grid skips the run instead of failing it, and trains it once the lock is released.
+    let lines = std::sync::Mutex::new(Vec::new());
+    assert_eq!(grid.run(&|l| lines.lock().unwrap().push(l.to_string())).unwrap(), 0);
+    let lines = lines.into_inner().unwrap();
+    assert!(
+        lines
+            .iter()
+            .any(|l| l.starts_with("skip platform pdqn seed 0: ") && l.contains("another process")),
+        "{lines:?}"
+    );
+    assert!(!dir.join("final.json").exists());
+    drop(other);
+    assert_eq!(grid.run(&|_| {}).unwrap(), 0);
+    assert!(matches!(grid.status().unwrap()[0].1, Progress::Finished { .. }));
+    assert_eq!(RunLock::holder(&dir), None, "released at the end of training");
+    std::fs::remove_dir_all(&root).ok();
 }

@@ -6,6 +6,7 @@ pub mod paper;
 pub mod reproduce;
 pub mod run;
 pub mod run_dir;
+pub mod run_lock;
 
 pub use config::{Algo, EvalEnv, ReprSettings, RunConfig, TrainSettings};
 pub use run::{AnyAgent, EpisodeRecord, EvalRecord, Run};

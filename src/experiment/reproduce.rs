@@ -7,6 +7,7 @@ use super::config::{Algo, RunConfig, TrainSettings};
 use super::paper;
 use super::run::{EpisodeRecord, Run};
 use super::run_dir::{FinalScore, Observer, RunDir};
+use super::run_lock::RunLock;
 use crate::envs::EnvId;
 use crate::error::{Error, Result};
 use plotters::prelude::*;
@@ -75,10 +76,13 @@ pub enum Progress {
         score: f64,
         differs: Vec<String>,
     },
-    /// Env steps at its last evaluation (0 when it has a checkpoint but no evaluation yet).
+    /// Env steps at its last evaluation (0 when it has a checkpoint but no evaluation yet);
+    /// `running`: the pid of the process training it now (0 if not written yet), None when
+    /// it waits to be resumed.
     Started {
         steps: u64,
         total: u64,
+        running: Option<u32>,
     },
     NotStarted {
         total: u64,
@@ -164,11 +168,18 @@ impl Grid {
                     score: f.score,
                     differs,
                 },
-                None => match last_eval_steps(&dir.dir.join("eval.csv")) {
-                    Some(steps) => Progress::Started { steps, total },
-                    None if dir.checkpoint_path().exists() => Progress::Started { steps: 0, total },
-                    None => Progress::NotStarted { total },
-                },
+                None => {
+                    let running = RunLock::holder(&dir.dir);
+                    match last_eval_steps(&dir.dir.join("eval.csv")) {
+                        Some(steps) => Progress::Started { steps, total, running },
+                        None if running.is_some() || dir.checkpoint_path().exists() => Progress::Started {
+                            steps: 0,
+                            total,
+                            running,
+                        },
+                        None => Progress::NotStarted { total },
+                    }
+                }
             };
             out.push((j, progress));
         }
@@ -227,6 +238,10 @@ impl Grid {
                                 "done {} {} seed {}: {} {:.4} in {:.0} s",
                                 j.env, j.algo, j.seed, f.metric, f.score, f.wall_s
                             )),
+                            // The other process finishes it; not a failure of this grid.
+                            Err(e @ Error::Busy { .. }) => {
+                                log(&format!("skip {} {} seed {}: {e}", j.env, j.algo, j.seed))
+                            }
                             Err(e) => {
                                 *failures.lock().unwrap() += 1;
                                 log(&format!("FAILED {} {} seed {}: {e}", j.env, j.algo, j.seed));

@@ -1,10 +1,12 @@
 //! A run directory: `config.toml`, `progress.csv` (per episode), `eval.csv` (per evaluation),
 //! `final.json`, and `checkpoint.bin` (postcard). A killed run resumes from its last
 //! checkpoint and reproduces the uninterrupted curve: rows written after that checkpoint are
-//! cut off on resume, and the whole random state is part of the checkpoint.
+//! cut off on resume, and the whole random state is part of the checkpoint. A process trains
+//! in a directory only while it holds the directory's [`RunLock`].
 
 use super::config::{Algo, RunConfig};
 use super::run::{EpisodeRecord, EvalRecord, Run};
+use super::run_lock::RunLock;
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::fs::{self, File, OpenOptions};
@@ -181,9 +183,11 @@ impl RunDir {
         Ok(file)
     }
 
-    /// Train to the end (or resume), writing every file. Returns the final score.
+    /// Train to the end (or resume), writing every file. Returns the final score, or
+    /// [`Error::Busy`] before touching any file if another process trains in this directory.
     pub fn train(&self, cfg: RunConfig, obs: &mut dyn Observer) -> Result<FinalScore> {
         fs::create_dir_all(&self.dir).map_err(|e| io(&self.dir, e))?;
+        let _lock = RunLock::acquire(&self.dir)?;
         let config_path = self.path("config.toml");
         let (mut run, progress_bytes, eval_bytes, wall0) = if self.checkpoint_path().exists() {
             let resumed = self.load_checkpoint(Some(&cfg))?;
