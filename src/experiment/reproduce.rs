@@ -441,8 +441,8 @@ impl Grid {
         font();
         let svg = self.results_dir.join("curves.svg");
         let png = self.results_dir.join("curves.png");
-        draw(SVGBackend::new(&svg, (1400, 700)).into_drawing_area(), &panels)?;
-        draw(BitMapBackend::new(&png, (1400, 700)).into_drawing_area(), &panels)?;
+        draw(SVGBackend::new(&svg, (1400, 736)).into_drawing_area(), &panels)?;
+        draw(BitMapBackend::new(&png, (1400, 736)).into_drawing_area(), &panels)?;
         Ok(())
     }
 }
@@ -513,6 +513,9 @@ fn font() {
 /// An env, its step budget and the (steps, mean, std) points of each algorithm.
 type Panel = (EnvId, f64, BTreeMap<String, Vec<(f64, f64, f64)>>);
 
+/// Height in pixels of the legend strip under the panels.
+const LEGEND_H: u32 = 36;
+
 /// One colour per algorithm in every panel (a ten-colour qualitative palette in Table 2's
 /// column order), so a line's colour names the same algorithm everywhere.
 fn color(algo: &str) -> RGBColor {
@@ -542,9 +545,13 @@ where
 {
     let err = |e: &dyn std::fmt::Display| Error::config("curves", e.to_string());
     root.fill(&WHITE).map_err(|e| err(&e))?;
+    // One legend strip under the panels: a colour names the same algorithm in every panel, and
+    // a legend inside a panel would hide its curves.
+    let (w, h) = root.dim_in_pixel();
+    let (grid, strip) = root.split_vertically(h.saturating_sub(LEGEND_H));
     let cols = 4.min(panels.len().max(1));
     let rows = panels.len().div_ceil(cols).max(1);
-    let areas = root.split_evenly((rows, cols));
+    let areas = grid.split_evenly((rows, cols));
     for ((env, budget, lines), area) in panels.iter().zip(areas) {
         let x_max = lines
             .values()
@@ -585,18 +592,35 @@ where
             // the panel at the sharp turns of a noisy evaluation curve.
             chart
                 .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), c.stroke_width(1)))
-                .map_err(|e| err(&e))?
-                .label(algo.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2)));
+                .map_err(|e| err(&e))?;
         }
-        if !lines.is_empty() {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 11))
-                .position(SeriesLabelPosition::LowerRight)
-                .draw()
+    }
+    // Every algorithm with a curve in some panel, in Table 2's column order.
+    let mut shown: Vec<&String> = panels.iter().flat_map(|p| p.2.keys()).collect();
+    shown.sort_by_key(|a| {
+        (
+            a.parse::<Algo>()
+                .ok()
+                .and_then(|a| Algo::TABLE2.iter().position(|&t| t == a)),
+            *a,
+        )
+    });
+    shown.dedup();
+    if !shown.is_empty() {
+        let slot = (w as i32 / (shown.len() as i32 + 1)).min(130);
+        let x0 = (w as i32 - slot * shown.len() as i32) / 2;
+        let y = LEGEND_H as i32 / 2;
+        for (i, algo) in shown.into_iter().enumerate() {
+            let (x, c) = (x0 + slot * i as i32, color(algo));
+            strip
+                .draw(&PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)))
+                .map_err(|e| err(&e))?;
+            strip
+                .draw(&Text::new(
+                    algo.clone(),
+                    (x + 30, y - 7),
+                    ("sans-serif", 14).into_font().color(&BLACK),
+                ))
                 .map_err(|e| err(&e))?;
         }
     }
