@@ -2,7 +2,8 @@
 //! Move 8), with half the gradients zero, as behind ReLU units that rarely fire. Against it, the
 //! plain IEEE loop (the same update with no flushing) on the same state, once with ordinary
 //! moments and once with the zero-gradient half's m at subnormal magnitude, where that run's m
-//! were before `nn::adam` flushed them: the cost a subnormal moment carries.
+//! were before `nn::adam` flushed them: the cost a subnormal moment carries. And the step with
+//! weight decay (HHQN's critic), against the step without.
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use hyar::nn::{Adam, Param};
@@ -82,6 +83,14 @@ fn adam(c: &mut Criterion) {
     group.bench_function("adam_step_dense_gradients", |b| {
         b.iter(|| {
             opt.step(&mut p);
+            black_box(p.value[[0, 1]])
+        })
+    });
+    // HHQN's critic update: the same step on g + 3e-4 w, with the weight floor.
+    let (mut p, mut opt) = adam_on(&w0, &dense);
+    group.bench_function("adam_step_weight_decay_dense_gradients", |b| {
+        b.iter(|| {
+            opt.step_with_weight_decay(&mut p, 3e-4);
             black_box(p.value[[0, 1]])
         })
     });

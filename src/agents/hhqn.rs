@@ -18,7 +18,9 @@ use crate::agents::replay::StoreRows;
 use crate::agents::{LatentBatch, LatentDims, LatentReplay, LatentTransition};
 use crate::error::{Error, Result};
 use crate::float::Float;
-use crate::nn::{Activation, Adam, Buf, Mlp, Module, Param, clip_grad_norm, invert_gradients, soft_update};
+use crate::nn::{
+    Activation, Adam, Buf, Mlp, Module, Param, clip_grad_norm, invert_gradients, soft_update, soft_update_with_floor,
+};
 use crate::rng::Rng;
 use ndarray::{Array2, ArrayView1, ArrayView2, Zip, s};
 use serde::{Deserialize, Serialize};
@@ -360,11 +362,8 @@ impl Hhqn {
                 step: self.critic_opt.steps(),
             });
         }
-        let wd = self.cfg.critic_weight_decay as f32;
-        if wd > 0.0 {
-            self.critic.visit_mut(&mut |p| p.grad.scaled_add(wd, &p.value));
-        }
-        self.critic_opt.step(&mut self.critic);
+        self.critic_opt
+            .step_with_weight_decay(&mut self.critic, self.cfg.critic_weight_decay);
 
         // Actor step: dQ1/d(a_K, x_P) at the actors' output, inverting gradients, then both
         // actors by the chain rule.
@@ -405,7 +404,8 @@ impl Hhqn {
         self.lo_opt.step(&mut self.actor.lo);
 
         let tau = self.cfg.tau;
-        soft_update(&mut self.critic_target, &self.critic, tau);
+        let floor = self.critic_opt.weight_floor(self.cfg.critic_weight_decay);
+        soft_update_with_floor(&mut self.critic_target, &self.critic, tau, floor);
         soft_update(&mut self.actor_target.hi, &self.actor.hi, tau);
         if !bugs.0 {
             soft_update(&mut self.actor_target.lo, &self.actor.lo, tau);

@@ -15,7 +15,7 @@
 //! - under weight decay (HHQN's critic) such weights shrink geometrically, with gradients wd w,
 //!   through the subnormal range, and every product with them takes the assist: a Platform HHQN
 //!   run had a quarter of its critic's hidden weights subnormal and ran several times slower
-//!   than the seeds before it.
+//!   than the seeds before it. `step_with_weight_decay` takes them to 0 (see there).
 //!
 //! Each flush moves a value by under MIN_POSITIVE (1.2e-38 in f32). At the usual eps (1e-8) a
 //! flushed moment changes no step: a subnormal v adds under 1e-19 to a denominator of at least
@@ -81,6 +81,42 @@ impl<T: Float> Adam<T> {
 
     /// Apply one update from the module's accumulated gradients (the gradients are left as they are).
     pub fn step<M: Module<T>>(&mut self, module: &mut M) {
+        self.step_inner::<M, false>(module, 0.0)
+    }
+
+    /// PyTorch's `Adam(weight_decay = wd)`: the step of `step` on the gradient g + wd w (the
+    /// module's gradients are left as they are).
+    ///
+    /// A weight below `weight_floor(wd)` (MIN_POSITIVE / (lr (1 - b1) wd): 3.9e-31 at lr 1e-3,
+    /// wd 3e-4 in f32) is stored as 0. A weight that no batch reaches has only the decay term
+    /// as its gradient and shrinks towards 0; below the floor its step, lr (1 - b1) wd w at the
+    /// eps-dominated denominator, is subnormal, so it stalls there, oscillating, instead (a
+    /// Platform HHQN critic held 10k of its 136k weights between 1e-34 and 1e-32), and its
+    /// products with small backward deltas are subnormal: that run spent most of its time on
+    /// them (docs/performance.md, "Subnormals"). Zero is where the decay takes it; a live
+    /// weight moves by steps of about lr and all but never lands that close to 0.
+    pub fn step_with_weight_decay<M: Module<T>>(&mut self, module: &mut M, wd: f64) {
+        if wd > 0.0 {
+            self.step_inner::<M, true>(module, wd)
+        } else {
+            self.step_inner::<M, false>(module, 0.0)
+        }
+    }
+
+    /// The magnitude below which `step_with_weight_decay(_, wd)` stores a weight as 0: where
+    /// the decay's own step, lr (1 - b1) wd w, is subnormal (never below MIN_POSITIVE). A
+    /// soft-updated target of a network trained so uses the same floor
+    /// (`soft_update_with_floor`).
+    pub fn weight_floor(&self, wd: f64) -> T {
+        let min = T::MIN_POSITIVE;
+        if wd > 0.0 {
+            (min / T::from_f64(self.lr * (1.0 - self.beta1) * wd)).max(min)
+        } else {
+            min
+        }
+    }
+
+    fn step_inner<M: Module<T>, const DECAY: bool>(&mut self, module: &mut M, wd: f64) {
         if self.m.is_empty() {
             module.visit(&mut |p| {
                 self.m.push(Array2::zeros(p.value.raw_dim()));
@@ -109,6 +145,8 @@ impl<T: Float> Adam<T> {
             // Below these, (1 - beta1) g and (1 - beta2) g^2 would be subnormal.
             g_min: min / c1,
             g_min_sq: (min / c2).sqrt(),
+            wd: T::from_f64(wd),
+            w_min: if DECAY { self.weight_floor(wd) } else { min },
         };
         let mut i = 0;
         let (ms, vs) = (&mut self.m, &mut self.v);
@@ -118,7 +156,7 @@ impl<T: Float> Adam<T> {
             let g = p.grad.as_slice_memory_order().expect("gradients are contiguous");
             let m = ms[i].as_slice_memory_order_mut().expect("moments are contiguous");
             let v = vs[i].as_slice_memory_order_mut().expect("moments are contiguous");
-            update(w, g, m, v, k);
+            update::<T, DECAY>(w, g, m, v, k);
             i += 1;
         });
     }
@@ -136,49 +174,54 @@ struct Coefs<T> {
     eps: T,
     g_min: T,
     g_min_sq: T,
+    /// Weight decay (DECAY only) and the magnitude below which a weight is stored as 0.
+    wd: T,
+    w_min: T,
 }
 
 /// The step over one tensor, compiled for the widest vectors the CPU has (AVX-512 or AVX2; no
 /// FMA, so the rounding is the portable build's). A function of its own: its slices cannot
 /// alias each other or the constants, so the loop vectorises (inside the visiting closure it
 /// ran scalar, 7x slower).
-fn update<T: Float>(w: &mut [T], g: &[T], m: &mut [T], v: &mut [T], k: Coefs<T>) {
+fn update<T: Float, const DECAY: bool>(w: &mut [T], g: &[T], m: &mut [T], v: &mut [T], k: Coefs<T>) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU supports the features the function was compiled for.
-            return unsafe { update_avx512(w, g, m, v, k) };
+            return unsafe { update_avx512::<T, DECAY>(w, g, m, v, k) };
         }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: as above.
-            return unsafe { update_avx2(w, g, m, v, k) };
+            return unsafe { update_avx2::<T, DECAY>(w, g, m, v, k) };
         }
     }
-    update_body(w, g, m, v, k)
+    update_body::<T, DECAY>(w, g, m, v, k)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn update_avx512<T: Float>(w: &mut [T], g: &[T], m: &mut [T], v: &mut [T], k: Coefs<T>) {
-    update_body(w, g, m, v, k)
+fn update_avx512<T: Float, const DECAY: bool>(w: &mut [T], g: &[T], m: &mut [T], v: &mut [T], k: Coefs<T>) {
+    update_body::<T, DECAY>(w, g, m, v, k)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn update_avx2<T: Float>(w: &mut [T], g: &[T], m: &mut [T], v: &mut [T], k: Coefs<T>) {
-    update_body(w, g, m, v, k)
+fn update_avx2<T: Float, const DECAY: bool>(w: &mut [T], g: &[T], m: &mut [T], v: &mut [T], k: Coefs<T>) {
+    update_body::<T, DECAY>(w, g, m, v, k)
 }
 
 #[inline(always)]
-fn update_body<T: Float>(w: &mut [T], g: &[T], m: &mut [T], v: &mut [T], k: Coefs<T>) {
+fn update_body<T: Float, const DECAY: bool>(w: &mut [T], g: &[T], m: &mut [T], v: &mut [T], k: Coefs<T>) {
     assert!(g.len() == w.len() && m.len() == w.len() && v.len() == w.len());
     for (((w, &g), m), v) in w.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+        let g = if DECAY { g + k.wd * *w } else { g };
         // Selects, not branches, so the loop stays vectorised.
         let g = if g.abs() < k.g_min { T::zero() } else { g };
         let g2 = if g.abs() < k.g_min_sq { T::zero() } else { k.c2 * g * g };
         *m = (k.b1 * *m + k.c1 * g).flush_subnormal();
         *v = (k.b2 * *v + g2).flush_subnormal();
-        *w = (*w - k.step_size * *m / (v.sqrt() * k.inv_sqrt_bc2 + k.eps)).flush_subnormal();
+        let w_new = *w - k.step_size * *m / (v.sqrt() * k.inv_sqrt_bc2 + k.eps);
+        *w = if w_new.abs() < k.w_min { T::zero() } else { w_new };
     }
 }
 
@@ -304,5 +347,54 @@ mod tests {
             "unflushed Adam met {reference_subnormals} subnormals"
         );
         assert!(p.value.iter().all(|&w| w.abs() < 1e-30), "{:?}", p.value);
+    }
+
+    /// `step_with_weight_decay` is `step` on g + wd w, bit for bit, for weights that batches
+    /// reach. A weight no batch reaches decays to exactly 0 and its soft-updated target follows,
+    /// where `step` on g + wd w leaves it stalled just above 0, at magnitudes whose products
+    /// with small deltas are subnormal.
+    #[test]
+    fn weight_decay_takes_unreached_weights_to_zero_and_leaves_the_rest_as_step_on_g_plus_wd_w() {
+        let (n, dead) = (64, 4);
+        let wd = 3e-4;
+        let mut rng = Rng::new(11);
+        let init: Vec<f32> = (0..n + dead).map(|_| rng.normal() as f32 * 0.05).collect();
+        let mut p = Param::new("p", Array2::from_shape_vec((1, n + dead), init).unwrap());
+        let (mut reference, mut target) = (p.clone(), p.clone());
+        let mut opt = Adam::<f32>::new(1e-3).unwrap();
+        let mut ref_opt = opt.clone();
+        let floor = opt.weight_floor(wd);
+        assert!(floor > 1e-31 && floor < 1e-30, "{floor:e}");
+        for t in 1..=20_000u64 {
+            for j in 0..n + dead {
+                let g = if j < n { (rng.normal() * 1e-2) as f32 } else { 0.0 };
+                p.grad[[0, j]] = g;
+                reference.grad[[0, j]] = g + wd as f32 * reference.value[[0, j]];
+            }
+            opt.step_with_weight_decay(&mut p, wd);
+            ref_opt.step(&mut reference);
+            crate::nn::soft_update_with_floor(&mut target, &p, 0.005, floor);
+            for j in 0..n {
+                assert_eq!(
+                    p.value[[0, j]].to_bits(),
+                    reference.value[[0, j]].to_bits(),
+                    "step {t}, weight {j}"
+                );
+            }
+            // Nothing is stored between 0 and the floor, so no subnormal either.
+            assert!(
+                p.value
+                    .iter()
+                    .chain(target.value.iter())
+                    .all(|&w| w == 0.0 || w.abs() >= floor),
+                "step {t}"
+            );
+        }
+        for j in n..n + dead {
+            let stalled = reference.value[[0, j]].abs();
+            assert!(stalled > 0.0 && stalled < floor, "weight {j}: {stalled:e}");
+            assert_eq!(p.value[[0, j]], 0.0, "weight {j}");
+            assert_eq!(target.value[[0, j]], 0.0, "target of weight {j}");
+        }
     }
 }

@@ -44,15 +44,24 @@ pub fn clip_grad_norm<T: Float, M: Module<T>>(module: &mut M, max_norm: f64) -> 
 
 /// target <- tau * online + (1 - tau) * target, tensor by tensor.
 pub fn soft_update<T: Float, M: Module<T>>(target: &mut M, online: &M, tau: f64) {
+    // A target weight decaying towards a zero online weight would pass through the subnormal
+    // range, slow to compute with (see nn::adam): stored as 0 instead.
+    soft_update_with_floor(target, online, tau, T::MIN_POSITIVE)
+}
+
+/// `soft_update`, storing as 0 every target weight below `floor`: the target of a network
+/// trained with weight decay follows its online weights to 0 at the floor Adam stores them
+/// as 0 at (`Adam::weight_floor`), instead of decaying by (1 - tau) per step from there
+/// through magnitudes whose products are subnormal.
+pub fn soft_update_with_floor<T: Float, M: Module<T>>(target: &mut M, online: &M, tau: f64, floor: T) {
     let (a, b) = (T::from_f64(tau), T::from_f64(1.0 - tau));
     target.visit_pair(online, &mut |t, o| {
         let t = t.value.as_slice_memory_order_mut().expect("parameters are contiguous");
         let o = o.value.as_slice_memory_order().expect("parameters are contiguous");
         assert_eq!(t.len(), o.len());
         t.iter_mut().zip(o).for_each(|(t, &o)| {
-            // A target weight decaying towards a zero online weight would pass through the
-            // subnormal range, slow to compute with (see nn::adam): stored as 0 instead.
-            *t = (a * o + b * *t).flush_subnormal();
+            let new = a * o + b * *t;
+            *t = if new.abs() < floor { T::zero() } else { new };
         });
     });
 }

@@ -14,7 +14,7 @@ pub mod param;
 pub use activation::Activation;
 pub use adam::Adam;
 pub use buf::Buf;
-pub use grad_ops::{clip_grad_norm, grad_norm, hard_update, invert_gradients, soft_update};
+pub use grad_ops::{clip_grad_norm, grad_norm, hard_update, invert_gradients, soft_update, soft_update_with_floor};
 pub use linear::Linear;
 pub use mlp::Mlp;
 pub use param::{Module, Param};
