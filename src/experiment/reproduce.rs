@@ -531,12 +531,13 @@ fn color(algo: &str) -> RGBColor {
         RGBColor(214, 39, 40),
         RGBColor(31, 119, 180),
     ];
-    let i = algo
-        .parse::<Algo>()
-        .ok()
-        .and_then(|a| Algo::TABLE2.iter().position(|&t| t == a))
-        .unwrap_or(0);
-    PALETTE[i % PALETTE.len()]
+    PALETTE[table2_column(algo).unwrap_or(0) % PALETTE.len()]
+}
+
+/// The algorithm's column in Table 2 (None for a name that is no algorithm).
+fn table2_column(algo: &str) -> Option<usize> {
+    let a = algo.parse::<Algo>().ok()?;
+    Algo::TABLE2.iter().position(|&t| t == a)
 }
 
 fn draw<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>, panels: &[Panel]) -> Result<()>
@@ -597,14 +598,7 @@ where
     }
     // Every algorithm with a curve in some panel, in Table 2's column order.
     let mut shown: Vec<&String> = panels.iter().flat_map(|p| p.2.keys()).collect();
-    shown.sort_by_key(|a| {
-        (
-            a.parse::<Algo>()
-                .ok()
-                .and_then(|a| Algo::TABLE2.iter().position(|&t| t == a)),
-            *a,
-        )
-    });
+    shown.sort_by_key(|a| (table2_column(a), *a));
     shown.dedup();
     if !shown.is_empty() {
         let slot = (w as i32 / (shown.len() as i32 + 1)).min(130);
