@@ -70,8 +70,8 @@ impl RunLock {
     }
 
     /// Who trains in `dir` now: `Some(pid)` (0 if the owner has not written its pid yet) while
-    /// a lock is held, None when no process does. Looks without taking the lock for longer than
-    /// the look.
+    /// a lock is held, None when no process does. The look holds a shared lock for an instant,
+    /// so a `train` starting in that instant is turned away as busy (and `reproduce` skips it).
     pub fn holder(dir: &Path) -> Option<u32> {
         let path = lock_path(dir);
         let mut file = OpenOptions::new().read(true).open(path).ok()?;
