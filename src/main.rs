@@ -35,8 +35,8 @@ enum Command {
     /// Evaluate a run directory's last checkpoint with the greedy policy.
     Eval(EvalArgs),
     /// Run the paper's Table 2 (every algorithm, envs x algorithms x seeds) in parallel,
-    /// skipping finished runs and resuming interrupted ones, then write results/table2.md and
-    /// results/curves.{png,svg}.
+    /// skipping finished runs and runs another process is training, resuming interrupted ones,
+    /// then write results/table2.md and results/curves.{png,svg}.
     Reproduce(ReproduceArgs),
 }
 
@@ -72,8 +72,9 @@ struct ReproduceArgs {
     /// Only rewrite the table and curves from existing runs.
     #[arg(long)]
     summarise_only: bool,
-    /// Only say where every run of the grid stands (finished with its score, started with its
-    /// steps, or not started) and how many env steps are left; runs nothing, writes nothing.
+    /// Only say where every run of the grid stands (finished with its score; started with its
+    /// steps, and whether a process trains it now; or not started) and how many env steps are
+    /// left; runs nothing, writes nothing.
     #[arg(long, conflicts_with = "summarise_only")]
     status: bool,
     #[arg(long, default_value = "runs")]
