@@ -14,7 +14,7 @@ test:
 
 # Criterion benchmarks (decode and update throughput); figures go to docs/performance.md.
 bench:
-	cargo bench --bench decode --bench update --bench gemm --bench envs --bench adam -- --noplot
+	cargo bench --bench decode --bench update --bench gemm --bench envs --bench adam --bench tanh -- --noplot
 
 fmt:
 	cargo fmt --all

@@ -33,6 +33,8 @@ pub trait Float:
     fn exp(self) -> Self;
     fn ln(self) -> Self;
     fn tanh(self) -> Self;
+    /// `tanh` of every element in place.
+    fn tanh_in_place(xs: &mut [Self]);
     fn sqrt(self) -> Self;
     fn abs(self) -> Self;
     fn max(self, other: Self) -> Self;
@@ -57,7 +59,7 @@ pub trait Float:
 }
 
 macro_rules! impl_float {
-    ($t:ty) => {
+    ($t:ty, $tanh:expr, $tanh_in_place:expr) => {
         impl Float for $t {
             const MIN_POSITIVE: Self = <$t>::MIN_POSITIVE;
             #[inline(always)]
@@ -78,7 +80,10 @@ macro_rules! impl_float {
             }
             #[inline(always)]
             fn tanh(self) -> Self {
-                <$t>::tanh(self)
+                $tanh(self)
+            }
+            fn tanh_in_place(xs: &mut [Self]) {
+                $tanh_in_place(xs)
             }
             #[inline(always)]
             fn sqrt(self) -> Self {
@@ -108,5 +113,9 @@ macro_rules! impl_float {
     };
 }
 
-impl_float!(f32);
-impl_float!(f64);
+// f32, the trained type, takes our tanh: vectorised, and the same bits on every platform
+// (`crate::tanh`). f64 serves the gradient audit, where libm's is exact enough.
+impl_float!(f32, crate::tanh::tanh, crate::tanh::tanh_in_place);
+impl_float!(f64, f64::tanh, |xs: &mut [f64]| xs
+    .iter_mut()
+    .for_each(|v| *v = v.tanh()));

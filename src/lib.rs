@@ -12,6 +12,7 @@ pub mod float;
 pub mod nn;
 pub mod repr;
 pub mod rng;
+pub mod tanh;
 
 pub use error::{Error, Result};
 pub use float::Float;

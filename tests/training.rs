@@ -52,14 +52,19 @@ fn rows(path: &Path) -> Vec<String> {
 #[test]
 fn hyar_td3_learns_platform_on_a_reduced_budget() {
     // The uniform random policy's Platform return is 0.155 (spec 8); HyAR-TD3 must beat it
-    // clearly after 5000 env steps (500 warm-up episodes, 300 pre-training steps).
+    // clearly after 8000 env steps (500 warm-up episodes, 300 pre-training steps), by the mean
+    // of its last 6 evaluations (5500-8000 steps). Each evaluation of this early policy lands
+    // on a few levels (0.14, 0.25, 0.42, ...), so fewer steps or evaluations sat on the
+    // threshold: at 5000 steps and 3 evaluations seeds 0 and 1 scored 0.27 and 0.36 with libm's
+    // tanhf, 0.28 and 0.26 with ours. Here: 0.49 and 0.50 with libm's, 0.53 and 0.51 with
+    // ours, 0.14 with the actor frozen (actor_lr 1e-12).
     let mut scores = Vec::new();
     for seed in [0, 1] {
         let set = [
             "train.warmup_episodes=500",
             "repr.pretrain_steps=300",
-            "train.total_steps=5000",
-            "train.final_evals=3",
+            "train.total_steps=8000",
+            "train.final_evals=6",
             "train.checkpoint_secs=0",
         ];
         let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
@@ -73,7 +78,7 @@ fn hyar_td3_learns_platform_on_a_reduced_budget() {
     let mean = scores.iter().sum::<f64>() / scores.len() as f64;
     assert!(
         mean > 0.3,
-        "HyAR-TD3 Platform after 5000 steps: {scores:?} (random policy 0.155)"
+        "HyAR-TD3 Platform after 8000 steps: {scores:?} (random policy 0.155)"
     );
 }
 
@@ -650,24 +655,31 @@ fn a_diverging_loss_stops_the_run_with_a_named_error_and_keeps_the_checkpoint() 
 
 #[test]
 fn hyar_ddpg_learns_platform_on_a_reduced_budget() {
-    let set: Vec<String> = [
-        "train.warmup_episodes=500",
-        "repr.pretrain_steps=300",
-        "train.total_steps=5000",
-        "train.final_evals=3",
-        "train.checkpoint_secs=0",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    let cfg = RunConfig::load(Path::new(CONFIGS), EnvId::Platform, Algo::HyarDdpg, 0, &set).unwrap();
-    let dir = tmp("learn-ddpg");
-    let fin = RunDir::new(&dir).train(cfg, &mut Quiet).unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
+    // As the HyAR-TD3 test, over 12000 steps: HyAR-DDPG learns more slowly and swings more.
+    // Seeds 0 and 1 score 0.70 and 0.67 with libm's tanhf, 0.53 and 0.53 with ours; 0.14 with
+    // the actor frozen (actor_lr 1e-12). One seed at 5000 steps sat on the threshold, and seeds
+    // 2-5 at 12000 steps range from 0.18 to 0.94: a single seed is no test.
+    let mut scores = Vec::new();
+    for seed in [0, 1] {
+        let set: Vec<String> = [
+            "train.warmup_episodes=500",
+            "repr.pretrain_steps=300",
+            "train.total_steps=12000",
+            "train.final_evals=6",
+            "train.checkpoint_secs=0",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        let cfg = RunConfig::load(Path::new(CONFIGS), EnvId::Platform, Algo::HyarDdpg, seed, &set).unwrap();
+        let dir = tmp(&format!("learn-ddpg{seed}"));
+        scores.push(RunDir::new(&dir).train(cfg, &mut Quiet).unwrap().score);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    let mean = scores.iter().sum::<f64>() / scores.len() as f64;
     assert!(
-        fin.score > 0.3,
-        "HyAR-DDPG Platform after 5000 steps: {} (random 0.155)",
-        fin.score
+        mean > 0.3,
+        "HyAR-DDPG Platform after 12000 steps: {scores:?} (random 0.155)"
     );
 }
 

@@ -57,7 +57,7 @@ impl Activation {
         match self {
             Activation::Identity => {}
             Activation::Relu => y.iter_mut().for_each(|v| *v = v.max(T::zero())),
-            Activation::Tanh => y.iter_mut().for_each(|v| *v = v.tanh()),
+            Activation::Tanh => T::tanh_in_place(y),
             Activation::Clamp { lo, hi } => {
                 let (lo, hi) = (T::from_f64(lo), T::from_f64(hi));
                 y.iter_mut().for_each(|v| *v = v.clamp_to(lo, hi));
@@ -72,7 +72,10 @@ impl Activation {
         match self {
             Activation::Identity => it.for_each(|(v, &b)| *v += b),
             Activation::Relu => it.for_each(|(v, &b)| *v = (*v + b).max(T::zero())),
-            Activation::Tanh => it.for_each(|(v, &b)| *v = (*v + b).tanh()),
+            Activation::Tanh => {
+                it.for_each(|(v, &b)| *v += b);
+                T::tanh_in_place(y);
+            }
             Activation::Clamp { lo, hi } => {
                 let (lo, hi) = (T::from_f64(lo), T::from_f64(hi));
                 it.for_each(|(v, &b)| *v = (*v + b).clamp_to(lo, hi));
