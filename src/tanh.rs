@@ -77,15 +77,17 @@ pub fn tanh_in_place(xs: &mut [f32]) {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 fn tanh_avx512(xs: &mut [f32]) {
-    xs.iter_mut().for_each(|x| *x = tanh(*x));
+    tanh_portable(xs)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn tanh_avx2(xs: &mut [f32]) {
-    xs.iter_mut().for_each(|x| *x = tanh(*x));
+    tanh_portable(xs)
 }
 
+/// The loop, inlined into each build above so it vectorises for that build's registers.
+#[inline(always)]
 fn tanh_portable(xs: &mut [f32]) {
     xs.iter_mut().for_each(|x| *x = tanh(*x));
 }

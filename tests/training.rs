@@ -49,32 +49,39 @@ fn rows(path: &Path) -> Vec<String> {
         .collect()
 }
 
+/// The final scores of short Platform runs of `algo` (500 warm-up episodes, 300 pre-training
+/// steps, `steps` env steps), one per seed: the mean of each run's last 6 evaluations.
+fn short_platform_scores(algo: Algo, steps: u64, seeds: &[u64]) -> Vec<f64> {
+    seeds
+        .iter()
+        .map(|&seed| {
+            let set: Vec<String> = [
+                "train.warmup_episodes=500".to_string(),
+                "repr.pretrain_steps=300".to_string(),
+                format!("train.total_steps={steps}"),
+                "train.final_evals=6".to_string(),
+                "train.checkpoint_secs=0".to_string(),
+            ]
+            .into();
+            let cfg = RunConfig::load(Path::new(CONFIGS), EnvId::Platform, algo, seed, &set).unwrap();
+            let dir = tmp(&format!("learn-{algo}-{seed}"));
+            let fin = RunDir::new(&dir).train(cfg, &mut Quiet).unwrap();
+            eprintln!("{algo} seed {seed}: final score {:.3}", fin.score);
+            let _ = std::fs::remove_dir_all(&dir);
+            fin.score
+        })
+        .collect()
+}
+
 #[test]
 fn hyar_td3_learns_platform_on_a_reduced_budget() {
     // The uniform random policy's Platform return is 0.155 (spec 8); HyAR-TD3 must beat it
-    // clearly after 8000 env steps (500 warm-up episodes, 300 pre-training steps), by the mean
-    // of its last 6 evaluations (5500-8000 steps). Each evaluation of this early policy lands
-    // on a few levels (0.14, 0.25, 0.42, ...), so fewer steps or evaluations sat on the
-    // threshold: at 5000 steps and 3 evaluations seeds 0 and 1 scored 0.27 and 0.36 with libm's
-    // tanhf, 0.28 and 0.26 with ours. Here: 0.49 and 0.50 with libm's, 0.53 and 0.51 with
-    // ours, 0.14 with the actor frozen (actor_lr 1e-12).
-    let mut scores = Vec::new();
-    for seed in [0, 1] {
-        let set = [
-            "train.warmup_episodes=500",
-            "repr.pretrain_steps=300",
-            "train.total_steps=8000",
-            "train.final_evals=6",
-            "train.checkpoint_secs=0",
-        ];
-        let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
-        let cfg = RunConfig::load(Path::new(CONFIGS), EnvId::Platform, Algo::HyarTd3, seed, &set).unwrap();
-        let dir = tmp(&format!("learn{seed}"));
-        let fin = RunDir::new(&dir).train(cfg, &mut Quiet).unwrap();
-        eprintln!("seed {seed}: final score {:.3}", fin.score);
-        scores.push(fin.score);
-        let _ = std::fs::remove_dir_all(&dir);
-    }
+    // clearly after 8000 env steps, by the mean of its last 6 evaluations (5500-8000 steps).
+    // Each evaluation of this early policy lands on a few levels (0.14, 0.25, 0.42, ...), so
+    // fewer steps or evaluations sat on the threshold: at 5000 steps and 3 evaluations seeds 0
+    // and 1 scored 0.27 and 0.36 with libm's tanhf, 0.28 and 0.26 with ours. Here: 0.49 and
+    // 0.50 with libm's, 0.53 and 0.51 with ours, 0.14 with the actor frozen (actor_lr 1e-12).
+    let scores = short_platform_scores(Algo::HyarTd3, 8000, &[0, 1]);
     let mean = scores.iter().sum::<f64>() / scores.len() as f64;
     assert!(
         mean > 0.3,
@@ -659,23 +666,7 @@ fn hyar_ddpg_learns_platform_on_a_reduced_budget() {
     // Seeds 0 and 1 score 0.70 and 0.67 with libm's tanhf, 0.53 and 0.53 with ours; 0.14 with
     // the actor frozen (actor_lr 1e-12). One seed at 5000 steps sat on the threshold, and seeds
     // 2-5 at 12000 steps range from 0.18 to 0.94: a single seed is no test.
-    let mut scores = Vec::new();
-    for seed in [0, 1] {
-        let set: Vec<String> = [
-            "train.warmup_episodes=500",
-            "repr.pretrain_steps=300",
-            "train.total_steps=12000",
-            "train.final_evals=6",
-            "train.checkpoint_secs=0",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-        let cfg = RunConfig::load(Path::new(CONFIGS), EnvId::Platform, Algo::HyarDdpg, seed, &set).unwrap();
-        let dir = tmp(&format!("learn-ddpg{seed}"));
-        scores.push(RunDir::new(&dir).train(cfg, &mut Quiet).unwrap().score);
-        let _ = std::fs::remove_dir_all(&dir);
-    }
+    let scores = short_platform_scores(Algo::HyarDdpg, 12000, &[0, 1]);
     let mean = scores.iter().sum::<f64>() / scores.len() as f64;
     assert!(
         mean > 0.3,

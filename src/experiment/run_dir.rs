@@ -68,7 +68,8 @@ pub struct RunDir {
     pub dir: PathBuf,
 }
 
-fn io(path: &Path, e: std::io::Error) -> Error {
+/// An I/O failure on a run directory's file, as a typed error naming the path.
+pub(super) fn io(path: &Path, e: std::io::Error) -> Error {
     Error::config("run directory", format!("{}: {e}", path.display()))
 }
 

@@ -8,6 +8,7 @@
 //! release would let a process that had opened the old file lock it while a third locks a new
 //! one.
 
+use super::run_dir::io;
 use crate::error::{Error, Result};
 use std::fs::{File, OpenOptions, TryLockError};
 use std::io::{Read, Seek, SeekFrom, Write};
@@ -19,10 +20,6 @@ const FILE: &str = "lock";
 #[derive(Debug)]
 pub struct RunLock {
     file: File,
-}
-
-fn io(path: &Path, e: std::io::Error) -> Error {
-    Error::config("run directory", format!("{}: {e}", path.display()))
 }
 
 fn lock_path(dir: &Path) -> PathBuf {

@@ -146,7 +146,7 @@ impl<T: Float> Adam<T> {
             g_min: min / c1,
             g_min_sq: (min / c2).sqrt(),
             wd: T::from_f64(wd),
-            w_min: if DECAY { self.weight_floor(wd) } else { min },
+            w_min: self.weight_floor(wd),
         };
         let mut i = 0;
         let (ms, vs) = (&mut self.m, &mut self.v);
