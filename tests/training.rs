@@ -579,7 +579,10 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
         table.contains("0.98 +- 0.01") && table.contains("0.93 +- 0.05"),
         "paper values beside ours:\n{table}"
     );
-    assert!(table.contains("(2) |"), "two finished seeds per cell:\n{table}");
+    assert!(
+        table.contains("(2)<br>paper"),
+        "two finished seeds per cell, the paper under ours:\n{table}"
+    );
     assert!(!table.contains("another config"), "{table}");
     for f in ["curves.png", "curves.svg"] {
         assert!(std::fs::metadata(root.join("results").join(f)).unwrap().len() > 1000);
@@ -630,7 +633,7 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
     assert_eq!(wide.seeds, vec![0, 1]);
     let table_wide = std::fs::read_to_string(wide.summarise().unwrap()).unwrap();
     assert!(
-        table_wide.contains("(2) |") && table_wide.contains("0.93 +- 0.05"),
+        table_wide.contains("(2)<br>paper") && table_wide.contains("0.93 +- 0.05"),
         "{table_wide}"
     );
     let _ = std::fs::remove_dir_all(&root);
@@ -802,8 +805,8 @@ fn the_table_counts_each_run_against_its_own_algorithms_budget() {
     let row = table.lines().find(|l| l.starts_with("| platform |")).unwrap();
     assert!(row.starts_with("| platform | 300 |"), "{row}");
     let cells: Vec<&str> = row.split('|').map(str::trim).collect();
-    assert!(cells[3].ends_with("(1)"), "HPPO at the env's budget: {row}");
-    assert!(cells[5].ends_with("(1) at 200 steps"), "PDQN at its own: {row}");
+    assert!(cells[3].contains("(1)<br>"), "HPPO at the env's budget: {row}");
+    assert!(cells[4].contains("(1) at 200 steps<br>"), "PDQN at its own: {row}");
     let _ = std::fs::remove_dir_all(&root);
 }
 

@@ -141,12 +141,13 @@ pub fn mpdqn(env: EnvId) -> Option<f64> {
     }
 }
 
-/// The reference value to print beside ours: Table 2's mean +- std, or MP-DQN's paper.
+/// The reference value to print under ours, with its source: Table 2's mean +- std, or
+/// MP-DQN's paper.
 pub fn reference(env: EnvId, algo: &str) -> Option<String> {
     if algo == "mpdqn" {
-        return mpdqn(env).map(|m| format!("{m:.3} (MP-DQN paper)"));
+        return mpdqn(env).map(|m| format!("MP-DQN paper {m:.3}"));
     }
-    table2(env, algo).map(|(m, s)| format!("{m:.2} +- {s:.2}"))
+    table2(env, algo).map(|(m, s)| format!("paper {m:.2} +- {s:.2}"))
 }
 
 /// The paper's (mean, std) for an env and algorithm name, if Table 2 has it.

@@ -334,7 +334,7 @@ impl Grid {
             md,
             "Written by `hyar reproduce` from the runs under `{}`. Each cell: mean +- std over seeds of the \
              end-of-training score (mean of the last evaluations of each run, see a run's `final.json`), \
-             the number of finished seeds in brackets; the paper's value (5 runs) beside it. Metric: mean \
+             the number of finished seeds in brackets; the paper's value (5 runs) under it. Metric: mean \
              evaluation return on Platform, success rate elsewhere.\n",
             self.runs_dir.display()
         )
@@ -342,8 +342,8 @@ impl Grid {
         let mut header = String::from("| env | steps |");
         let mut rule = String::from("|---|---|");
         for a in &self.algos {
-            write!(header, " {a} (ours) | {a} (paper) |").unwrap();
-            rule.push_str("---|---|");
+            write!(header, " {a} |").unwrap();
+            rule.push_str("---|");
         }
         writeln!(md, "{header}\n{rule}").unwrap();
         let mut details = String::new();
@@ -392,8 +392,8 @@ impl Grid {
                     let mark = if stale { " (another config, see Runs)" } else { "" };
                     format!("{m:.3} +- {s:.3} ({}){at}{mark}", v.len())
                 };
-                let theirs = paper::reference(env, &algo.to_string()).unwrap_or_else(|| "-".into());
-                write!(row, " {ours} | {theirs} |").unwrap();
+                let theirs = paper::reference(env, &algo.to_string()).unwrap_or_else(|| "paper -".into());
+                write!(row, " {ours}<br>{theirs} |").unwrap();
                 for p in partial {
                     writeln!(details, "- {env} {algo} unfinished, {p}").unwrap();
                 }
