@@ -598,7 +598,10 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
     // The table covers every finished run on disk, not only this grid's: running a subset
     // (ALGOS=, ENVS=) updates its cells and keeps the others.
     let table = grid.widened_to_runs_on_disk().summarise()?;
-    println!("wrote {} and curves.{{png,svg}} beside it", table.display());
+    println!(
+        "wrote {} and curves.{{png,svg}} and curves/<env>.{{png,svg}} beside it",
+        table.display()
+    );
     if failed > 0 {
         eprintln!("error: {failed} run(s) failed; their directories keep the last good checkpoint");
     }

@@ -584,8 +584,11 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
         "two finished seeds per cell, the paper under ours:\n{table}"
     );
     assert!(!table.contains("another config"), "{table}");
-    for f in ["curves.png", "curves.svg"] {
-        assert!(std::fs::metadata(root.join("results").join(f)).unwrap().len() > 1000);
+    for f in ["curves.png", "curves.svg", "curves/platform.png", "curves/platform.svg"] {
+        assert!(
+            std::fs::metadata(root.join("results").join(f)).unwrap().len() > 1000,
+            "{f}"
+        );
     }
     // A subset grid (one algorithm, one env, one seed) widened to the runs on disk finds all
     // of them again, in Table 2's env and column order; directories that are not runs are skipped.

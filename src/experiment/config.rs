@@ -64,6 +64,11 @@ impl Algo {
         matches!(self, Algo::HyarTd3 | Algo::HyarDdpg)
     }
 
+    /// The right half of Table 2: the algorithms built on TD3.
+    pub fn is_td3_based(self) -> bool {
+        matches!(self, Algo::Patd3 | Algo::PdqnTd3 | Algo::HhqnTd3 | Algo::HyarTd3)
+    }
+
     /// PDQN, PDQN-TD3 and MP-DQN: one agent, one `[pdqn]` section.
     pub fn is_pdqn_family(self) -> bool {
         matches!(self, Algo::Pdqn | Algo::PdqnTd3 | Algo::Mpdqn)

@@ -11,7 +11,6 @@ use super::run_lock::RunLock;
 use crate::envs::EnvId;
 use crate::error::{Error, Result};
 use plotters::prelude::*;
-use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -409,11 +408,13 @@ impl Grid {
 
     /// One panel per env, one line per algorithm: the evaluation score against env steps,
     /// each run smoothed by a trailing mean, then the mean over seeds with a +-1 std band (like
-    /// the paper's Figure 6).
+    /// the paper's Figure 6). Beside the overview, `curves/<env>.{png,svg}` shows each env larger
+    /// in two panels, Table 2's two halves (TD3-based columns on the right), since ten bands in
+    /// one panel hide each other.
     fn plot_curves(&self) -> Result<()> {
         let mut panels = Vec::new();
         for &env in &self.envs {
-            let mut lines = BTreeMap::new();
+            let mut lines = Vec::new();
             for &algo in &self.algos {
                 // Each run's curve is the trailing mean of its last `final_evals` evaluations,
                 // so a curve ends at the run's table score.
@@ -431,18 +432,42 @@ impl Grid {
                     .filter(|c| !c.is_empty())
                     .collect();
                 if let Some(band) = band(&curves) {
-                    lines.insert(algo.to_string(), band);
+                    lines.push((algo, band));
                 }
             }
             // The env's budget sets the x range, so a panel without runs yet still shows it.
             let steps = self.budget(env)?;
-            panels.push((env, steps as f64, lines));
+            panels.push(Panel {
+                title: env.to_string(),
+                env,
+                budget: steps as f64,
+                lines,
+            });
         }
         font();
-        let svg = self.results_dir.join("curves.svg");
-        let png = self.results_dir.join("curves.png");
-        draw(SVGBackend::new(&svg, (1400, 736)).into_drawing_area(), &panels)?;
-        draw(BitMapBackend::new(&png, (1400, 736)).into_drawing_area(), &panels)?;
+        let write = |name: &Path, size: (u32, u32), panels: &[Panel]| -> Result<()> {
+            let (svg, png) = (name.with_extension("svg"), name.with_extension("png"));
+            draw(SVGBackend::new(&svg, size).into_drawing_area(), panels)?;
+            draw(BitMapBackend::new(&png, size).into_drawing_area(), panels)
+        };
+        write(&self.results_dir.join("curves"), (1400, 736), &panels)?;
+        let per_env = self.results_dir.join("curves");
+        std::fs::create_dir_all(&per_env)
+            .map_err(|e| Error::config("results", format!("{}: {e}", per_env.display())))?;
+        for p in &panels {
+            let half = |td3: bool, name: &str| Panel {
+                title: format!("{}, {name}", p.title),
+                lines: p
+                    .lines
+                    .iter()
+                    .filter(|(a, _)| a.is_td3_based() == td3)
+                    .cloned()
+                    .collect(),
+                ..*p
+            };
+            let halves = [half(false, "DDPG-based and others"), half(true, "TD3-based")];
+            write(&per_env.join(p.env.to_string()), (1200, 520), &halves)?;
+        }
         Ok(())
     }
 }
@@ -483,7 +508,7 @@ pub fn trailing_mean(curve: &[(u64, f64)], w: usize) -> Vec<(u64, f64)> {
 }
 
 /// Mean and std over seeds at the evaluation points all seeds reached.
-fn band(curves: &[Vec<(u64, f64)>]) -> Option<Vec<(f64, f64, f64)>> {
+fn band(curves: &[Vec<(u64, f64)>]) -> Option<Band> {
     let n = curves.iter().map(Vec::len).min()?;
     if n == 0 {
         return None;
@@ -510,15 +535,23 @@ fn font() {
     });
 }
 
-/// An env, its step budget and the (steps, mean, std) points of each algorithm.
-type Panel = (EnvId, f64, BTreeMap<String, Vec<(f64, f64, f64)>>);
+/// (steps, mean, std) points of a curve over seeds.
+type Band = Vec<(f64, f64, f64)>;
+
+/// One chart: an env, its step budget and the (steps, mean, std) points of each algorithm.
+struct Panel {
+    title: String,
+    env: EnvId,
+    budget: f64,
+    lines: Vec<(Algo, Band)>,
+}
 
 /// Height in pixels of the legend strip under the panels.
 const LEGEND_H: u32 = 36;
 
 /// One colour per algorithm in every panel (a ten-colour qualitative palette in Table 2's
 /// column order), so a line's colour names the same algorithm everywhere.
-fn color(algo: &str) -> RGBColor {
+fn color(algo: Algo) -> RGBColor {
     const PALETTE: [RGBColor; 10] = [
         RGBColor(148, 103, 189),
         RGBColor(140, 86, 75),
@@ -531,13 +564,15 @@ fn color(algo: &str) -> RGBColor {
         RGBColor(214, 39, 40),
         RGBColor(31, 119, 180),
     ];
-    PALETTE[table2_column(algo).unwrap_or(0) % PALETTE.len()]
+    PALETTE[table2_column(algo) % PALETTE.len()]
 }
 
-/// The algorithm's column in Table 2 (None for a name that is no algorithm).
-fn table2_column(algo: &str) -> Option<usize> {
-    let a = algo.parse::<Algo>().ok()?;
-    Algo::TABLE2.iter().position(|&t| t == a)
+/// The algorithm's column in Table 2.
+fn table2_column(algo: Algo) -> usize {
+    Algo::TABLE2
+        .iter()
+        .position(|&t| t == algo)
+        .unwrap_or(Algo::TABLE2.len())
 }
 
 fn draw<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>, panels: &[Panel]) -> Result<()>
@@ -553,16 +588,27 @@ where
     let cols = 4.min(panels.len().max(1));
     let rows = panels.len().div_ceil(cols).max(1);
     let areas = grid.split_evenly((rows, cols));
-    for ((env, budget, lines), area) in panels.iter().zip(areas) {
+    for (
+        Panel {
+            title,
+            env,
+            budget,
+            lines,
+        },
+        area,
+    ) in panels.iter().zip(areas)
+    {
         let x_max = lines
-            .values()
-            .flat_map(|l| l.iter().map(|p| p.0))
+            .iter()
+            .flat_map(|l| l.1.iter().map(|p| p.0))
             .fold(budget.max(1.0), f64::max);
         // Both metrics (Platform's return, the others' success rate) lie in [0, 1].
         let (y_lo, y_hi) = (0.0, 1.0);
         let mut chart = ChartBuilder::on(&area)
-            .caption(env.to_string(), ("sans-serif", 18))
+            .caption(title, ("sans-serif", 18))
             .margin(8)
+            // Room for the last x label, which is centred on the panel's right edge.
+            .margin_right(20)
             .x_label_area_size(36)
             .y_label_area_size(44)
             .build_cartesian_2d(0.0..x_max, y_lo..y_hi)
@@ -582,7 +628,7 @@ where
             .draw()
             .map_err(|e| err(&e))?;
         for (algo, pts) in lines {
-            let c = color(algo);
+            let c = color(*algo);
             let upper: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, (p.1 + p.2).min(y_hi))).collect();
             let lower: Vec<(f64, f64)> = pts.iter().rev().map(|p| (p.0, (p.1 - p.2).max(y_lo))).collect();
             let poly: Vec<(f64, f64)> = upper.into_iter().chain(lower).collect();
@@ -597,8 +643,8 @@ where
         }
     }
     // Every algorithm with a curve in some panel, in Table 2's column order.
-    let mut shown: Vec<&String> = panels.iter().flat_map(|p| p.2.keys()).collect();
-    shown.sort_by_key(|a| (table2_column(a), *a));
+    let mut shown: Vec<Algo> = panels.iter().flat_map(|p| p.lines.iter().map(|l| l.0)).collect();
+    shown.sort_by_key(|&a| table2_column(a));
     shown.dedup();
     if !shown.is_empty() {
         let slot = (w as i32 / (shown.len() as i32 + 1)).min(130);
@@ -611,7 +657,7 @@ where
                 .map_err(|e| err(&e))?;
             strip
                 .draw(&Text::new(
-                    algo.clone(),
+                    algo.to_string(),
                     (x + 30, y - 7),
                     ("sans-serif", 14).into_font().color(&BLACK),
                 ))
