@@ -608,6 +608,17 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
     Ok(failed == 0)
 }
 
+/// "42 s", "17 min", "3.4 h".
+fn duration(secs: f64) -> String {
+    if secs < 90.0 {
+        format!("{secs:.0} s")
+    } else if secs < 5400.0 {
+        format!("{:.0} min", secs / 60.0)
+    } else {
+        format!("{:.1} h", secs / 3600.0)
+    }
+}
+
 fn print_status(grid: &Grid) -> Result<(), hyar::Error> {
     use hyar::experiment::reproduce::Progress;
     let (mut finished, mut stale, mut started, mut fresh, mut left) = (0, 0, 0, 0, 0u64);
@@ -623,16 +634,29 @@ fn print_status(grid: &Grid) -> Result<(), hyar::Error> {
                     }
                 }
             }
-            Progress::Started { steps, total, running } => {
+            Progress::Started {
+                steps,
+                total,
+                running,
+                steps_per_s,
+            } => {
                 started += 1;
-                left += total.saturating_sub(steps);
+                let rest = total.saturating_sub(steps);
+                left += rest;
                 let now = match running {
                     Some(0) => ", training now".to_string(),
                     Some(pid) => format!(", training now in pid {pid}"),
                     None => ", interrupted: resumes from its checkpoint".to_string(),
                 };
+                let speed = steps_per_s.map_or_else(String::new, |r| {
+                    let when = if running.is_some() { "" } else { " when it last ran" };
+                    format!(
+                        ", {r:.0} steps/s{when}, {} left at that speed",
+                        duration(rest as f64 / r)
+                    )
+                });
                 format!(
-                    "{steps} / {total} steps ({:.0} %){now}",
+                    "{steps} / {total} steps ({:.0} %){now}{speed}",
                     100.0 * steps as f64 / total as f64
                 )
             }

@@ -550,7 +550,7 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
     std::fs::create_dir_all(&started).unwrap();
     std::fs::write(
         started.join("eval.csv"),
-        "total_steps,episode,score\n100,30,0.1\n200,61,0.2\n",
+        "total_steps,episode,score,wall_s\n100,30,0.1,4.0\n200,61,0.2,14.0\n250,80,0.3,19.0\n",
     )
     .unwrap();
     let st = wider.status().unwrap();
@@ -563,9 +563,10 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
     assert_eq!(
         of(EnvId::Platform, Algo::Pdqn, 2),
         Progress::Started {
-            steps: 200,
+            steps: 250,
             total: 300,
-            running: None
+            running: None,
+            steps_per_s: Some(10.0)
         }
     );
     assert_eq!(
