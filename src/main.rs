@@ -73,8 +73,8 @@ struct ReproduceArgs {
     #[arg(long)]
     summarise_only: bool,
     /// Only say where every run of the grid stands (finished with its score; started with its
-    /// steps, and whether a process trains it now; or not started) and how many env steps are
-    /// left; runs nothing, writes nothing.
+    /// steps, whether a process trains it now, its speed and the time left at that speed; or not
+    /// started) and how many env steps are left; runs nothing, writes nothing.
     #[arg(long, conflicts_with = "summarise_only")]
     status: bool,
     #[arg(long, default_value = "runs")]
