@@ -352,8 +352,7 @@ impl Grid {
 
     /// Write table2.md and the curves from whatever runs exist.
     pub fn summarise(&self) -> Result<PathBuf> {
-        std::fs::create_dir_all(&self.results_dir)
-            .map_err(|e| Error::config("results", format!("{}: {e}", self.results_dir.display())))?;
+        std::fs::create_dir_all(&self.results_dir).map_err(|e| results_io(&self.results_dir, e))?;
         let mut md = String::new();
         writeln!(md, "# Table 2 reproduced\n").unwrap();
         writeln!(
@@ -428,7 +427,7 @@ impl Grid {
         }
         writeln!(md, "\n## Runs\n\n{details}").unwrap();
         let path = self.results_dir.join("table2.md");
-        std::fs::write(&path, md).map_err(|e| Error::config("results", format!("{}: {e}", path.display())))?;
+        std::fs::write(&path, md).map_err(|e| results_io(&path, e))?;
         self.plot_curves()?;
         Ok(path)
     }
@@ -477,10 +476,10 @@ impl Grid {
             draw(SVGBackend::new(&svg, size).into_drawing_area(), panels)?;
             draw(BitMapBackend::new(&png, size).into_drawing_area(), panels)
         };
-        write(&self.results_dir.join("curves"), (1400, 736), &panels)?;
-        let per_env = self.results_dir.join("curves");
-        std::fs::create_dir_all(&per_env)
-            .map_err(|e| Error::config("results", format!("{}: {e}", per_env.display())))?;
+        // results/curves.{svg,png}, and beside them the directory results/curves/.
+        let curves = self.results_dir.join("curves");
+        write(&curves, (1400, 736), &panels)?;
+        std::fs::create_dir_all(&curves).map_err(|e| results_io(&curves, e))?;
         for p in &panels {
             let half = |td3: bool, name: &str| Panel {
                 title: format!("{}, {name}", p.title),
@@ -493,10 +492,15 @@ impl Grid {
                 ..*p
             };
             let halves = [half(false, "DDPG-based and others"), half(true, "TD3-based")];
-            write(&per_env.join(p.env.to_string()), (1200, 520), &halves)?;
+            write(&curves.join(p.env.to_string()), (1200, 520), &halves)?;
         }
         Ok(())
     }
+}
+
+/// A failure to write the table or the curves, as a typed error naming the path.
+fn results_io(path: &Path, e: std::io::Error) -> Error {
+    Error::config("results", format!("{}: {e}", path.display()))
 }
 
 fn mean_std(v: &[f64]) -> (f64, f64) {
