@@ -1,6 +1,8 @@
 //! Our blocked GEMM against matrixmultiply on the products a 256-wide layer makes at batch 128:
 //! forward x W, the input gradient dy W^T, the weight gradient x^T dy, and the short inner
-//! dimensions of first layers (state 4 + condition, latent inputs).
+//! dimensions of first layers (state 4 + condition, latent inputs). `other_orientation_*` computes
+//! the same C as C^T = B^T A^T (C stored through a transposed view), the orientation `gemm` picks
+//! only for a C narrower than one tile panel.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use hyar::nn::gemm::gemm;
@@ -36,6 +38,12 @@ fn products(c: &mut Criterion) {
         group.bench_function(format!("ours_{name}"), |bch| {
             bch.iter(|| {
                 gemm(&av, &bv, 1.0, &mut out.view_mut());
+                black_box(out[[0, 0]])
+            })
+        });
+        group.bench_function(format!("other_orientation_{name}"), |bch| {
+            bch.iter(|| {
+                gemm(&bv.t(), &av.t(), 1.0, &mut out.view_mut().reversed_axes());
                 black_box(out[[0, 0]])
             })
         });

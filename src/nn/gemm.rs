@@ -185,9 +185,12 @@ unsafe fn blocked<T: Float, const MR: usize, const NR: usize>(
     bbuf: &mut [T],
 ) {
     // A narrow C (a few columns, many rows, e.g. a 6-wide latent head at batch 128) wastes most
-    // of each NR-wide tile; computing C^T = B^T A^T pads the short side to MR instead.
+    // of each NR-wide tile; computing C^T = B^T A^T pads the short side to MR instead. Only for
+    // C narrower than one panel: transposed, every tile is stored element by element with a
+    // stride, which costs more than a few padded rows save (128 x 256 on the 6 x 16 tiles: 2 %
+    // less padding, the forward 128 x 16 x 256 twice as slow). The sums are the same either way.
     let padded = |rows: usize, cols: usize| rows.div_ceil(MR) * MR * cols.div_ceil(NR) * NR;
-    let (m, n, a, b, crs, ccs) = if padded(n, m) < padded(m, n) {
+    let (m, n, a, b, crs, ccs) = if n < NR && padded(n, m) < padded(m, n) {
         (n, m, b.t(), a.t(), ccs, crs)
     } else {
         (m, n, a, b, crs, ccs)
@@ -199,17 +202,19 @@ unsafe fn blocked<T: Float, const MR: usize, const NR: usize>(
             let kc = KC.min(k - p0);
             unsafe { pack_b::<T, NR>(b, p0, kc, j0, nc, bbuf) };
             let beta = if p0 == 0 { beta } else { T::one() };
+            // Full panels of A are read in place; only the last partial one is copied, once per
+            // slice rather than once per B panel.
+            let edge_rows = m % MR;
+            let edge = (edge_rows > 0)
+                .then(|| unsafe { pack_a_edge::<T, MR>(a.from(m - edge_rows, p0), edge_rows, kc, abuf) });
             for (jc, bp) in bbuf.chunks_exact(NR * kc).take(nc.div_ceil(NR)).enumerate() {
                 let cols = NR.min(nc - jc * NR);
                 for i0 in (0..m).step_by(MR) {
                     let rows = MR.min(m - i0);
                     let ct = c.wrapping_offset(i0 as isize * crs + (j0 + jc * NR) as isize * ccs);
-                    // Full panels of A are read in place; only the last partial one is copied.
-                    let ap = a.from(i0, p0);
-                    let ap = if rows == MR {
-                        ap
-                    } else {
-                        unsafe { pack_a_edge::<T, MR>(ap, rows, kc, abuf) }
+                    let ap = match edge {
+                        Some(e) if rows < MR => e,
+                        _ => a.from(i0, p0),
                     };
                     if rows == MR && cols == NR && ccs == 1 {
                         kernel(kc, ap, bp, ct, crs, beta);
@@ -489,7 +494,15 @@ mod tests {
     #[test]
     fn f32_kernels_match_matrixmultiply() {
         let mut r = Rng::new(5);
-        for &(m, k, n) in &[(8, 32, 32), (6, 16, 16), (128, 256, 256), (131, 300, 45), (7, 3, 70)] {
+        for &(m, k, n) in &[
+            (8, 32, 32),
+            (6, 16, 16),
+            (128, 256, 256),
+            (131, 300, 45),
+            (7, 3, 70),
+            (128, 256, 12),
+            (128, 16, 6),
+        ] {
             for (ta, tb) in [(false, false), (true, false), (false, true)] {
                 let a = if ta { rand(&mut r, k, m) } else { rand(&mut r, m, k) }.mapv(|v| v as f32);
                 let b = if tb { rand(&mut r, n, k) } else { rand(&mut r, k, n) }.mapv(|v| v as f32);
@@ -527,5 +540,30 @@ mod tests {
         let mut ct = Array2::from_elem((40, 9), f32::NAN);
         gemm(&a.view(), &b.view(), 0.0, &mut ct.view_mut().reversed_axes());
         assert_eq!(ct.t(), a.dot(&b));
+    }
+
+    /// A narrow C is computed transposed (C^T = B^T A^T) and a wide one in place: the same
+    /// products summed in the same order, so the two give the same bits.
+    #[test]
+    fn orientation_does_not_change_the_bits() {
+        let mut r = Rng::new(8);
+        for &(m, k, n) in &[(128, 256, 12), (128, 16, 6), (64, 300, 3)] {
+            let a = rand(&mut r, m, k).mapv(|v| v as f32);
+            let b = rand(&mut r, k, n).mapv(|v| v as f32);
+            for beta in [0.0f32, 1.0] {
+                let c0 = rand(&mut r, m, n).mapv(|v| v as f32);
+                for isa in [Isa::Avx512, Isa::Avx2, Isa::Portable] {
+                    if !isa.available() {
+                        continue;
+                    }
+                    // n < NR: transposed inside; the explicit transpose has n >= NR columns.
+                    let mut narrow = c0.clone();
+                    gemm_with(isa, &a.view(), &b.view(), beta, &mut narrow.view_mut());
+                    let mut wide = c0.t().to_owned();
+                    gemm_with(isa, &b.t(), &a.t(), beta, &mut wide.view_mut());
+                    assert_eq!(narrow, wide.t(), "{isa:?} {m}x{k}x{n} beta {beta}");
+                }
+            }
+        }
     }
 }
