@@ -188,7 +188,8 @@ unsafe fn blocked<T: Float, const MR: usize, const NR: usize>(
     // of each NR-wide tile; computing C^T = B^T A^T pads the short side to MR instead. Only for
     // C narrower than one panel: transposed, every tile is stored element by element with a
     // stride, which costs more than a few padded rows save (128 x 256 on the 6 x 16 tiles: 2 %
-    // less padding, the forward 128 x 16 x 256 twice as slow). The sums are the same either way.
+    // less padding, the forward 128 x 16 x 256 twice as slow). For beta 0 or 1, the layers' only
+    // values, both orientations give the same bits.
     let padded = |rows: usize, cols: usize| rows.div_ceil(MR) * MR * cols.div_ceil(NR) * NR;
     let (m, n, a, b, crs, ccs) = if n < NR && padded(n, m) < padded(m, n) {
         (n, m, b.t(), a.t(), ccs, crs)
@@ -556,7 +557,8 @@ mod tests {
                     if !isa.available() {
                         continue;
                     }
-                    // n < NR: transposed inside; the explicit transpose has n >= NR columns.
+                    // On the SIMD tiles n < NR: transposed inside; the explicit transpose has
+                    // n >= NR columns and is not.
                     let mut narrow = c0.clone();
                     gemm_with(isa, &a.view(), &b.view(), beta, &mut narrow.view_mut());
                     let mut wide = c0.t().to_owned();
