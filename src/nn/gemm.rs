@@ -92,16 +92,25 @@ impl<T: Copy> Mat<T> {
 /// for each p, the NR values B[p0 + p][j0 + c NR + 0..NR] (zero past the last column).
 #[inline(always)]
 unsafe fn pack_b<T: Float, const NR: usize>(b: Mat<T>, p0: usize, kc: usize, j0: usize, nc: usize, out: &mut [T]) {
-    for (c, panel) in out.chunks_exact_mut(NR * kc).take(nc.div_ceil(NR)).enumerate() {
+    let mut done = 0;
+    if b.cs == 1 {
+        // Rows of B are contiguous: copy the full panels row by row, so the reads stream through
+        // each row in order rather than jumping a row's length for every NR values.
+        done = nc / NR;
+        for p in 0..kc {
+            let row = b.from(p0 + p, j0);
+            for c in 0..done {
+                // SAFETY: row p0 + p of B holds columns j0 .. j0 + nc contiguously.
+                let src = unsafe { std::slice::from_raw_parts(row.from(0, c * NR).ptr, NR) };
+                out[(c * kc + p) * NR..][..NR].copy_from_slice(src);
+            }
+        }
+    }
+    // A strided B (a transposed weight matrix) and the last, partial panel: column by column.
+    let panels = out.chunks_exact_mut(NR * kc).take(nc.div_ceil(NR));
+    for (c, panel) in panels.enumerate().skip(done) {
         let cols = NR.min(nc - c * NR);
         let src = b.from(p0, j0 + c * NR);
-        if b.cs == 1 && cols == NR {
-            for (p, dst) in panel.chunks_exact_mut(NR).enumerate() {
-                // SAFETY: row p0 + p of B holds these NR columns contiguously.
-                dst.copy_from_slice(unsafe { std::slice::from_raw_parts(src.from(p, 0).ptr, NR) });
-            }
-            continue;
-        }
         for jj in 0..NR {
             for p in 0..kc {
                 panel[p * NR + jj] = if jj < cols { unsafe { src.at(p, jj) } } else { T::zero() };
