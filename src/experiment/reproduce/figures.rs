@@ -1,0 +1,237 @@
+//! The learning curves (`results/curves.{png,svg}` and `results/curves/<env>.{png,svg}`).
+
+use super::table::{mean_std, read_curve, results_io, trailing_mean};
+use super::{Grid, Job};
+use crate::envs::EnvId;
+use crate::error::{Error, Result};
+use crate::experiment::config::{Algo, RunConfig, TrainSettings};
+use plotters::prelude::*;
+use std::path::Path;
+
+impl Grid {
+    /// One panel per env, one line per algorithm: the evaluation score against env steps,
+    /// each run smoothed by a trailing mean, then the mean over seeds with a +-1 std band (like
+    /// the paper's Figure 6). Beside the overview, `curves/<env>.{png,svg}` shows each env larger
+    /// in two panels, Table 2's two halves (TD3-based columns on the right), since ten bands in
+    /// one panel hide each other.
+    pub(super) fn plot_curves(&self) -> Result<()> {
+        let mut panels = Vec::new();
+        for &env in &self.envs {
+            let mut lines = Vec::new();
+            for &algo in &self.algos {
+                // Each run's curve is the trailing mean of its last `final_evals` evaluations,
+                // so a curve ends at the run's table score.
+                let curves: Vec<Vec<(u64, f64)>> = self
+                    .seeds
+                    .iter()
+                    .map(|&seed| {
+                        let dir = self.run_dir(&Job { env, algo, seed });
+                        let window = std::fs::read_to_string(dir.join("config.toml"))
+                            .ok()
+                            .and_then(|t| RunConfig::from_toml(&t).ok())
+                            .map_or(TrainSettings::default().final_evals, |c| c.train.final_evals);
+                        trailing_mean(&read_curve(&dir), window)
+                    })
+                    .filter(|c| !c.is_empty())
+                    .collect();
+                if let Some(band) = band(&curves) {
+                    lines.push((algo, band));
+                }
+            }
+            // The env's budget sets the x range, so a panel without runs yet still shows it.
+            let steps = self.budget(env)?;
+            panels.push(Panel {
+                title: env.to_string(),
+                env,
+                budget: steps as f64,
+                lines,
+            });
+        }
+        font();
+        let write = |name: &Path, size: (u32, u32), panels: &[Panel]| -> Result<()> {
+            let (svg, png) = (name.with_extension("svg"), name.with_extension("png"));
+            draw(SVGBackend::new(&svg, size).into_drawing_area(), panels)?;
+            draw(BitMapBackend::new(&png, size).into_drawing_area(), panels)
+        };
+        // results/curves.{svg,png}, and beside them the directory results/curves/.
+        let curves = self.results_dir.join("curves");
+        write(&curves, (1400, 736), &panels)?;
+        std::fs::create_dir_all(&curves).map_err(|e| results_io(&curves, e))?;
+        for p in &panels {
+            let half = |td3: bool, name: &str| Panel {
+                title: format!("{}, {name}", p.title),
+                lines: p
+                    .lines
+                    .iter()
+                    .filter(|(a, _)| a.is_td3_based() == td3)
+                    .cloned()
+                    .collect(),
+                ..*p
+            };
+            let halves = [half(false, "DDPG-based and others"), half(true, "TD3-based")];
+            write(&curves.join(p.env.to_string()), (1200, 520), &halves)?;
+        }
+        Ok(())
+    }
+}
+
+/// Mean and std over seeds at the evaluation points all seeds reached.
+fn band(curves: &[Vec<(u64, f64)>]) -> Option<Band> {
+    let n = curves.iter().map(Vec::len).min()?;
+    if n == 0 {
+        return None;
+    }
+    Some(
+        (0..n)
+            .map(|i| {
+                let v: Vec<f64> = curves.iter().map(|c| c[i].1).collect();
+                let (m, s) = mean_std(&v);
+                (curves[0][i].0 as f64, m, s)
+            })
+            .collect(),
+    )
+}
+
+fn font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // DejaVu Sans (Bitstream Vera licence, data/fonts/LICENSE-DejaVu.txt): text rendering
+        // must not depend on the machine's fonts.
+        let bytes: &'static [u8] = include_bytes!("../../../data/fonts/DejaVuSans.ttf");
+        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+            .unwrap_or_else(|_| panic!("the bundled font parses"));
+    });
+}
+
+/// (steps, mean, std) points of a curve over seeds.
+type Band = Vec<(f64, f64, f64)>;
+
+/// One chart: an env, its step budget and the (steps, mean, std) points of each algorithm.
+struct Panel {
+    title: String,
+    env: EnvId,
+    budget: f64,
+    lines: Vec<(Algo, Band)>,
+}
+
+/// Height in pixels of the legend strip under the panels.
+const LEGEND_H: u32 = 36;
+
+/// One colour per algorithm in every panel (a ten-colour qualitative palette in Table 2's
+/// column order), so a line's colour names the same algorithm everywhere.
+fn color(algo: Algo) -> RGBColor {
+    const PALETTE: [RGBColor; 10] = [
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(255, 127, 14),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+        RGBColor(31, 119, 180),
+    ];
+    PALETTE[table2_column(algo) % PALETTE.len()]
+}
+
+/// The algorithm's column in Table 2.
+fn table2_column(algo: Algo) -> usize {
+    Algo::TABLE2
+        .iter()
+        .position(|&t| t == algo)
+        .unwrap_or(Algo::TABLE2.len())
+}
+
+fn draw<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>, panels: &[Panel]) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: &dyn std::fmt::Display| Error::config("curves", e.to_string());
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    // One legend strip under the panels: a colour names the same algorithm in every panel, and
+    // a legend inside a panel would hide its curves.
+    let (w, h) = root.dim_in_pixel();
+    let (grid, strip) = root.split_vertically(h.saturating_sub(LEGEND_H));
+    let cols = 4.min(panels.len().max(1));
+    let rows = panels.len().div_ceil(cols).max(1);
+    let areas = grid.split_evenly((rows, cols));
+    for (
+        Panel {
+            title,
+            env,
+            budget,
+            lines,
+        },
+        area,
+    ) in panels.iter().zip(areas)
+    {
+        let x_max = lines
+            .iter()
+            .flat_map(|l| l.1.iter().map(|p| p.0))
+            .fold(budget.max(1.0), f64::max);
+        // Both metrics (Platform's return, the others' success rate) lie in [0, 1].
+        let (y_lo, y_hi) = (0.0, 1.0);
+        let mut chart = ChartBuilder::on(&area)
+            .caption(title, ("sans-serif", 18))
+            .margin(8)
+            // Room for the last x label, which is centred on the panel's right edge.
+            .margin_right(20)
+            .x_label_area_size(36)
+            .y_label_area_size(44)
+            .build_cartesian_2d(0.0..x_max, y_lo..y_hi)
+            .map_err(|e| err(&e))?;
+        chart
+            .configure_mesh()
+            .x_labels(4)
+            .y_labels(5)
+            .x_desc("env steps")
+            .y_desc(if *env == EnvId::Platform {
+                "eval return, trailing mean"
+            } else {
+                "eval success rate, trailing mean"
+            })
+            .x_label_formatter(&|v| format!("{:.0}k", v / 1000.0))
+            .label_style(("sans-serif", 11))
+            .draw()
+            .map_err(|e| err(&e))?;
+        for (algo, pts) in lines {
+            let c = color(*algo);
+            let upper: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, (p.1 + p.2).min(y_hi))).collect();
+            let lower: Vec<(f64, f64)> = pts.iter().rev().map(|p| (p.0, (p.1 - p.2).max(y_lo))).collect();
+            let poly: Vec<(f64, f64)> = upper.into_iter().chain(lower).collect();
+            chart
+                .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.2).filled())))
+                .map_err(|e| err(&e))?;
+            // One pixel wide: plotters joins wider polylines with miters, which shoot far out of
+            // the panel at the sharp turns of a noisy evaluation curve.
+            chart
+                .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), c.stroke_width(1)))
+                .map_err(|e| err(&e))?;
+        }
+    }
+    // Every algorithm with a curve in some panel, in Table 2's column order.
+    let mut shown: Vec<Algo> = panels.iter().flat_map(|p| p.lines.iter().map(|l| l.0)).collect();
+    shown.sort_by_key(|&a| table2_column(a));
+    shown.dedup();
+    if !shown.is_empty() {
+        let slot = (w as i32 / (shown.len() as i32 + 1)).min(130);
+        let x0 = (w as i32 - slot * shown.len() as i32) / 2;
+        let y = LEGEND_H as i32 / 2;
+        for (i, algo) in shown.into_iter().enumerate() {
+            let (x, c) = (x0 + slot * i as i32, color(algo));
+            strip
+                .draw(&PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)))
+                .map_err(|e| err(&e))?;
+            strip
+                .draw(&Text::new(
+                    algo.to_string(),
+                    (x + 30, y - 7),
+                    ("sans-serif", 14).into_font().color(&BLACK),
+                ))
+                .map_err(|e| err(&e))?;
+        }
+    }
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}

@@ -1,0 +1,243 @@
+//! `make reproduce`: the paper's Table 2 (every column, plus MP-DQN) over envs x algorithms x seeds,
+//! run in parallel by a pool of worker threads (one run per thread), resumable (finished runs
+//! are skipped, interrupted ones resume from their checkpoints), then summarised as
+//! `results/table2.md` and `results/curves.{png,svg}`.
+
+mod figures;
+mod status;
+mod table;
+
+pub use status::{Progress, another_config};
+pub use table::{read_curve, trailing_mean};
+
+use super::config::{Algo, RunConfig};
+use super::run::{EpisodeRecord, Run};
+use super::run_dir::{Observer, RunDir};
+use crate::envs::EnvId;
+use crate::error::{Error, Result};
+use status::finished;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// What to run and where.
+#[derive(Clone, Debug)]
+pub struct Grid {
+    pub envs: Vec<EnvId>,
+    pub algos: Vec<Algo>,
+    pub seeds: Vec<u64>,
+    /// Extra `--set` overrides for every run (the quick grid's reduced budgets).
+    pub overrides: Vec<String>,
+    /// Per-env step budget override (quick grid).
+    pub steps: Option<fn(EnvId) -> u64>,
+    pub config_dir: PathBuf,
+    pub runs_dir: PathBuf,
+    pub results_dir: PathBuf,
+    pub jobs: usize,
+    /// Also run MP-DQN where it is impractical ([`Grid::left_out`]); the CLI sets it when both
+    /// `--algos` and `--envs` are named.
+    pub every_cell: bool,
+    /// How often a running job logs its progress (steps, last evaluation, speed).
+    pub progress_every: std::time::Duration,
+}
+
+/// A job's progress lines for [`Grid::run`]'s log, at most one per `every`.
+struct Progressing<'a> {
+    label: String,
+    every: std::time::Duration,
+    last: std::time::Instant,
+    log: &'a (dyn Fn(&str) + Sync),
+}
+
+impl Observer for Progressing<'_> {
+    fn episode(&mut self, run: &Run, _rec: &EpisodeRecord, steps_per_s: f64) {
+        if self.last.elapsed() < self.every {
+            return;
+        }
+        self.last = std::time::Instant::now();
+        let last_eval = run.evals.last().map_or_else(
+            || "no evaluation yet".to_string(),
+            |e| format!("last evaluation {:.4}", e.score),
+        );
+        (self.log)(&format!(
+            "progress {}: {} / {} steps, {last_eval}, {steps_per_s:.0} steps/s",
+            self.label, run.total_steps, run.cfg.train.total_steps
+        ));
+    }
+}
+
+/// MP-DQN runs its Q network once per discrete action and state. At K = 16 (Hard Move 4) an
+/// update costs 4.8x Platform's (K = 3), at K = 64 (Hard Move 6) 26x: about two days per 1M-step
+/// run on one core, a week at K = 256. A default grid leaves MP-DQN out above this K.
+pub const MPDQN_MAX_K: usize = 16;
+
+#[derive(Clone, Debug)]
+pub struct Job {
+    pub env: EnvId,
+    pub algo: Algo,
+    pub seed: u64,
+}
+
+impl Grid {
+    pub fn run_dir(&self, j: &Job) -> PathBuf {
+        self.runs_dir
+            .join(j.env.to_string())
+            .join(j.algo.to_string())
+            .join(format!("seed{}", j.seed))
+    }
+
+    pub fn config(&self, j: &Job) -> Result<RunConfig> {
+        let mut set = self.overrides.clone();
+        if let Some(steps) = self.steps {
+            set.push(format!("train.total_steps={}", steps(j.env)));
+        }
+        RunConfig::load(&self.config_dir, j.env, j.algo, j.seed, &set)
+    }
+
+    /// MP-DQN on an env with more than [`MPDQN_MAX_K`] discrete actions, unless `every_cell`.
+    pub fn left_out(&self, env: EnvId, algo: Algo) -> bool {
+        !self.every_cell && algo == Algo::Mpdqn && env.discrete_actions() > MPDQN_MAX_K
+    }
+
+    pub fn jobs(&self) -> Vec<Job> {
+        let mut jobs = Vec::new();
+        for &env in &self.envs {
+            for &algo in &self.algos {
+                if self.left_out(env, algo) {
+                    continue;
+                }
+                for &seed in &self.seeds {
+                    jobs.push(Job { env, algo, seed });
+                }
+            }
+        }
+        jobs
+    }
+
+    /// Run every unfinished job; `log` receives one line per start / finish / failure.
+    /// Returns the number of runs that failed.
+    pub fn run(&self, log: &(dyn Fn(&str) + Sync)) -> Result<usize> {
+        let mut todo = Vec::new();
+        for j in self.jobs() {
+            let cfg = self.config(&j)?;
+            let dir = RunDir::new(self.run_dir(&j));
+            match finished(&dir, &cfg) {
+                Some((f, differs)) => {
+                    // A finished run is never overwritten; say when the configs have moved on.
+                    let note =
+                        another_config(&differs).map_or_else(String::new, |n| format!(", {n}: move it away to rerun"));
+                    log(&format!(
+                        "skip {} {} seed {} (finished: {:.4}{note})",
+                        j.env, j.algo, j.seed, f.score
+                    ))
+                }
+                None => todo.push((j, cfg)),
+            }
+        }
+        // Longest runs first, so the pool drains evenly.
+        todo.sort_by_key(|(_, c)| std::cmp::Reverse(c.train.total_steps));
+        let queue = Mutex::new(std::collections::VecDeque::from(todo));
+        let failures = Mutex::new(0usize);
+        std::thread::scope(|scope| {
+            for _ in 0..self.jobs.max(1) {
+                scope.spawn(|| {
+                    loop {
+                        let Some((j, cfg)) = queue.lock().unwrap().pop_front() else {
+                            break;
+                        };
+                        let dir = RunDir::new(self.run_dir(&j));
+                        let resumed = dir.checkpoint_path().exists();
+                        log(&format!(
+                            "{} {} {} seed {} ({} steps)",
+                            if resumed { "resume" } else { "start" },
+                            j.env,
+                            j.algo,
+                            j.seed,
+                            cfg.train.total_steps
+                        ));
+                        let mut progress = Progressing {
+                            label: format!("{} {} seed {}", j.env, j.algo, j.seed),
+                            every: self.progress_every,
+                            last: std::time::Instant::now(),
+                            log,
+                        };
+                        match dir.train(cfg, &mut progress) {
+                            Ok(f) => log(&format!(
+                                "done {} {} seed {}: {} {:.4} in {:.0} s",
+                                j.env, j.algo, j.seed, f.metric, f.score, f.wall_s
+                            )),
+                            // The other process finishes it; not a failure of this grid.
+                            Err(e @ Error::Busy { .. }) => {
+                                log(&format!("skip {} {} seed {}: {e}", j.env, j.algo, j.seed))
+                            }
+                            Err(e) => {
+                                *failures.lock().unwrap() += 1;
+                                log(&format!("FAILED {} {} seed {}: {e}", j.env, j.algo, j.seed));
+                            }
+                        }
+                    }
+                });
+            }
+        });
+        Ok(failures.into_inner().unwrap())
+    }
+
+    /// This grid extended by every env, algorithm and seed that has a run directory under
+    /// `runs_dir` (`<env>/<algo>/seed<N>`), in Table 2's env and column order (other envs
+    /// after), so a summary of a partial grid keeps the cells of earlier runs.
+    pub fn widened_to_runs_on_disk(&self) -> Grid {
+        let mut envs = self.envs.clone();
+        let mut algos = self.algos.clone();
+        let mut seeds = self.seeds.clone();
+        let subdirs = |dir: &Path| -> Vec<String> {
+            let Ok(rd) = std::fs::read_dir(dir) else {
+                return Vec::new();
+            };
+            let mut names: Vec<String> = rd
+                .filter_map(|e| e.ok())
+                .filter(|e| e.path().is_dir())
+                .filter_map(|e| e.file_name().into_string().ok())
+                .collect();
+            names.sort();
+            names
+        };
+        for env_name in subdirs(&self.runs_dir) {
+            let Ok(env) = env_name.parse::<EnvId>() else {
+                continue;
+            };
+            for algo_name in subdirs(&self.runs_dir.join(&env_name)) {
+                let Ok(algo) = algo_name.parse::<Algo>() else {
+                    continue;
+                };
+                let found: Vec<u64> = subdirs(&self.runs_dir.join(&env_name).join(&algo_name))
+                    .iter()
+                    .filter_map(|s| s.strip_prefix("seed")?.parse().ok())
+                    .collect();
+                if found.is_empty() {
+                    continue;
+                }
+                if !envs.contains(&env) {
+                    envs.push(env);
+                }
+                if !algos.contains(&algo) {
+                    algos.push(algo);
+                }
+                for s in found {
+                    if !seeds.contains(&s) {
+                        seeds.push(s);
+                    }
+                }
+            }
+        }
+        let rank_env = |e: &EnvId| EnvId::TABLE2.iter().position(|t| t == e).unwrap_or(usize::MAX);
+        let rank_algo = |a: &Algo| Algo::TABLE2.iter().position(|t| t == a).unwrap_or(usize::MAX);
+        envs.sort_by_key(rank_env);
+        algos.sort_by_key(rank_algo);
+        seeds.sort_unstable();
+        Grid {
+            envs,
+            algos,
+            seeds,
+            ..self.clone()
+        }
+    }
+}
