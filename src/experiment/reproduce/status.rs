@@ -115,7 +115,7 @@ impl Grid {
 
 #[cfg(test)]
 mod tests {
-    use super::{last_eval, trailing_mean};
+    use super::last_eval;
 
     #[test]
     fn the_speed_of_a_run_is_measured_over_its_last_ten_minutes() {
