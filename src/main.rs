@@ -36,7 +36,7 @@ enum Command {
     Eval(EvalArgs),
     /// Run the paper's Table 2 (every algorithm, envs x algorithms x seeds) in parallel,
     /// skipping finished runs and runs another process is training, resuming interrupted ones,
-    /// then write results/table2.md and results/curves.{png,svg}.
+    /// then write results/table2.md, results/curves.{png,svg} and results/scaling.{png,svg}.
     Reproduce(ReproduceArgs),
 }
 
@@ -599,7 +599,7 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
     // (ALGOS=, ENVS=) updates its cells and keeps the others.
     let table = grid.widened_to_runs_on_disk().summarise()?;
     println!(
-        "wrote {} and curves.{{png,svg}} and curves/<env>.{{png,svg}} beside it",
+        "wrote {} and, beside it, curves.{{png,svg}}, curves/<env>.{{png,svg}} and scaling.{{png,svg}}",
         table.display()
     );
     if failed > 0 {

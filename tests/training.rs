@@ -434,6 +434,29 @@ fn a_run_is_identified_by_the_sections_its_algorithm_reads() {
 }
 
 #[test]
+fn the_warm_up_replayed_without_an_agent_takes_the_runs_own_env_steps() {
+    use hyar::experiment::run::{Run, warmup_steps};
+    for (env, algo, seed) in [
+        (EnvId::Platform, Algo::HyarTd3, 0),
+        (EnvId::Goal, Algo::HyarDdpg, 3),
+        (EnvId::HardMove(4), Algo::HyarTd3, 1),
+    ] {
+        let cfg = small(env, algo, seed, &[]);
+        let mut run = Run::new(cfg.clone()).unwrap();
+        let played = run.prepare(&mut |_, _, _| ()).unwrap();
+        assert!(played >= 60, "{env}: {played} steps for 60 episodes");
+        assert_eq!(warmup_steps(&cfg).unwrap(), played, "{env} {algo} seed {seed}");
+    }
+    // Another seed plays other episodes; the baselines have no warm-up.
+    let (a, b) = (
+        small(EnvId::Platform, Algo::HyarTd3, 0, &[]),
+        small(EnvId::Platform, Algo::HyarTd3, 1, &[]),
+    );
+    assert_ne!(warmup_steps(&a).unwrap(), warmup_steps(&b).unwrap());
+    assert_eq!(warmup_steps(&small(EnvId::Platform, Algo::Pdqn, 0, &[])).unwrap(), 0);
+}
+
+#[test]
 fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
     use hyar::experiment::reproduce::Grid;
     let root = tmp("grid");
@@ -585,12 +608,53 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
         "two finished seeds per cell, the paper under ours:\n{table}"
     );
     assert!(!table.contains("another config"), "{table}");
-    for f in ["curves.png", "curves.svg", "curves/platform.png", "curves/platform.svg"] {
+    // Beside each score, the mean over the last tenth of training; HyAR's uncounted warm-up.
+    assert!(table.contains("| hard-move-4 | hyar-td3 | 2 | "), "{table}");
+    let warm_row = table
+        .lines()
+        .find(|l| l.starts_with("| platform | 40 | "))
+        .unwrap_or_else(|| panic!("a warm-up row for Platform:\n{table}"));
+    let per_seed: Vec<u64> = [0, 1]
+        .iter()
+        .map(|&seed| {
+            hyar::experiment::run::warmup_steps(
+                &grid
+                    .config(&hyar::experiment::reproduce::Job {
+                        env: EnvId::Platform,
+                        algo: Algo::HyarTd3,
+                        seed,
+                    })
+                    .unwrap(),
+            )
+            .unwrap()
+        })
+        .collect();
+    let mean = (per_seed[0] + per_seed[1]) as f64 / 2.0;
+    assert!(
+        warm_row.starts_with(&format!("| platform | 40 | {mean:.0} +- ")),
+        "{warm_row} vs {per_seed:?}"
+    );
+    for f in [
+        "curves.png",
+        "curves.svg",
+        "curves/platform.png",
+        "curves/platform.svg",
+        "scaling.png",
+        "scaling.svg",
+    ] {
         assert!(
             std::fs::metadata(root.join("results").join(f)).unwrap().len() > 1000,
             "{f}"
         );
     }
+    // The scaling figure has the Hard Move line of each algorithm that ran there, with its seeds.
+    let scaling = std::fs::read_to_string(root.join("results/scaling.svg")).unwrap();
+    assert!(
+        ["hyar-td3", "pdqn", "(2)"]
+            .iter()
+            .all(|t| scaling.contains(&format!(">\n{t}\n</text>"))),
+        "{scaling}"
+    );
     // A subset grid (one algorithm, one env, one seed) widened to the runs on disk finds all
     // of them again, in Table 2's env and column order; directories that are not runs are skipped.
     std::fs::create_dir_all(root.join("runs").join("bin")).unwrap();

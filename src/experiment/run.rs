@@ -104,6 +104,68 @@ impl AnyAgent {
     }
 }
 
+/// The env steps of a run's random warm-up (HyAR's; the baselines have none), which the RL
+/// budget does not count: the same episodes [`Run::prepare`] plays, replayed on a fresh env
+/// without an agent.
+pub fn warmup_steps(cfg: &RunConfig) -> Result<u64> {
+    if !cfg.algo.is_hyar() {
+        return Ok(0);
+    }
+    let mut env = Env::new(cfg.env, &cfg.env_options, Rng::derive(cfg.seed, 1).next_u64())?;
+    random_episodes(
+        &mut env,
+        cfg.seed,
+        cfg.train.warmup_episodes,
+        &mut |_| Ok(()),
+        &mut |_, _, _| (),
+    )
+}
+
+/// `episodes` episodes of the uniform random policy (uniform k, every parameter U(-1, 1)) on
+/// `env`, each transition handed to `visit`; returns the env steps taken.
+fn random_episodes(
+    env: &mut Env,
+    seed: u64,
+    episodes: u64,
+    visit: &mut dyn FnMut(&Experience) -> Result<()>,
+    progress: &mut dyn FnMut(&str, u64, u64),
+) -> Result<u64> {
+    let mut rng = Rng::derive(seed, 7);
+    let sizes = env.action_space().param_sizes.clone();
+    let mut x = vec![0.0f64; sizes.iter().copied().max().unwrap_or(0)];
+    let mut steps = 0;
+    for ep in 0..episodes {
+        let mut s = env.reset().to_vec();
+        loop {
+            let k = rng.below(sizes.len());
+            for v in x.iter_mut() {
+                *v = rng.uniform() * 2.0 - 1.0;
+            }
+            let step = env.step(k, &x[..sizes[k]])?;
+            steps += 1;
+            let s_next = env.obs();
+            visit(&Experience {
+                s: &s,
+                k,
+                x: &x[..sizes[k]],
+                r: step.reward,
+                s_next,
+                terminal: step.terminated,
+                done: step.done(),
+            })?;
+            s.clear();
+            s.extend_from_slice(s_next);
+            if step.done() {
+                break;
+            }
+        }
+        if (ep + 1) % 500 == 0 || ep + 1 == episodes {
+            progress("warm-up episodes", ep + 1, episodes);
+        }
+    }
+    Ok(steps)
+}
+
 /// One evaluation (specs 7): greedy policy, `eval_episodes` episodes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EvalRecord {
@@ -204,41 +266,15 @@ impl Run {
     /// The agent's warm-up (specs 2.7: uniform k, every parameter U(-1, 1), not counted in the
     /// RL budget) and preparation. Returns the number of warm-up env steps.
     pub fn prepare(&mut self, progress: &mut dyn FnMut(&str, u64, u64)) -> Result<u64> {
-        let mut rng = Rng::derive(self.cfg.seed, 7);
-        let sizes = self.env.action_space().param_sizes.clone();
-        let mut x = vec![0.0f64; sizes.iter().copied().max().unwrap_or(0)];
         let agent = self.agent.inner();
         let n = agent.warmup_episodes();
-        let mut warm_steps = 0;
-        for ep in 0..n {
-            let mut s = self.env.reset().to_vec();
-            loop {
-                let k = rng.below(sizes.len());
-                for v in x.iter_mut() {
-                    *v = rng.uniform() * 2.0 - 1.0;
-                }
-                let step = self.env.step(k, &x[..sizes[k]])?;
-                warm_steps += 1;
-                let s_next = self.env.obs();
-                agent.observe_warmup(&Experience {
-                    s: &s,
-                    k,
-                    x: &x[..sizes[k]],
-                    r: step.reward,
-                    s_next,
-                    terminal: step.terminated,
-                    done: step.done(),
-                })?;
-                s.clear();
-                s.extend_from_slice(s_next);
-                if step.done() {
-                    break;
-                }
-            }
-            if (ep + 1) % 500 == 0 || ep + 1 == n {
-                progress("warm-up episodes", ep + 1, n);
-            }
-        }
+        let warm_steps = random_episodes(
+            &mut self.env,
+            self.cfg.seed,
+            n,
+            &mut |e| agent.observe_warmup(e),
+            progress,
+        )?;
         agent.finish_warmup(progress)?;
         self.prepared = true;
         Ok(warm_steps)

@@ -1,10 +1,12 @@
-//! The learning curves (`results/curves.{png,svg}` and `results/curves/<env>.{png,svg}`).
+//! The learning curves (`results/curves.{png,svg}` and `results/curves/<env>.{png,svg}`) and
+//! the scaling figure (`results/scaling.{png,svg}`: Hard Move's success rate against n).
 
-use super::table::{mean_std, read_curve, results_io, trailing_mean};
+use super::table::{Cell, mean_std, read_curve, results_io, trailing_mean};
 use super::{Grid, Job};
 use crate::envs::EnvId;
 use crate::error::{Error, Result};
 use crate::experiment::config::{Algo, RunConfig, TrainSettings};
+use crate::experiment::paper;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -73,6 +75,193 @@ impl Grid {
         }
         Ok(())
     }
+
+    /// The paper's central claim in one picture: the end-of-training success rate on Hard Move n
+    /// (K = 2^n discrete actions) against n, one line per algorithm with finished runs there
+    /// (mean +- std over seeds, the seed count beside each point), the paper's Table 2 values
+    /// as hollow markers on a dashed line of the same colour.
+    pub(super) fn plot_scaling(&self, cells: &[Cell]) -> Result<()> {
+        let mut lines: Vec<ScalingLine> = Vec::new();
+        for &algo in &self.algos {
+            let ours: Vec<(u32, f64, f64, usize)> = cells
+                .iter()
+                .filter(|c| c.algo == algo)
+                .filter_map(|c| match (c.env, c.score()) {
+                    (EnvId::HardMove(n), Some((m, s))) => Some((n, m, s, c.runs.len())),
+                    _ => None,
+                })
+                .collect();
+            if ours.is_empty() {
+                continue;
+            }
+            let theirs = SCALING_N
+                .iter()
+                .filter_map(|&n| paper::table2(EnvId::HardMove(n), &algo.to_string()).map(|(m, _)| (n, m)))
+                .collect();
+            lines.push(ScalingLine { algo, ours, theirs });
+        }
+        font();
+        let name = self.results_dir.join("scaling");
+        let size = (1200, 520);
+        draw_scaling(
+            SVGBackend::new(&name.with_extension("svg"), size).into_drawing_area(),
+            &lines,
+        )?;
+        draw_scaling(
+            BitMapBackend::new(&name.with_extension("png"), size).into_drawing_area(),
+            &lines,
+        )
+    }
+}
+
+/// The Hard Move sizes of the paper's Table 2.
+const SCALING_N: [u32; 4] = [4, 6, 8, 10];
+
+/// One algorithm in the scaling figure: ours as (n, mean, std, seeds), the paper's as (n, mean).
+struct ScalingLine {
+    algo: Algo,
+    ours: Vec<(u32, f64, f64, usize)>,
+    theirs: Vec<(u32, f64)>,
+}
+
+/// Width in pixels of the scaling figure's legend column.
+const SCALING_LEGEND_W: u32 = 190;
+
+fn draw_scaling<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>, lines: &[ScalingLine]) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: &dyn std::fmt::Display| Error::config("scaling", e.to_string());
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let (w, _) = root.dim_in_pixel();
+    let (plots, legend) = root.split_horizontally(w.saturating_sub(SCALING_LEGEND_W));
+    let (left, right) = plots.split_horizontally(plots.dim_in_pixel().0 / 2);
+    // HyAR in one panel, the baselines in the other: nine lines in one panel hide each other.
+    let hyar: Vec<&ScalingLine> = lines.iter().filter(|l| l.algo.is_hyar()).collect();
+    let others: Vec<&ScalingLine> = lines.iter().filter(|l| !l.algo.is_hyar()).collect();
+    for (area, title, lines) in [(left, "HyAR", hyar), (right, "baselines", others)] {
+        let mut chart = ChartBuilder::on(&area)
+            .caption(format!("Hard Move n, {title}"), ("sans-serif", 18))
+            .margin(10)
+            .margin_right(16)
+            .x_label_area_size(48)
+            .y_label_area_size(52)
+            .build_cartesian_2d(3.0..11.0, 0.0..1.0)
+            .map_err(|e| err(&e))?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .light_line_style(WHITE)
+            .x_labels(9)
+            .y_labels(6)
+            .x_label_formatter(&|v: &f64| {
+                let n = v.round() as u32;
+                if (v - n as f64).abs() < 1e-6 && SCALING_N.contains(&n) {
+                    format!("{n} (K = {})", 1u32 << n)
+                } else {
+                    String::new()
+                }
+            })
+            .x_desc("n (K = 2^n discrete actions)")
+            .y_desc("success rate at the end of training")
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(|e| err(&e))?;
+        if lines.is_empty() {
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    "no finished Hard Move runs",
+                    (4.5, 0.5),
+                    ("sans-serif", 14).into_font().color(&BLACK),
+                )))
+                .map_err(|e| err(&e))?;
+        }
+        // Lines at a shared n are shifted a little apart, so their bars stay readable.
+        let shift = |i: usize| 0.07 * (i as f64 - (lines.len() as f64 - 1.0) / 2.0);
+        for (i, l) in lines.iter().enumerate() {
+            let c = color(l.algo);
+            let dx = shift(i);
+            chart
+                .draw_series(DashedLineSeries::new(
+                    l.theirs.iter().map(|&(n, m)| (n as f64 + dx, m)),
+                    6,
+                    4,
+                    c.mix(0.7).stroke_width(1),
+                ))
+                .map_err(|e| err(&e))?;
+            chart
+                .draw_series(
+                    l.theirs
+                        .iter()
+                        .map(|&(n, m)| Circle::new((n as f64 + dx, m), 6, c.stroke_width(2))),
+                )
+                .map_err(|e| err(&e))?;
+            chart
+                .draw_series(LineSeries::new(
+                    l.ours.iter().map(|&(n, m, _, _)| (n as f64 + dx, m)),
+                    c.stroke_width(2),
+                ))
+                .map_err(|e| err(&e))?;
+            chart
+                .draw_series(l.ours.iter().map(|&(n, m, s, _)| {
+                    ErrorBar::new_vertical(
+                        n as f64 + dx,
+                        (m - s).max(0.0),
+                        m,
+                        (m + s).min(1.0),
+                        c.stroke_width(2),
+                        10,
+                    )
+                }))
+                .map_err(|e| err(&e))?;
+            chart
+                .draw_series(
+                    l.ours
+                        .iter()
+                        .map(|&(n, m, _, _)| Circle::new((n as f64 + dx, m), 5, c.filled())),
+                )
+                .map_err(|e| err(&e))?;
+            chart
+                .draw_series(l.ours.iter().map(|&(n, m, _, seeds)| {
+                    Text::new(
+                        format!("({seeds})"),
+                        (n as f64 + dx + 0.1, m + 0.035),
+                        ("sans-serif", 12).into_font().color(&c),
+                    )
+                }))
+                .map_err(|e| err(&e))?;
+        }
+    }
+    // The legend column: one entry per algorithm, then the key to the two marker kinds.
+    let text = |s: &str, x: i32, y: i32| Text::new(s.to_string(), (x, y), ("sans-serif", 13).into_font().color(&BLACK));
+    let mut y = 50;
+    for l in lines {
+        let c = color(l.algo);
+        legend
+            .draw(&PathElement::new(vec![(4, y + 7), (28, y + 7)], c.stroke_width(3)))
+            .map_err(|e| err(&e))?;
+        legend.draw(&text(&l.algo.to_string(), 34, y)).map_err(|e| err(&e))?;
+        y += 24;
+    }
+    y += 16;
+    let key = [
+        "ours: mean +- std over",
+        "seeds (count in brackets)",
+        "",
+        "the paper's Table 2",
+        "(5 runs), dashed",
+    ];
+    legend
+        .draw(&Circle::new((12, y + 7), 5, BLACK.filled()))
+        .map_err(|e| err(&e))?;
+    legend
+        .draw(&Circle::new((12, y + 7 + 60), 6, BLACK.stroke_width(2)))
+        .map_err(|e| err(&e))?;
+    for (i, k) in key.iter().enumerate() {
+        legend.draw(&text(k, 26, y + 20 * i as i32)).map_err(|e| err(&e))?;
+    }
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
 }
 
 /// Mean and std over seeds at the evaluation points all seeds reached.

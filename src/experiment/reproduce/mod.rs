@@ -1,7 +1,7 @@
 //! `make reproduce`: the paper's Table 2 (every column, plus MP-DQN) over envs x algorithms x seeds,
 //! run in parallel by a pool of worker threads (one run per thread), resumable (finished runs
 //! are skipped, interrupted ones resume from their checkpoints), then summarised as
-//! `results/table2.md` and `results/curves.{png,svg}`.
+//! `results/table2.md`, `results/curves.{png,svg}` and `results/scaling.{png,svg}`.
 
 mod figures;
 mod status;

@@ -4,10 +4,38 @@ use super::status::{another_config, finished};
 use super::{Grid, Job};
 use crate::envs::EnvId;
 use crate::error::{Error, Result};
+use crate::experiment::config::Algo;
 use crate::experiment::paper;
+use crate::experiment::run::warmup_steps;
 use crate::experiment::run_dir::{FinalScore, RunDir};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+
+/// The finished runs of one (env, algorithm) cell of the table.
+pub(super) struct Cell {
+    pub env: EnvId,
+    pub algo: Algo,
+    /// Each finished run's seed, end-of-training score (its `final.json`) and the mean of its
+    /// evaluations over the last [`TAIL`] of its training.
+    pub runs: Vec<(u64, f64, f64)>,
+}
+
+impl Cell {
+    /// Mean +- std over seeds of the end-of-training scores.
+    pub fn score(&self) -> Option<(f64, f64)> {
+        (!self.runs.is_empty()).then(|| mean_std(&self.runs.iter().map(|r| r.1).collect::<Vec<_>>()))
+    }
+}
+
+/// The second end-of-training window the table reports: the last tenth of the env steps.
+pub const TAIL: f64 = 0.1;
+
+/// The mean score of a curve's evaluations in the last [`TAIL`] of `total` env steps.
+pub fn tail_mean(curve: &[(u64, f64)], total: u64) -> Option<f64> {
+    let from = total as f64 * (1.0 - TAIL);
+    let v: Vec<f64> = curve.iter().filter(|p| p.0 as f64 > from).map(|p| p.1).collect();
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
 
 impl Grid {
     /// The env's budget in the table: the longest of its algorithms' (a profile may shorten
@@ -42,11 +70,13 @@ impl Grid {
         }
         writeln!(md, "{header}\n{rule}").unwrap();
         let mut details = String::new();
+        let mut cells = Vec::new();
         for &env in &self.envs {
             let steps = self.budget(env)?;
             let mut row = format!("| {env} | {steps} |");
             for &algo in &self.algos {
                 let mut finals: Vec<FinalScore> = Vec::new();
+                let mut runs = Vec::new();
                 let mut partial = Vec::new();
                 let mut stale = false;
                 // The algorithm's own budget: a profile may give it another one than the
@@ -65,6 +95,8 @@ impl Grid {
                                 f.seed, f.score, f.total_steps, f.episodes, f.wall_s
                             )
                             .unwrap();
+                            let tail = tail_mean(&read_curve(&dir.dir), f.total_steps).unwrap_or(f64::NAN);
+                            runs.push((seed, f.score, tail));
                             finals.push(f);
                         }
                         None => {
@@ -92,14 +124,105 @@ impl Grid {
                 for p in partial {
                     writeln!(details, "- {env} {algo} unfinished, {p}").unwrap();
                 }
+                cells.push(Cell { env, algo, runs });
             }
             writeln!(md, "{row}").unwrap();
         }
+        windows(&mut md, &cells);
+        self.warmup_cost(&mut md, &cells)?;
         writeln!(md, "\n## Runs\n\n{details}").unwrap();
         let path = self.results_dir.join("table2.md");
         std::fs::write(&path, md).map_err(|e| results_io(&path, e))?;
         self.plot_curves()?;
+        self.plot_scaling(&cells)?;
         Ok(path)
+    }
+
+    /// HyAR's random warm-up episodes are not in the step budget (nor on the curves' x axis);
+    /// the baselines have none. Their env steps per env, replayed for the seeds of the
+    /// finished HyAR runs, beside the budget.
+    fn warmup_cost(&self, md: &mut String, cells: &[Cell]) -> Result<()> {
+        let mut rows = String::new();
+        for &env in &self.envs {
+            // HyAR-TD3's and HyAR-DDPG's warm-ups of a seed are the same episodes.
+            let mut seeds = Vec::new();
+            let mut steps = Vec::new();
+            let mut cfg = None;
+            for c in cells.iter().filter(|c| c.env == env && c.algo.is_hyar()) {
+                for &(seed, _, _) in &c.runs {
+                    if seeds.contains(&seed) {
+                        continue;
+                    }
+                    let run_cfg = self.config(&Job {
+                        env,
+                        algo: c.algo,
+                        seed,
+                    })?;
+                    steps.push(warmup_steps(&run_cfg)? as f64);
+                    seeds.push(seed);
+                    cfg = Some(run_cfg);
+                }
+            }
+            let Some(cfg) = cfg else {
+                continue;
+            };
+            let (m, s) = mean_std(&steps);
+            let budget = cfg.train.total_steps as f64;
+            writeln!(
+                rows,
+                "| {env} | {} | {m:.0} +- {s:.0} | {:.1} % | {} |",
+                cfg.train.warmup_episodes,
+                100.0 * m / budget,
+                seeds.len()
+            )
+            .unwrap();
+        }
+        if !rows.is_empty() {
+            write!(
+                md,
+                "\n## HyAR's warm-up\n\nHyAR-TD3 and HyAR-DDPG first play random-policy episodes (uniform k, \
+                 every parameter U(-1, 1)) to pre-train the representation, as the official code does. Those \
+                 env steps are not counted in the budget nor on the curves' x axis; the baselines have no \
+                 warm-up. Env steps replayed for the seeds of the finished HyAR runs (mean +- std over seeds), \
+                 and their share of the RL budget.\n\n\
+                 | env | warm-up episodes | warm-up env steps | of the budget | seeds |\n|---|---|---|---|---|\n{rows}"
+            )
+            .unwrap();
+        }
+        Ok(())
+    }
+}
+
+/// Beside each cell's end-of-training score (the last `final_evals` evaluations, as the CODE's
+/// logs allow), the mean over the last [`TAIL`] of training, which a late dip or peak moves less.
+fn windows(md: &mut String, cells: &[Cell]) {
+    let mut rows = String::new();
+    for c in cells.iter().filter(|c| !c.runs.is_empty()) {
+        let tails: Vec<f64> = c.runs.iter().map(|r| r.2).collect();
+        let (m, s) = c.score().expect("finished runs");
+        let (tm, ts) = mean_std(&tails);
+        let theirs = paper::reference(c.env, &c.algo.to_string()).unwrap_or_else(|| "-".into());
+        writeln!(
+            rows,
+            "| {} | {} | {} | {m:.3} +- {s:.3} | {tm:.3} +- {ts:.3} | {theirs} |",
+            c.env,
+            c.algo,
+            c.runs.len()
+        )
+        .unwrap();
+    }
+    if !rows.is_empty() {
+        write!(
+            md,
+            "\n## Two end-of-training windows\n\nThe table's score is each run's mean over its last \
+             evaluations (`final.json`); beside it, the mean over every evaluation in the last {:.0} % of \
+             the run's env steps. Mean +- std over seeds.\n\n\
+             | env | algorithm | seeds | last evaluations | last {:.0} % of training | paper |\n\
+             |---|---|---|---|---|---|\n{rows}",
+            100.0 * TAIL,
+            100.0 * TAIL
+        )
+        .unwrap();
     }
 }
 
@@ -145,7 +268,18 @@ pub fn trailing_mean(curve: &[(u64, f64)], w: usize) -> Vec<(u64, f64)> {
 
 #[cfg(test)]
 mod tests {
-    use super::trailing_mean;
+    use super::{tail_mean, trailing_mean};
+
+    #[test]
+    fn the_tail_mean_covers_the_evaluations_after_nine_tenths_of_the_budget() {
+        // Evaluations every 100 steps of a 2000-step run: the last tenth is steps 1900 and 2000
+        // (1800 is at nine tenths, not after).
+        let c: Vec<(u64, f64)> = (1..=20).map(|i| (100 * i, i as f64)).collect();
+        assert_eq!(tail_mean(&c, 2000), Some(19.5));
+        // A budget that is not a multiple of the cadence: after 1350, the rows 1400 and on.
+        assert_eq!(tail_mean(&c[..15], 1500), Some(14.5));
+        assert_eq!(tail_mean(&c[..5], 2000), None, "no evaluation in the last tenth");
+    }
 
     #[test]
     fn trailing_mean_ends_at_the_mean_of_the_last_window() {
