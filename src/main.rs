@@ -125,6 +125,11 @@ struct EvalArgs {
     /// Evaluation episodes (default: the run's config).
     #[arg(long)]
     episodes: Option<usize>,
+    /// Also write every episode played to this new file, one JSON line each: its initial state
+    /// (as `env replay --init` takes it), its actions ({"k": .., "x": [..]}, parameters in
+    /// [-1, 1]), return, success and final observation, so it can be replayed step by step.
+    #[arg(long)]
+    trace: Option<std::path::PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -468,7 +473,38 @@ fn eval(a: &EvalArgs) -> Result<bool, hyar::Error> {
         run.cfg.train.eval_episodes = n;
     }
     let shared = run.cfg.train.eval_env == hyar::experiment::EvalEnv::Shared;
-    let e = run.evaluate(shared)?;
+    let e = match &a.trace {
+        None => run.evaluate(shared)?,
+        Some(path) => {
+            // A new file only: an earlier trace is never overwritten.
+            let io = |e: std::io::Error| hyar::Error::config("--trace", format!("{}: {e}", path.display()));
+            use std::io::Write as _;
+            let mut out = std::io::BufWriter::new(std::fs::File::create_new(path).map_err(io)?);
+            let mut written = Ok(());
+            let mut episode = 0usize;
+            let e = run.evaluate_traced(shared, &mut |ep| {
+                let actions: Vec<serde_json::Value> = ep
+                    .actions
+                    .iter()
+                    .map(|(k, x)| serde_json::json!({"k": k, "x": x}))
+                    .collect();
+                let line = serde_json::json!({
+                    "episode": episode,
+                    "init": ep.init,
+                    "actions": actions,
+                    "return": ep.ret,
+                    "success": ep.success,
+                    "final_obs": ep.final_obs,
+                });
+                episode += 1;
+                if written.is_ok() {
+                    written = writeln!(out, "{line}");
+                }
+            })?;
+            written.and_then(|_| out.flush()).map_err(io)?;
+            e
+        }
+    };
     println!(
         "{} {} seed {} after {} steps: {} = {:.4} (mean return {:.4}, success {:.3}, mean length {:.2}, {} episodes)",
         run.cfg.env,

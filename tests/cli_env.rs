@@ -120,3 +120,80 @@ fn replay_rejects_bad_arguments() {
     assert_ne!(code, 0);
     assert!(err.contains("bad action line"), "{err}");
 }
+
+/// `hyar eval --trace` records each evaluation episode so that `hyar env replay --init` plays
+/// it again step for step: Hard Move's steps are deterministic given the initial state.
+#[test]
+fn an_evaluation_trace_replays_to_the_same_episodes() {
+    let dir = std::env::temp_dir().join(format!("hyar-test-{}-trace", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let run = dir.to_str().unwrap();
+    let (code, _, err) = hyar(
+        &[
+            "train",
+            "--env",
+            "hard-move-4",
+            "--algo",
+            "hppo",
+            "--steps",
+            "1000",
+            "--set",
+            "train.eval_every=250",
+            "--set",
+            "train.eval_episodes=5",
+            "--out",
+            run,
+            "--quiet",
+        ],
+        "",
+    );
+    assert_eq!(code, 0, "{err}");
+    let trace = dir.join("trace.jsonl");
+    let trace_arg = trace.to_str().unwrap();
+    let (code, out, err) = hyar(&["eval", "--run", run, "--episodes", "6", "--trace", trace_arg], "");
+    assert_eq!(code, 0, "{err}");
+    let text = std::fs::read_to_string(&trace).unwrap();
+    let episodes: Vec<serde_json::Value> = text.lines().map(json).collect();
+    assert_eq!(episodes.len(), 6);
+    let mut wins = 0;
+    for (i, ep) in episodes.iter().enumerate() {
+        assert_eq!(ep["episode"], i);
+        let actions: String = ep["actions"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|a| format!("{a}\n"))
+            .collect();
+        let init = ep["init"].to_string();
+        let (code, out, err) = hyar(
+            &["env", "replay", "--env", "hard-move", "--n", "4", "--init", &init],
+            &actions,
+        );
+        assert_eq!(code, 0, "{err}");
+        let lines: Vec<serde_json::Value> = out.lines().map(json).collect();
+        // reset, one line per action, the reset after the episode's end.
+        let n = ep["actions"].as_array().unwrap().len();
+        assert_eq!(lines.len(), n + 2, "episode {i}: {out}");
+        let last = &lines[n];
+        assert_eq!(last["obs"], ep["final_obs"], "episode {i}");
+        assert_eq!(last["success"], ep["success"], "episode {i}");
+        assert!(
+            last["terminated"] == true || last["truncated"] == true,
+            "episode {i} ends where the trace ends"
+        );
+        let ret: f64 = lines[1..=n].iter().map(|l| l["reward"].as_f64().unwrap()).sum();
+        assert_eq!(ret, ep["return"].as_f64().unwrap(), "episode {i}");
+        wins += usize::from(ep["success"] == true);
+    }
+    // The printed success rate is the trace's.
+    assert!(out.contains(&format!("success {:.3}", wins as f64 / 6.0)), "{out}");
+    // An existing trace is never overwritten; the command fails before evaluating.
+    let (code, out, err) = hyar(&["eval", "--run", run, "--episodes", "6", "--trace", trace_arg], "");
+    assert_ne!(code, 0);
+    assert!(
+        out.is_empty() && err.contains("trace.jsonl") && err.contains("exists"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read_to_string(&trace).unwrap(), text);
+    let _ = std::fs::remove_dir_all(&dir);
+}

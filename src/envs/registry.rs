@@ -276,6 +276,35 @@ impl Env {
         })
     }
 
+    /// The random parts of the state just after a reset, as `--init` takes them, so an episode
+    /// can be replayed from the same start (`hyar eval --trace`, then `hyar env replay --init`).
+    /// Platform's reset is deterministic: the empty init.
+    pub fn initial_state(&self) -> EnvInit {
+        match self {
+            Env::Platform(_) => EnvInit::default(),
+            Env::Goal(g) => EnvInit {
+                y0: Some(g.positions()[0][1]),
+                ..EnvInit::default()
+            },
+            Env::CatchPoint(c) => {
+                let (agent, target) = c.positions();
+                EnvInit {
+                    agent: Some(agent),
+                    target: Some(target),
+                    y0: None,
+                }
+            }
+            Env::HardMove(h) => {
+                let (agent, target) = h.positions();
+                EnvInit {
+                    agent: Some(agent),
+                    target: Some(target),
+                    y0: None,
+                }
+            }
+        }
+    }
+
     fn inner(&self) -> &dyn HybridEnv {
         match self {
             Env::Platform(e) => e,

@@ -180,6 +180,20 @@ pub struct EvalRecord {
     pub score: f64,
 }
 
+/// One evaluation episode as played: enough to replay it (`hyar env replay --init`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct EvalEpisode {
+    /// The random parts of its initial state ([`Env::initial_state`]).
+    pub init: crate::envs::EnvInit,
+    /// Each step's discrete action and its parameters in [-1, 1].
+    pub actions: Vec<(usize, Vec<f64>)>,
+    #[serde(rename = "return")]
+    pub ret: f64,
+    pub success: bool,
+    /// The observation the episode ended on.
+    pub final_obs: Vec<f64>,
+}
+
 /// What one training episode did.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct EpisodeRecord {
@@ -368,23 +382,50 @@ impl Run {
 
     /// Greedy evaluation (specs 7) on the eval env (or the training env when shared).
     pub fn evaluate(&mut self, shared: bool) -> Result<EvalRecord> {
+        self.play_evaluation(shared, None)
+    }
+
+    /// [`Run::evaluate`], handing every episode played to `trace` (its initial state, actions
+    /// and outcome) as it ends.
+    pub fn evaluate_traced(&mut self, shared: bool, trace: &mut dyn FnMut(&EvalEpisode)) -> Result<EvalRecord> {
+        self.play_evaluation(shared, Some(trace))
+    }
+
+    /// The evaluation episodes; only a trace records their actions (none is kept otherwise, so
+    /// training's evaluations allocate nothing per step).
+    fn play_evaluation(&mut self, shared: bool, mut trace: Option<&mut dyn FnMut(&EvalEpisode)>) -> Result<EvalRecord> {
         let n = self.cfg.train.eval_episodes;
         let (mut ret_sum, mut wins, mut steps) = (0.0, 0usize, 0u64);
         let env = if shared { &mut self.env } else { &mut self.eval_env };
         let agent = self.agent.inner();
         let mut obs = Vec::new();
+        let mut ep = EvalEpisode::default();
         for _ in 0..n {
             obs.clear();
             obs.extend_from_slice(env.reset());
+            if trace.is_some() {
+                ep.init = env.initial_state();
+                ep.actions.clear();
+                ep.ret = 0.0;
+            }
             loop {
                 let (k, x) = agent.act(&obs, false)?;
+                if trace.is_some() {
+                    ep.actions.push((k, x.to_vec()));
+                }
                 let step = env.step(k, x)?;
                 obs.clear();
                 obs.extend_from_slice(env.obs());
                 ret_sum += step.reward;
+                ep.ret += step.reward;
                 steps += 1;
                 if step.done() {
                     wins += usize::from(step.success);
+                    if let Some(t) = trace.as_mut() {
+                        ep.success = step.success;
+                        ep.final_obs.clone_from(&obs);
+                        t(&ep);
+                    }
                     break;
                 }
             }
