@@ -27,6 +27,16 @@ pub enum Error {
 
 pub type Result<T> = std::result::Result<T, Error>;
 
+/// The numerics layer's errors keep their variant and message one layer up.
+impl From<crate::nn::NnError> for Error {
+    fn from(e: crate::nn::NnError) -> Self {
+        match e {
+            crate::nn::NnError::Shape { layer, expected, got } => Error::Shape { layer, expected, got },
+            crate::nn::NnError::Config { field, reason } => Error::Config { field, reason },
+        }
+    }
+}
+
 impl Error {
     pub fn config(field: impl Into<String>, reason: impl Into<String>) -> Self {
         Error::Config {

@@ -16,7 +16,7 @@ fn shape_mismatch_names_the_layer_and_both_shapes() {
     let mut l = Linear::<f32>::new("critic.l0", 4, 3, Activation::Relu, &mut rng).unwrap();
     let e = l.forward(Array2::zeros((2, 5)).view()).unwrap_err();
     let msg = e.to_string();
-    assert!(matches!(e, Error::Shape { .. }));
+    assert!(matches!(e, hyar::nn::NnError::Shape { .. }));
     assert!(
         msg.contains("critic.l0") && msg.contains("B x 4") && msg.contains("2 x 5"),
         "{msg}"
@@ -37,7 +37,7 @@ fn constructors_reject_bad_sizes_and_options() {
     let mut rng = Rng::new(0);
     assert!(matches!(
         Linear::<f32>::new("x", 0, 3, Activation::Relu, &mut rng),
-        Err(Error::Config { .. })
+        Err(hyar::nn::NnError::Config { .. })
     ));
     assert!(Mlp::<f32>::new("x", &[3], Activation::Tanh, &mut rng).is_err());
     let mut cfg = ReprConfig::new(4, 3, 1, 6, 6);

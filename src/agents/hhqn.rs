@@ -149,7 +149,7 @@ impl<T: Float> Hierarchy<T> {
         let mut total = self.d_hi.rows(da.nrows(), da.ncols());
         total.assign(&da);
         total += &d_in.slice(s![.., sd..]);
-        self.hi.backward_params(self.d_hi.view())
+        Ok(self.hi.backward_params(self.d_hi.view())?)
     }
 }
 
@@ -171,7 +171,7 @@ fn low_level<'a, T: Float>(
     let mut rows = inp.rows(s.nrows(), sd + a_k.ncols());
     rows.slice_mut(s![.., ..sd]).assign(&s);
     rows.slice_mut(s![.., sd..]).assign(&a_k);
-    lo.forward(inp.view())
+    Ok(lo.forward(inp.view())?)
 }
 
 impl<T: Float> Module<T> for Hierarchy<T> {

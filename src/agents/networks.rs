@@ -36,12 +36,12 @@ impl<T: Float> LatentActor<T> {
 
     /// The actor-space action a = [e | z_a] (B x (d1 + d2)).
     pub fn forward(&mut self, s: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
-        self.net.forward(s)
+        Ok(self.net.forward(s)?)
     }
 
     /// Backward from dL/da; the state needs no gradient.
     pub fn backward(&mut self, da: ArrayView2<T>) -> Result<()> {
-        self.net.backward_params(da)
+        Ok(self.net.backward_params(da)?)
     }
 }
 
@@ -85,12 +85,12 @@ impl<T: Float> Critic<T> {
         let mut x = self.input.rows(s.nrows(), sd + a.ncols());
         x.slice_mut(s![.., ..sd]).assign(&s);
         x.slice_mut(s![.., sd..]).assign(&a);
-        self.net.forward(self.input.view())
+        Ok(self.net.forward(self.input.view())?)
     }
 
     /// Accumulate parameter gradients from dL/dQ (B x 1).
     pub fn backward(&mut self, dq: ArrayView2<T>) -> Result<()> {
-        self.net.backward_params(dq)
+        Ok(self.net.backward_params(dq)?)
     }
 
     /// d(scale * sum_n Q(s_n, a_n)) / da after `forward`, parameters untouched. With

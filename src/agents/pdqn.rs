@@ -432,7 +432,7 @@ pub fn q_backward_params<T: Float>(
     sc: &mut QScratch<T>,
 ) -> Result<()> {
     let g_out = layout.q_out_grad_into(dq, &mut sc.out_grad);
-    net.backward_params(g_out)
+    Ok(net.backward_params(g_out)?)
 }
 
 /// The parameter network's objective mean_n sum_k Q(s_n, x(s_n))_k: returns (value, dL/dx),

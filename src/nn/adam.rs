@@ -23,7 +23,7 @@
 //! |w| < 1e-23. Runs without such weights are bit-identical to the plain update (tests below,
 //! and docs/performance.md).
 
-use crate::error::{Error, Result};
+use super::error::{NnError as Error, Result};
 use crate::float::Float;
 use crate::nn::param::Module;
 use ndarray::Array2;

@@ -4,7 +4,7 @@
 //! ACCUMULATES dL/dW and dL/db into the gradient buffers and returns dL/dx. All buffers are
 //! reused across calls.
 
-use crate::error::{Error, Result};
+use super::error::{NnError as Error, Result};
 use crate::float::Float;
 use crate::nn::activation::Activation;
 use crate::nn::buf::Buf;

@@ -1,6 +1,6 @@
 //! Multi-layer perceptron: ReLU hidden layers and an identity or tanh (or any) output.
 
-use crate::error::{Error, Result};
+use super::error::{NnError as Error, Result};
 use crate::float::Float;
 use crate::nn::activation::Activation;
 use crate::nn::linear::Linear;

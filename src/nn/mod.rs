@@ -3,6 +3,7 @@
 pub mod activation;
 pub mod adam;
 pub mod buf;
+pub mod error;
 pub mod gemm;
 pub mod grad_ops;
 pub mod gradcheck;
@@ -14,6 +15,7 @@ pub mod param;
 pub use activation::Activation;
 pub use adam::Adam;
 pub use buf::Buf;
+pub use error::NnError;
 pub use grad_ops::{clip_grad_norm, grad_norm, hard_update, invert_gradients, soft_update, soft_update_with_floor};
 pub use linear::Linear;
 pub use mlp::Mlp;

@@ -98,7 +98,7 @@ impl<T: Float> Decoder<T> {
     /// Reconstruction head only (acting: the dynamics prediction is not needed).
     pub fn forward_recon(&mut self, z: ArrayView2<T>, s: ArrayView2<T>, e: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
         self.body_forward(z, s, e)?;
-        self.recon.forward(self.body.output())
+        Ok(self.recon.forward(self.body.output())?)
     }
 
     /// Dynamics head only (the RSC check).
