@@ -1,7 +1,6 @@
 //! The surface every algorithm exposes to the one training loop (`experiment::run`):
 //! act -> observe -> update, with hooks at episode boundaries and an optional warm-up.
 
-use crate::agents::TrainStats;
 use crate::error::Result;
 
 /// One env step as the agent sees it. `x` holds the executed parameters of action `k`.
@@ -48,4 +47,18 @@ pub trait HybridAgent {
     }
     /// Rebuild what checkpoints do not store (gradient buffers, caches).
     fn restore(&mut self);
+}
+
+/// Losses of one training call, as every agent's `update` reports them (the training loop
+/// averages them per episode into progress.csv).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TrainStats {
+    /// The critic's (or Q network's) loss.
+    pub critic_loss: f64,
+    /// -mean Q1(s, actor(s)) when the actor stepped.
+    pub actor_loss: Option<f64>,
+    /// HyAR's RSC: latents of the batch whose discrete part was relabelled.
+    pub discrete_relabelled: usize,
+    /// HyAR's RSC: latents of the batch whose continuous part was relabelled.
+    pub continuous_relabelled: usize,
 }

@@ -3,9 +3,10 @@
 //! no twin, no delay), then the actor step with inverting gradients and norm clip 1, then soft
 //! target updates with separate rates.
 
+use crate::agents::TrainStats;
 use crate::agents::networks::{Critic, LatentActor};
 use crate::agents::replay::LatentBatch;
-use crate::agents::td3::{ActorUpdate, TrainStats, critic_actions, latent_actor_step};
+use crate::agents::td3::{ActorUpdate, critic_actions, latent_actor_step};
 use crate::error::{Error, Result};
 use crate::float::Float;
 use crate::nn::{Adam, Buf, Module, soft_update};

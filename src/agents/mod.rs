@@ -13,8 +13,8 @@ pub mod replay;
 pub mod td3;
 
 pub use crate::repr::Rsc;
-pub use agent::{Experience, HybridAgent};
+pub use agent::{Experience, HybridAgent, TrainStats};
 pub use ddpg::{Ddpg, DdpgConfig};
 pub use networks::{Critic, LatentActor, TwinCritic};
 pub use replay::{LatentBatch, LatentDims, LatentReplay, LatentTransition};
-pub use td3::{ActorUpdate, Td3, Td3Config, TrainStats};
+pub use td3::{ActorUpdate, Td3, Td3Config};

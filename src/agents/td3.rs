@@ -2,6 +2,7 @@
 //! relabelled latent actions, target policy smoothing, delayed actor steps with inverting
 //! gradients and norm clipping, soft target updates.
 
+use crate::agents::TrainStats;
 use crate::agents::networks::{Critic, LatentActor, TwinCritic};
 use crate::agents::replay::LatentBatch;
 use crate::error::{Error, Result};
@@ -92,16 +93,6 @@ impl Td3Config {
         }
         self.rsc.check()
     }
-}
-
-/// Losses of one training call.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct TrainStats {
-    pub critic_loss: f64,
-    /// -mean Q1(s, actor(s)) when the actor stepped.
-    pub actor_loss: Option<f64>,
-    pub discrete_relabelled: usize,
-    pub continuous_relabelled: usize,
 }
 
 #[derive(Clone, Debug, Default)]
