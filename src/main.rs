@@ -277,7 +277,9 @@ fn env_list() -> Result<bool, hyar::Error> {
         } else {
             format!("{p:?}")
         };
-        let paper = id.paper_hyar_td3().map(|v| format!("{v:.2}")).unwrap_or_default();
+        let paper = hyar::experiment::paper::table2(id, Algo::HyarTd3)
+            .map(|(v, _)| format!("{v:.2}"))
+            .unwrap_or_default();
         println!(
             "{:<13} {:>3} {:>5} {:<22} {:<13} {:<8} {}",
             id.to_string(),

@@ -64,21 +64,6 @@ impl EnvId {
             EnvId::HardMove(_) => "target reached, or truncated at 30 (PAPER 25)",
         }
     }
-
-    /// HyAR-TD3's score in the paper's Table 2.
-    pub fn paper_hyar_td3(self) -> Option<f64> {
-        Some(match self {
-            EnvId::Goal => 0.78,
-            EnvId::HardGoal => 0.60,
-            EnvId::Platform => 0.98,
-            EnvId::CatchPoint => 0.90,
-            EnvId::HardMove(4) => 0.93,
-            EnvId::HardMove(6) => 0.92,
-            EnvId::HardMove(8) => 0.89,
-            EnvId::HardMove(10) => 0.75,
-            EnvId::HardMove(_) => return None,
-        })
-    }
 }
 
 impl fmt::Display for EnvId {

@@ -1,21 +1,10 @@
 //! The paper's Table 2 (mean +- std over 5 runs at the end of training), for comparison.
 
+use super::config::Algo;
 use crate::envs::EnvId;
 
-/// Column order of the paper's Table 2.
-pub const COLUMNS: [&str; 9] = [
-    "hppo",
-    "paddpg",
-    "pdqn",
-    "hhqn",
-    "hyar-ddpg",
-    "patd3",
-    "pdqn-td3",
-    "hhqn-td3",
-    "hyar-td3",
-];
-
-/// (mean, std) per column of `COLUMNS`.
+/// (mean, std) per column of the paper's Table 2, in the order of the first nine of
+/// [`Algo::TABLE2`] (MP-DQN, the tenth, is not in the paper).
 const ROWS: [(EnvId, [(f64, f64); 9]); 8] = [
     (
         EnvId::Goal,
@@ -143,15 +132,17 @@ pub fn mpdqn(env: EnvId) -> Option<f64> {
 
 /// The reference value to print under ours, with its source: Table 2's mean +- std, or
 /// MP-DQN's paper.
-pub fn reference(env: EnvId, algo: &str) -> Option<String> {
-    if algo == "mpdqn" {
+pub fn reference(env: EnvId, algo: Algo) -> Option<String> {
+    if algo == Algo::Mpdqn {
         return mpdqn(env).map(|m| format!("MP-DQN paper {m:.3}"));
     }
     table2(env, algo).map(|(m, s)| format!("paper {m:.2} +- {s:.2}"))
 }
 
-/// The paper's (mean, std) for an env and algorithm name, if Table 2 has it.
-pub fn table2(env: EnvId, algo: &str) -> Option<(f64, f64)> {
-    let col = COLUMNS.iter().position(|&c| c == algo)?;
-    ROWS.iter().find(|(e, _)| *e == env).map(|(_, v)| v[col])
+/// The paper's (mean, std) for an env and algorithm, if Table 2 has it.
+pub fn table2(env: EnvId, algo: Algo) -> Option<(f64, f64)> {
+    let col = Algo::TABLE2.iter().position(|&c| c == algo)?;
+    ROWS.iter()
+        .find(|(e, _)| *e == env)
+        .and_then(|(_, v)| v.get(col).copied())
 }

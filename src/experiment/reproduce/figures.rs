@@ -96,7 +96,7 @@ impl Grid {
             }
             let theirs = SCALING_N
                 .iter()
-                .filter_map(|&n| paper::table2(EnvId::HardMove(n), &algo.to_string()).map(|(m, _)| (n, m)))
+                .filter_map(|&n| paper::table2(EnvId::HardMove(n), algo).map(|(m, _)| (n, m)))
                 .collect();
             lines.push(ScalingLine { algo, ours, theirs });
         }

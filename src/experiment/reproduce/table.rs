@@ -119,7 +119,7 @@ impl Grid {
                     let mark = if stale { " (another config, see Runs)" } else { "" };
                     format!("{m:.3} +- {s:.3} ({}){at}{mark}", v.len())
                 };
-                let theirs = paper::reference(env, &algo.to_string()).unwrap_or_else(|| "paper -".into());
+                let theirs = paper::reference(env, algo).unwrap_or_else(|| "paper -".into());
                 write!(row, " {ours}<br>{theirs} |").unwrap();
                 for p in partial {
                     writeln!(details, "- {env} {algo} unfinished, {p}").unwrap();
@@ -201,7 +201,7 @@ fn windows(md: &mut String, cells: &[Cell]) {
         let tails: Vec<f64> = c.runs.iter().map(|r| r.2).collect();
         let (m, s) = c.score().expect("finished runs");
         let (tm, ts) = mean_std(&tails);
-        let theirs = paper::reference(c.env, &c.algo.to_string()).unwrap_or_else(|| "-".into());
+        let theirs = paper::reference(c.env, c.algo).unwrap_or_else(|| "-".into());
         writeln!(
             rows,
             "| {} | {} | {} | {m:.3} +- {s:.3} | {tm:.3} +- {ts:.3} | {theirs} |",
