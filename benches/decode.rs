@@ -2,7 +2,9 @@
 //! K embeddings plus the decoder's reconstruction head, batch 1 (acting) and 128.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use hyar::fixtures::{DecodeFixture, Shape};
+#[path = "../tests/common/fixtures.rs"]
+mod fixtures;
+use fixtures::{DecodeFixture, Shape};
 use std::hint::black_box;
 
 mod common;

@@ -6,7 +6,9 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use hyar::agents::LatentBatch;
-use hyar::fixtures::{Shape, UpdateFixture};
+#[path = "../tests/common/fixtures.rs"]
+mod fixtures;
+use fixtures::{Shape, UpdateFixture};
 use hyar::repr::ReprBatch;
 use std::hint::black_box;
 

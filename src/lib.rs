@@ -7,7 +7,6 @@ pub mod agents;
 pub mod envs;
 pub mod error;
 pub mod experiment;
-pub mod fixtures;
 pub mod float;
 pub mod nn;
 pub mod repr;

@@ -4,7 +4,9 @@
 //! Nothing allocates after warm-up: the layers reuse their buffers and the GEMM packs into
 //! storage its thread keeps; every agent acts, stores and trains in buffers it keeps.
 
-use hyar::fixtures::{DecodeFixture, Shape, UpdateFixture};
+#[path = "common/fixtures.rs"]
+mod fixtures;
+use fixtures::{DecodeFixture, Shape, UpdateFixture};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::Mutex;

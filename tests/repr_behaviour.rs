@@ -4,7 +4,9 @@
 
 use hyar::Error;
 use hyar::agents::{LatentBatch, Rsc, Td3, Td3Config};
-use hyar::fixtures::{Shape, UpdateFixture};
+#[path = "common/fixtures.rs"]
+mod fixtures;
+use fixtures::{Shape, UpdateFixture};
 use hyar::nn::{Activation, Linear, Mlp, Module};
 use hyar::repr::{ActionRepr, LatentBounds, Relabeler, ReprBatch, ReprConfig, RscBatch, RscConfig};
 use hyar::rng::Rng;

@@ -6,12 +6,12 @@
 
 use super::config::{Algo, RunConfig};
 use super::run::{EpisodeRecord, EvalRecord, Run};
-use super::run_lock::RunLock;
+use super::run_lock::{RunLock, io};
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::fs::{self, File, OpenOptions};
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 const FORMAT: &str = "hyar-checkpoint-5";
@@ -66,11 +66,6 @@ impl Observer for Quiet {}
 
 pub struct RunDir {
     pub dir: PathBuf,
-}
-
-/// An I/O failure on a run directory's file, as a typed error naming the path.
-pub(super) fn io(path: &Path, e: std::io::Error) -> Error {
-    Error::config("run directory", format!("{}: {e}", path.display()))
 }
 
 fn f(v: f64) -> String {

@@ -8,7 +8,6 @@
 //! release would let a process that had opened the old file lock it while a third locks a new
 //! one.
 
-use super::run_dir::io;
 use crate::error::{Error, Result};
 use std::fs::{File, OpenOptions, TryLockError};
 use std::io::{Read, Seek, SeekFrom, Write};
@@ -85,6 +84,11 @@ impl Drop for RunLock {
         // The pid is only true while the lock is held; the OS releases the lock on close.
         self.file.set_len(0).ok();
     }
+}
+
+/// An I/O failure on a run directory's file, as a typed error naming the path.
+pub(super) fn io(path: &Path, e: std::io::Error) -> Error {
+    Error::config("run directory", format!("{}: {e}", path.display()))
 }
 
 #[cfg(test)]

@@ -1,10 +1,13 @@
 //! Ready-made models and filled buffers at the benchmark shapes, shared by the criterion
-//! benchmarks and the allocation test so they measure the same thing.
+//! benchmarks and the tests (each includes this file with `#[path]`), so they measure the same
+//! thing. Built on the crate's public API only; not part of it.
+// Each including crate uses its own part of it.
+#![allow(dead_code)]
 
-use crate::agents::{LatentBatch, LatentDims, LatentReplay, LatentTransition, Rsc, Td3, Td3Config};
-use crate::float::Float;
-use crate::repr::{ActionRepr, LatentBounds, ReprBatch, ReprConfig};
-use crate::rng::Rng;
+use hyar::agents::{LatentBatch, LatentDims, LatentReplay, LatentTransition, Rsc, Td3, Td3Config};
+use hyar::float::Float;
+use hyar::repr::{ActionRepr, LatentBounds, ReprBatch, ReprConfig};
+use hyar::rng::Rng;
 use ndarray::{Array1, Array2};
 
 /// Shapes of one benchmark environment.
@@ -163,7 +166,7 @@ impl<T: Float> UpdateFixture<T> {
     }
 
     /// Sample a batch and run one training call.
-    pub fn step(&mut self) -> crate::agents::TrainStats {
+    pub fn step(&mut self) -> hyar::agents::TrainStats {
         self.replay.sample(&mut self.rng, &mut self.batch).expect("non-empty");
         self.agent
             .train(
