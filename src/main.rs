@@ -90,8 +90,8 @@ struct TrainArgs {
     /// platform, goal, hard-goal, catch-point or hard-move-N.
     #[arg(long)]
     env: String,
-    /// hyar-td3, hyar-ddpg, paddpg, patd3, pdqn, pdqn-td3, mpdqn, hhqn, hhqn-td3 or hppo.
-    #[arg(long, default_value = "hyar-td3")]
+    /// One of the algorithms (`Algo::NAMES`).
+    #[arg(long, default_value = "hyar-td3", help = Algo::NAMES)]
     algo: String,
     #[arg(long, default_value_t = 0)]
     seed: u64,

@@ -9,6 +9,7 @@ pub mod hyar;
 pub mod networks;
 pub mod pa;
 pub mod pdqn;
+pub mod registry;
 pub mod replay;
 pub mod td3;
 

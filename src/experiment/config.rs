@@ -7,114 +7,14 @@ use crate::agents::hppo::HppoConfig;
 pub use crate::agents::hyar::ReprSettings;
 use crate::agents::pa::{PaConfig, paddpg_default, patd3_default};
 use crate::agents::pdqn::PdqnConfig;
+pub use crate::agents::registry::Algo;
+use crate::agents::registry::Section;
 use crate::agents::{DdpgConfig, Td3Config};
 use crate::envs::{EnvId, EnvOptions};
 use crate::error::{Error, Result};
 use crate::repr::LossWeights;
 use serde::{Deserialize, Serialize};
-use std::fmt;
 use std::path::Path;
-use std::str::FromStr;
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Algo {
-    HyarTd3,
-    HyarDdpg,
-    Paddpg,
-    Patd3,
-    Pdqn,
-    PdqnTd3,
-    Mpdqn,
-    Hhqn,
-    HhqnTd3,
-    Hppo,
-}
-
-impl Algo {
-    pub const ALL: [Algo; 10] = [
-        Algo::HyarTd3,
-        Algo::HyarDdpg,
-        Algo::Paddpg,
-        Algo::Patd3,
-        Algo::Pdqn,
-        Algo::PdqnTd3,
-        Algo::Mpdqn,
-        Algo::Hhqn,
-        Algo::HhqnTd3,
-        Algo::Hppo,
-    ];
-    pub const HYAR: [Algo; 2] = [Algo::HyarTd3, Algo::HyarDdpg];
-    /// Table 2's column order (the paper's nine), then MP-DQN.
-    pub const TABLE2: [Algo; 10] = [
-        Algo::Hppo,
-        Algo::Paddpg,
-        Algo::Pdqn,
-        Algo::Hhqn,
-        Algo::HyarDdpg,
-        Algo::Patd3,
-        Algo::PdqnTd3,
-        Algo::HhqnTd3,
-        Algo::HyarTd3,
-        Algo::Mpdqn,
-    ];
-
-    /// Whether the algorithm learns a hybrid action representation (and wants a warm-up).
-    pub fn is_hyar(self) -> bool {
-        matches!(self, Algo::HyarTd3 | Algo::HyarDdpg)
-    }
-
-    /// The right half of Table 2: the algorithms built on TD3.
-    pub fn is_td3_based(self) -> bool {
-        matches!(self, Algo::Patd3 | Algo::PdqnTd3 | Algo::HhqnTd3 | Algo::HyarTd3)
-    }
-
-    /// PDQN, PDQN-TD3 and MP-DQN: one agent, one `[pdqn]` section.
-    pub fn is_pdqn_family(self) -> bool {
-        matches!(self, Algo::Pdqn | Algo::PdqnTd3 | Algo::Mpdqn)
-    }
-}
-
-impl fmt::Display for Algo {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            Algo::HyarTd3 => "hyar-td3",
-            Algo::HyarDdpg => "hyar-ddpg",
-            Algo::Paddpg => "paddpg",
-            Algo::Patd3 => "patd3",
-            Algo::Pdqn => "pdqn",
-            Algo::PdqnTd3 => "pdqn-td3",
-            Algo::Mpdqn => "mpdqn",
-            Algo::Hhqn => "hhqn",
-            Algo::HhqnTd3 => "hhqn-td3",
-            Algo::Hppo => "hppo",
-        })
-    }
-}
-
-impl FromStr for Algo {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self> {
-        match s.to_ascii_lowercase().replace('_', "-").as_str() {
-            "hyar-td3" => Ok(Algo::HyarTd3),
-            "hyar-ddpg" => Ok(Algo::HyarDdpg),
-            "paddpg" => Ok(Algo::Paddpg),
-            "patd3" => Ok(Algo::Patd3),
-            "pdqn" => Ok(Algo::Pdqn),
-            "pdqn-td3" => Ok(Algo::PdqnTd3),
-            "mpdqn" | "mp-dqn" => Ok(Algo::Mpdqn),
-            "hhqn" => Ok(Algo::Hhqn),
-            "hhqn-td3" => Ok(Algo::HhqnTd3),
-            "hppo" => Ok(Algo::Hppo),
-            other => Err(Error::config(
-                "algo",
-                format!(
-                    "unknown algorithm {other:?}; expected one of hyar-td3, hyar-ddpg, paddpg, patd3, pdqn, pdqn-td3, mpdqn, hhqn, hhqn-td3, hppo"
-                ),
-            )),
-        }
-    }
-}
 
 /// Where evaluation episodes run (specs 7).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -313,41 +213,20 @@ impl RunConfig {
         }
     }
 
-    /// What makes two configs the same run: every section the algorithm reads, with the
-    /// checkpoint cadence (which changes no number) and the sections it never reads reset to
-    /// their defaults. A checkpoint resumes under any config of the same identity.
-    pub fn identity(&self) -> RunConfig {
+    /// What makes two configs the same run: every section the algorithm reads
+    /// ([`Algo::reads`]), with the checkpoint cadence (which changes no number) and the
+    /// sections it never reads reset to their defaults. A checkpoint resumes under any config
+    /// of the same identity.
+    pub fn identity(&self) -> toml::Table {
+        let table = |c: &RunConfig| toml::Table::try_from(c).expect("a run config always serialises");
         let d = RunConfig::placeholder();
         let mut id = self.clone();
         id.train.checkpoint_secs = d.train.checkpoint_secs;
         id.train.checkpoint_episodes = d.train.checkpoint_episodes;
-        let a = self.algo;
-        if !a.is_hyar() {
-            id.repr = d.repr;
-        }
-        if a != Algo::HyarTd3 {
-            id.td3 = d.td3;
-        }
-        if a != Algo::HyarDdpg {
-            id.ddpg = d.ddpg;
-        }
-        if !matches!(a, Algo::Paddpg | Algo::Patd3) {
-            id.baseline = d.baseline;
-        }
-        if a != Algo::Paddpg {
-            id.paddpg = d.paddpg;
-        }
-        if a != Algo::Patd3 {
-            id.patd3 = d.patd3;
-        }
-        if !a.is_pdqn_family() {
-            id.pdqn = d.pdqn;
-        }
-        if !matches!(a, Algo::Hhqn | Algo::HhqnTd3) {
-            id.hhqn = d.hhqn;
-        }
-        if a != Algo::Hppo {
-            id.hppo = d.hppo;
+        let (mut id, defaults) = (table(&id), table(&d));
+        for sec in Section::ALL.into_iter().filter(|s| !self.algo.reads().contains(s)) {
+            let key = sec.key();
+            id.insert(key.into(), defaults[key].clone());
         }
         id
     }
@@ -369,9 +248,8 @@ impl RunConfig {
                 }
             }
         }
-        let table = |c: &RunConfig| toml::Table::try_from(c.identity()).expect("a run config always serialises");
         let mut out = Vec::new();
-        walk("", &table(self), &table(other), &mut out);
+        walk("", &self.identity(), &other.identity(), &mut out);
         out
     }
 
@@ -485,4 +363,31 @@ fn apply_override(table: &mut toml::Table, spec: &str) -> Result<()> {
     }
     node.insert(parts[parts.len() - 1].to_string(), value);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A new config section must be registered (and so named in some algorithm's `reads`),
+    /// or the identity check would never see it.
+    #[test]
+    fn every_config_section_is_a_registered_section() {
+        let t = toml::Table::try_from(RunConfig::placeholder()).unwrap();
+        let mut got: Vec<&str> = t
+            .iter()
+            .filter(|(k, v)| v.is_table() && k.as_str() != "env_options")
+            .map(|(k, _)| k.as_str())
+            .collect();
+        let mut want: Vec<&str> = Section::ALL.iter().map(|s| s.key()).collect();
+        got.sort_unstable();
+        want.sort_unstable();
+        assert_eq!(got, want);
+        for s in Section::ALL {
+            assert!(
+                Algo::ALL.iter().any(|a| a.reads().contains(&s)),
+                "{s:?} is read by no algorithm"
+            );
+        }
+    }
 }
