@@ -153,7 +153,7 @@ struct ReplayArgs {
     n: Option<u32>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Normal draws return their mean, uniform draws their midpoint (spec section 8).
+    /// Normal draws return their mean, uniform draws their midpoint (environments spec 8).
     #[arg(long)]
     noise_free: bool,
     /// Random initial state to fix at every reset, e.g. '{"y0": 5}' (Goal) or

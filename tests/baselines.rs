@@ -1,5 +1,5 @@
 //! Each baseline learns: a reduced-budget Platform run clearly beats the uniform random
-//! policy's 0.155 mean return (spec 8). Broken updates stay near (or below) it.
+//! policy's 0.155 mean return (environments spec 8). Broken updates stay near (or below) it.
 
 use hyar::envs::EnvId;
 use hyar::experiment::run_dir::{FinalScore, Quiet, RunDir};

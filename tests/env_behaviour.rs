@@ -1,5 +1,5 @@
 //! Env behaviour beyond the fixed reference numbers: the uniform-random-policy statistics of
-//! spec section 8, seeded determinism, scripted policies that reach success, and typed errors
+//! environments spec 8, seeded determinism, scripted policies that reach success, and typed errors
 //! for bad actions that leave the env untouched.
 
 use hyar::envs::{Env, EnvError, EnvId, EnvOptions, HybridEnv};

@@ -133,7 +133,7 @@ fn goal_shots() {
     close1(s.reward, -6.0640, "caught reward");
     close(&env.positions()[2], &[13.936, 0.0], "ball when caught");
 
-    // The knife-edge case of spec 8.1, with the raw parameter h = 5 exactly.
+    // The knife-edge case of environments spec 8.1, with the raw parameter h = 5 exactly.
     let mut env = goal(5.0);
     let s = env.shoot_raw(5.0).unwrap();
     assert!(s.terminated && s.success);

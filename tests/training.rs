@@ -75,7 +75,7 @@ fn short_platform_scores(algo: Algo, steps: u64, seeds: &[u64]) -> Vec<f64> {
 
 #[test]
 fn hyar_td3_learns_platform_on_a_reduced_budget() {
-    // The uniform random policy's Platform return is 0.155 (spec 8); HyAR-TD3 must beat it
+    // The uniform random policy's Platform return is 0.155 (environments spec 8); HyAR-TD3 must beat it
     // clearly after 8000 env steps, by the mean of its last 6 evaluations (5500-8000 steps).
     // Each evaluation of this early policy lands on a few levels (0.14, 0.25, 0.42, ...), so
     // fewer steps or evaluations sat on the threshold: at 5000 steps and 3 evaluations seeds 0

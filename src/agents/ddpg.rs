@@ -1,4 +1,4 @@
-//! HyAR-DDPG update (paper Algorithm 2; specs/algorithms.md 5, 6.2): one critic on the
+//! HyAR-DDPG update (paper Algorithm 2; algorithms spec 5, 6.2): one critic on the
 //! RSC-relabelled latent actions with target y = r + gamma * Q'(s', actor'(s')) (no smoothing,
 //! no twin, no delay), then the actor step with inverting gradients and norm clip 1, then soft
 //! target updates with separate rates.
@@ -31,7 +31,7 @@ pub struct DdpgConfig {
 }
 
 impl Default for DdpgConfig {
-    /// The CODE values for Platform, Catch Point and Hard Move (specs 6.2).
+    /// The CODE values for Platform, Catch Point and Hard Move (algorithms spec 6.2).
     fn default() -> Self {
         DdpgConfig {
             hidden: 256,

@@ -1,4 +1,4 @@
-//! HHQN and HHQN-TD3 as the released code implements them (specs/algorithms.md 8.6, 8.7): a
+//! HHQN and HHQN-TD3 as the released code implements them (algorithms spec 8.6, 8.7): a
 //! DDPG-style hierarchy. The high-level actor scores the K actions, hi(s) = tanh(.) in
 //! [-1, 1]^K (k = argmax); the low-level actor proposes every parameter given those scores,
 //! lo(s, a_K) = tanh(.) in [-1, 1]^P; one critic (HHQN-TD3: two, min target) rates

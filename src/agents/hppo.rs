@@ -1,4 +1,4 @@
-//! H-PPO (Fan et al. 2019) as the released code runs it (specs/algorithms.md 8.8): PPO with a
+//! H-PPO (Fan et al. 2019) as the released code runs it (algorithms spec 8.8): PPO with a
 //! categorical head over k and a Gaussian over every parameter.
 //!
 //! - actor: discrete branch s -> 256 -> 256 -> softmax(K); continuous branch

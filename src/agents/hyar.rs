@@ -1,4 +1,4 @@
-//! The HyAR agent (paper Algorithms 1 and 2; specs/algorithms.md 2-7): a hybrid action
+//! The HyAR agent (paper Algorithms 1 and 2; algorithms spec 2-7): a hybrid action
 //! representation (embedding table + conditional VAE with a dynamics head) and a latent TD3 or
 //! DDPG policy acting in its space.
 //!
@@ -38,12 +38,12 @@ pub struct ReprSettings {
     pub w_kl: f64,
     pub reduction: Reduction,
     pub lr: f64,
-    /// Adam state reset before every VAE step (CODE quirk, specs 2.5).
+    /// Adam state reset before every VAE step (CODE quirk, algorithms spec 2.5).
     pub adam_reset: bool,
     /// e_k = tanh(E[k]) (CODE) or the raw row E[k] (PAPER).
     pub embedding_tanh: bool,
     pub batch_size: usize,
-    /// Pre-training: at least this many steps, then the early stop (specs 2.7).
+    /// Pre-training: at least this many steps, then the early stop (algorithms spec 2.7).
     pub pretrain_steps: u64,
     /// One VAE step every this many training episodes (0: the representation stays fixed
     /// after pre-training, the "fixed" ablation).
@@ -244,7 +244,7 @@ impl HyarAgent {
         })
     }
 
-    /// Exploration std for the current episode (specs 6.3).
+    /// Exploration std for the current episode (algorithms spec 6.3).
     fn sigma(&self) -> f64 {
         let p = &self.p;
         if self.episodes >= p.sigma_decay_episodes {
@@ -275,7 +275,7 @@ impl HyarAgent {
         Ok(self.repr.train_step(rb, &mut self.rng_repr)?.total)
     }
 
-    /// LSC bounds and D_ref from fresh samples (specs 4).
+    /// LSC bounds and D_ref from fresh samples (algorithms spec 4).
     fn refresh_bounds(&mut self) -> Result<()> {
         let m = self.p.repr.lsc_samples;
         let dims = self.embed.dims();
@@ -317,7 +317,7 @@ impl HyarAgent {
 }
 
 impl HybridAgent for HyarAgent {
-    /// Actor output + N(0, sigma^2) noise, clipped to [-1, 1], decoded (specs 3).
+    /// Actor output + N(0, sigma^2) noise, clipped to [-1, 1], decoded (algorithms spec 3).
     fn act(&mut self, obs: &[f64], explore: bool) -> Result<(usize, &[f64])> {
         let sigma = if explore { self.sigma() } else { 0.0 };
         let (d1, d2) = (self.p.repr.embed_dim, self.p.repr.latent_dim);
@@ -372,7 +372,7 @@ impl HybridAgent for HyarAgent {
     }
 
     /// Both buffers: the RL buffer with the actor-space latents, the embedding buffer with
-    /// (s, k, x, s' - s) (specs 2.6).
+    /// (s, k, x, s' - s) (algorithms spec 2.6).
     fn observe(&mut self, e: &Experience) -> Result<()> {
         self.stage(e);
         let sc = &self.sc;
@@ -405,7 +405,7 @@ impl HybridAgent for HyarAgent {
         }
     }
 
-    /// Stage 2 representation updates (specs 2.8).
+    /// Stage 2 representation updates (algorithms spec 2.8).
     fn episode_end(&mut self, episodes: u64) -> Result<Option<f64>> {
         self.episodes = episodes;
         let r = &self.p.repr;
@@ -430,7 +430,7 @@ impl HybridAgent for HyarAgent {
     }
 
     /// Pre-train: at least `pretrain_steps`, then stop once the mean of the last 5 losses no
-    /// longer improves on the mean of the last 10 (specs 2.7); then LSC bounds and D_ref.
+    /// longer improves on the mean of the last 10 (algorithms spec 2.7); then LSC bounds and D_ref.
     fn finish_warmup(&mut self, progress: &mut dyn FnMut(&str, u64, u64)) -> Result<()> {
         if self.embed.is_empty() {
             return Err(Error::config("hyar", "the warm-up collected no transitions"));

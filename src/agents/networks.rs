@@ -1,4 +1,4 @@
-//! Latent-policy networks of HyAR-TD3 / HyAR-DDPG (specs/algorithms.md 6.1):
+//! Latent-policy networks of HyAR-TD3 / HyAR-DDPG (algorithms spec 6.1):
 //! the actor s -> 256 ReLU -> 256 ReLU -> (e = tanh(.) in [-1,1]^d1, z_a = tanh(.) in [-1,1]^d2)
 //! and Q critics [s, e, z_a] -> 256 ReLU -> 256 ReLU -> 1.
 //!

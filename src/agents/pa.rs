@@ -1,4 +1,4 @@
-//! PADDPG and PATD3 (specs/algorithms.md 8.1, 8.2; Hausknecht & Stone 2016): DDPG / TD3 over
+//! PADDPG and PATD3 (algorithms spec 8.1, 8.2; Hausknecht & Stone 2016): DDPG / TD3 over
 //! the flat action (a_K, x_P), where a_K are K continuous action scores and x_P every action's
 //! parameters. The discrete action is argmax a_K and its parameters the matching slice of x_P.
 //!
@@ -18,7 +18,7 @@ use crate::rng::Rng;
 use ndarray::{Array1, Array2};
 use serde::{Deserialize, Serialize};
 
-/// Settings shared by the off-policy baselines' loops (specs 8).
+/// Settings shared by the off-policy baselines' loops (algorithms spec 8).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PaConfig {
@@ -52,7 +52,7 @@ impl PaConfig {
     }
 }
 
-/// PATD3's TD3 defaults (specs 8.2).
+/// PATD3's TD3 defaults (algorithms spec 8.2).
 pub fn patd3_default() -> Td3Config {
     Td3Config {
         policy_noise: 0.2,
@@ -60,7 +60,7 @@ pub fn patd3_default() -> Td3Config {
     }
 }
 
-/// PADDPG's DDPG defaults (specs 8.1, the CODE's hard-coded values).
+/// PADDPG's DDPG defaults (algorithms spec 8.1, the CODE's hard-coded values).
 pub fn paddpg_default() -> DdpgConfig {
     DdpgConfig {
         actor_lr: 3e-4,

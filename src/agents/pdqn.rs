@@ -1,5 +1,5 @@
 //! P-DQN (Xiong et al. 2018), its TD3-style twin variant PDQN-TD3, and MP-DQN (Bester et al.
-//! 2019), as specs/algorithms.md 8.3-8.5 describe the code behind the paper's numbers.
+//! 2019), as algorithms spec 8.3-8.5 describe the code behind the paper's numbers.
 //!
 //! A parameter network x(s) (s -> 256 -> 256 -> P, linear, plus a frozen linear passthrough
 //! W s + b holding hand-made initial parameters) proposes every action's parameters; a Q network on [s, x]
@@ -85,7 +85,7 @@ pub struct PdqnConfig {
 }
 
 impl Default for PdqnConfig {
-    /// The CODE's Catch Point / Hard Move values (specs 8.3).
+    /// The CODE's Catch Point / Hard Move values (algorithms spec 8.3).
     fn default() -> Self {
         PdqnConfig {
             hidden: 256,
@@ -436,7 +436,7 @@ pub fn q_backward_params<T: Float>(
 }
 
 /// The parameter network's objective mean_n sum_k Q(s_n, x(s_n))_k: returns (value, dL/dx),
-/// leaving the Q network's parameter gradients untouched (specs 8.3).
+/// leaving the Q network's parameter gradients untouched (algorithms spec 8.3).
 pub fn param_objective<T: Float>(
     q: &mut Mlp<T>,
     layout: &Layout,

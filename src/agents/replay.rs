@@ -1,4 +1,4 @@
-//! Ring replay buffer of latent transitions for HyAR (specs/algorithms.md 5): preallocated
+//! Ring replay buffer of latent transitions for HyAR (algorithms spec 5): preallocated
 //! arrays, `ptr` / `len`, uniform sampling with replacement into a reusable batch.
 
 use crate::error::{Error, Result};

@@ -1,4 +1,4 @@
-//! HyAR-TD3 update (paper Algorithm 1; specs/algorithms.md 5, 6.1): twin critics on the
+//! HyAR-TD3 update (paper Algorithm 1; algorithms spec 5, 6.1): twin critics on the
 //! relabelled latent actions, target policy smoothing, delayed actor steps with inverting
 //! gradients and norm clipping, soft target updates.
 

@@ -1,4 +1,4 @@
-//! Catch Point (HPPO, Fan et al. 2019; the HyAR "simple_catch" scenario, spec section 6).
+//! Catch Point (HPPO, Fan et al. 2019; the HyAR "simple_catch" scenario, environments spec 6).
 //!
 //! MOVE(p) pushes the agent with force 2 (sin pi p, cos pi p); CATCH succeeds inside radius 0.2
 //! of the target. Eleven failed catches are allowed (counter 0..=10); after that every reward

@@ -1,5 +1,5 @@
 //! Goal (Masson et al. 2016, reference `gym-goal`) and the HyAR authors' Hard Goal
-//! (spec sections 4 and 5).
+//! (environments spec 4, 5).
 //!
 //! A player must score past a keeper. One agent step is a macro-action: KICK-TO kicks and then
 //! chases until it stands next to a nearly stopped ball; SHOOT keeps chasing and re-kicking
@@ -11,7 +11,7 @@ use super::{ActionSpace, EnvError, HybridEnv, Metric, Step, scale_obs, to_raw, v
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
-/// An entity's physical constants (spec 4.1).
+/// An entity's physical constants (environments spec 4.1).
 struct Kind {
     power_rate: f64,
     size: f64,
@@ -56,7 +56,7 @@ const MAX_TIME: u32 = 100;
 /// are a few hundred sub-steps) and guarantees the loop ends.
 const MAX_SUBSTEPS: u32 = 100_000;
 
-/// Observation bounds of the 17 features (spec 4.4), for the wrapper's scaling.
+/// Observation bounds of the 17 features (environments spec 4.4), for the wrapper's scaling.
 const OBS_LOW: [f64; 17] = [
     0.0,
     -HALF_WIDTH,
@@ -96,7 +96,7 @@ const OBS_HIGH: [f64; 17] = [
     GOAL_WIDTH,
 ];
 
-/// Hard Goal's shoot segments in scaled units [c0, c1] (spec 5).
+/// Hard Goal's shoot segments in scaled units [c0, c1] (environments spec 5).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum HardGoalSegments {
     /// The CODE's five segments (one degenerate), each used by two actions.
@@ -143,7 +143,7 @@ struct Body {
 /// Which simulator behaviour the player runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Behaviour {
-    /// Kick to the point (x, x): the reference passes only the first component (spec 4.5).
+    /// Kick to the point (x, x): the reference passes only the first component (environments spec 4.5).
     KickTo(f64),
     Shoot(f64),
 }
@@ -298,7 +298,7 @@ impl Goal {
         [self.player.pos, self.keeper.pos, self.ball.pos]
     }
 
-    /// The 17 unscaled features (spec 4.4).
+    /// The 17 unscaled features (environments spec 4.4).
     pub fn raw_state(&self) -> [f64; 17] {
         let (p, k, b) = (&self.player, &self.keeper, &self.ball);
         let d = sub(b.pos, k.pos);
@@ -364,7 +364,7 @@ impl Goal {
         Ok(self.macro_step(Behaviour::KickTo(x.clamp(0.0, PITCH_LENGTH))))
     }
 
-    /// SHOOT at raw goal-line height h in [-7.01, 7.01] (spec 8.1 tests the knife-edge h = 5
+    /// SHOOT at raw goal-line height h in [-7.01, 7.01] (environments spec 8.1 tests the knife-edge h = 5
     /// this way, not through the agent-space map).
     pub fn shoot_raw(&mut self, h: f64) -> Result<Step, EnvError> {
         self.check_raw(h)?;

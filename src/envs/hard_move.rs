@@ -1,4 +1,4 @@
-//! Hard Move(n) (the HyAR authors' "simple_move_4_direction_v1" scenario, spec section 7).
+//! Hard Move(n) (the HyAR authors' "simple_move_4_direction_v1" scenario, environments spec 7).
 //!
 //! n actuators point along 2 pi j / n (direction cosines rounded to 3 decimals); discrete
 //! action k switches actuator j on iff bit n-1-j of k is set (most significant bit first), and
@@ -43,7 +43,7 @@ pub struct HardMove {
     space: ActionSpace,
     noise: Noise,
     world: World,
-    /// Unit-normalised motion of every pattern k (spec 7.1).
+    /// Unit-normalised motion of every pattern k (environments spec 7.1).
     motions: Vec<[f64; 2]>,
     steps: u32,
     over: bool,
@@ -55,7 +55,7 @@ fn round3(v: f64) -> f64 {
     (v * 1000.0).round() / 1000.0
 }
 
-/// The motion table m_k / max_k |m_k| for n actuators (spec 7.1).
+/// The motion table m_k / max_k |m_k| for n actuators (environments spec 7.1).
 ///
 /// The reference computes m_k as a dot product of the 0/1 pattern with the direction matrix;
 /// its BLAS accumulates every fourth term into one of four partial sums and adds them as

@@ -1,9 +1,9 @@
 //! The paper's parameterized-action benchmarks, faithful to the code that produced its numbers
-//! (`specs/environments.md`): Platform, Goal, Hard Goal, Catch Point and Hard Move(n).
+//! (`docs/spec/environments.md`): Platform, Goal, Hard Goal, Catch Point and Hard Move(n).
 //!
 //! Every env takes a discrete action `k` and its parameters `x_k` in [-1, 1]^{P_k}, maps them
-//! exactly as the reference wrappers do (spec 2.1), simulates in f64, and returns a scaled
-//! observation (spec 2.2). Each env owns its random stream, seeded explicitly, and validates
+//! exactly as the reference wrappers do (environments spec 2.1), simulates in f64, and returns a scaled
+//! observation (environments spec 2.2). Each env owns its random stream, seeded explicitly, and validates
 //! every action before touching its state.
 
 pub mod catch_point;
@@ -25,7 +25,7 @@ pub use registry::{Env, EnvId, EnvInit, EnvOptions};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-/// The metric the paper reports for an env (spec 2.5).
+/// The metric the paper reports for an env (environments spec 2.5).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Metric {
     /// Mean undiscounted evaluation return (Platform).
@@ -76,7 +76,7 @@ pub struct Step {
     pub terminated: bool,
     /// The episode was cut by the step cap.
     pub truncated: bool,
-    /// The env's success flag (spec 8.1): Platform reached the end, Goal scored, Catch Point
+    /// The env's success flag (environments spec 8.1): Platform reached the end, Goal scored, Catch Point
     /// caught, Hard Move reached the target.
     pub success: bool,
     /// Simulator sub-steps this macro-action took (1 for Catch Point and Hard Move).
@@ -127,7 +127,7 @@ pub trait HybridEnv {
     fn action_space(&self) -> &ActionSpace;
     fn metric(&self) -> Metric;
     /// The CODE fed `truncated` to the learner as terminal on this env (Platform's gym
-    /// TimeLimit, spec 2.3); the training loop uses it to reproduce that.
+    /// TimeLimit, environments spec 2.3); the training loop uses it to reproduce that.
     fn truncation_is_terminal(&self) -> bool {
         false
     }

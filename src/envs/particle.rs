@@ -1,4 +1,4 @@
-//! The multi-agent particle world shared by Catch Point and Hard Move (spec 6.1, 6.3, 7.3):
+//! The multi-agent particle world shared by Catch Point and Hard Move (environments spec 6.1, 6.3, 7.3):
 //! one agent of mass 1 and a fixed target, dt 0.1, damping 0.25, no walls, no speed cap.
 
 use super::EnvError;

@@ -1,4 +1,4 @@
-//! Platform (Masson et al. 2016), as in the reference `gym-platform` (spec section 3).
+//! Platform (Masson et al. 2016), as in the reference `gym-platform` (environments spec 3).
 //!
 //! The player runs, hops and leaps along three platforms past two enemies. One agent step is
 //! a macro-action of many 0.05 s sub-steps: RUN exactly 20, HOP/LEAP until the player stands
@@ -32,7 +32,7 @@ const LEAP_DY: f64 = 25.0;
 /// Raw parameter upper bounds of RUN, HOP, LEAP (lower bounds are 0).
 pub const PARAM_HIGH: [f64; 3] = [30.0, 720.0, 430.0];
 
-/// Observation shift and scale of the reference env (spec 3.3); the agent sees
+/// Observation shift and scale of the reference env (environments spec 3.3); the agent sees
 /// 2 (s + shift) / scale - 1.
 const SHIFT: [f64; 9] = [20.0, 0.0, 0.0, ENEMY_SPEED, 0.0, 0.0, 0.0, 0.0, 0.0];
 const SCALE: [f64; 9] = [
@@ -265,7 +265,7 @@ impl Platform {
         bx - SIZE.0 < self.x && by - SIZE.1 < self.y && self.x < bx + bw && self.y < by + bh
     }
 
-    /// Push the player out of a box along the shorter axis (spec 3.7).
+    /// Push the player out of a box along the shorter axis (environments spec 3.7).
     fn decollide(&mut self, bx: f64, by: f64, bw: f64, bh: f64) {
         let mut nx = self.x;
         let mut ny = self.y;

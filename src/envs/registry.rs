@@ -55,7 +55,7 @@ impl EnvId {
         }
     }
 
-    /// Caps as the CODE sets them (spec 2.3), for listings.
+    /// Caps as the CODE sets them (environments spec 2.3), for listings.
     pub fn episode_end(self) -> &'static str {
         match self {
             EnvId::Platform => "terminal, or truncated at 200 steps (PAPER horizon 20)",
@@ -118,7 +118,7 @@ impl From<EnvId> for String {
     }
 }
 
-/// Random parts of the initial state, fixed at every reset (spec 8.1; `hyar env replay --init`).
+/// Random parts of the initial state, fixed at every reset (environments spec 8.1; `hyar env replay --init`).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EnvInit {
@@ -130,7 +130,7 @@ pub struct EnvInit {
     pub target: Option<[f64; 2]>,
 }
 
-/// Everything a run may change about an env. Defaults are the CODE's (spec 2.3).
+/// Everything a run may change about an env. Defaults are the CODE's (environments spec 2.3).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EnvOptions {

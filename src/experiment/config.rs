@@ -1,6 +1,6 @@
 //! A run's full configuration: `data/configs/<env>.toml` (the CODE's per-env values, specs
 //! section 1 and 6) overlaid with command-line `--set key=value` overrides. Every key of the
-//! paper-vs-code list (specs 11) and every Table 8 ablation is a field here.
+//! paper-vs-code list (algorithms spec 11) and every Table 8 ablation is a field here.
 
 use crate::agents::hhqn::HhqnConfig;
 use crate::agents::hppo::HppoConfig;
@@ -16,7 +16,7 @@ use crate::repr::LossWeights;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// Where evaluation episodes run (specs 7).
+/// Where evaluation episodes run (algorithms spec 7).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EvalEnv {
@@ -27,7 +27,7 @@ pub enum EvalEnv {
     Shared,
 }
 
-/// The training loop's settings (specs 2.6-2.8, 6.3, 7).
+/// The training loop's settings (algorithms spec 2.6-2.8, 6.3, 7).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrainSettings {
@@ -44,7 +44,7 @@ pub struct TrainSettings {
     pub learning_starts: u64,
     /// The CODE's extra update at every episode start (1.33 updates per step on Platform).
     pub update_at_episode_start: bool,
-    /// Exploration std: sigma_start -> sigma_end linearly over this many episodes (specs 6.3;
+    /// Exploration std: sigma_start -> sigma_end linearly over this many episodes (algorithms spec 6.3;
     /// PAPER: constant 0.1, i.e. sigma_start = sigma_end = 0.1).
     pub sigma_start: f64,
     pub sigma_end: f64,
@@ -122,7 +122,7 @@ impl RunConfig {
     /// (dotted keys, TOML values; a bare word is taken as a string). The override
     /// `profile=NAME` first merges `<dir>/profiles/NAME/<algo>.toml` and then
     /// `<algo>.<env stem>.toml` (`paper`: the paper's table values where they differ from the
-    /// code's; `release`: the baselines' release bugs switched back on, spec section 8).
+    /// code's; `release`: the baselines' release bugs switched back on, algorithms spec 8).
     pub fn load(config_dir: &Path, env: EnvId, algo: Algo, seed: u64, overrides: &[String]) -> Result<Self> {
         let path = config_dir.join(format!("{}.toml", env.config_stem()));
         let text = std::fs::read_to_string(&path)

@@ -1,5 +1,5 @@
 //! One run = (env, algorithm, config, seed), advanced one training episode at a time so a
-//! driver can log, checkpoint and resume between episodes. The loop is the CODE's (specs 7),
+//! driver can log, checkpoint and resume between episodes. The loop is the CODE's (algorithms spec 7),
 //! written once for every algorithm:
 //!
 //! ```text
@@ -166,7 +166,7 @@ fn random_episodes(
     Ok(steps)
 }
 
-/// One evaluation (specs 7): greedy policy, `eval_episodes` episodes.
+/// One evaluation (algorithms spec 7): greedy policy, `eval_episodes` episodes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EvalRecord {
     pub total_steps: u64,
@@ -277,7 +277,7 @@ impl Run {
         &self.agent
     }
 
-    /// The agent's warm-up (specs 2.7: uniform k, every parameter U(-1, 1), not counted in the
+    /// The agent's warm-up (algorithms spec 2.7: uniform k, every parameter U(-1, 1), not counted in the
     /// RL budget) and preparation. Returns the number of warm-up env steps.
     pub fn prepare(&mut self, progress: &mut dyn FnMut(&str, u64, u64)) -> Result<u64> {
         let agent = self.agent.inner();
@@ -315,7 +315,7 @@ impl Run {
             rec.length += 1;
             rec.ret += step.reward;
             rec.success |= step.success;
-            // Platform's time limit counts as terminal for the learner, as in the CODE (spec 2.3).
+            // Platform's time limit counts as terminal for the learner, as in the CODE (environments spec 2.3).
             let terminal = step.terminated || (step.truncated && self.env.truncation_is_terminal());
             let agent = self.agent.inner();
             agent.observe(&Experience {
@@ -380,7 +380,7 @@ impl Run {
         Ok(())
     }
 
-    /// Greedy evaluation (specs 7) on the eval env (or the training env when shared).
+    /// Greedy evaluation (algorithms spec 7) on the eval env (or the training env when shared).
     pub fn evaluate(&mut self, shared: bool) -> Result<EvalRecord> {
         self.play_evaluation(shared, None)
     }

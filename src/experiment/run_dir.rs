@@ -281,7 +281,7 @@ impl RunDir {
                 "mean of the last {k} evaluations of the {} ({} {} episodes each, every {} env steps)",
                 run.metric().name(),
                 t.eval_episodes,
-                // HPPO evaluates with its sampling policy, as the CODE does (spec 8.8).
+                // HPPO evaluates with its sampling policy, as the CODE does (algorithms spec 8.8).
                 if run.cfg.algo == Algo::Hppo && run.cfg.hppo.stochastic_eval {
                     "sampled-policy"
                 } else {

@@ -3,7 +3,7 @@
 //!   theta <- theta - lr * (m / (1 - b1^t)) / (sqrt(v / (1 - b2^t)) + eps).
 //! `reset_every_step` zeroes m, v and t before each step, reproducing the official VAE code,
 //! which builds a fresh optimiser inside every training call: the step is then exactly
-//! -lr * g / (|g| + eps), a sign-SGD (specs/algorithms.md 2.5).
+//! -lr * g / (|g| + eps), a sign-SGD (algorithms spec 2.5).
 //!
 //! One departure from the plain f32 arithmetic: no subnormal is stored. A moment or weight that
 //! would be subnormal is 0, and so is a gradient term, (1 - b1) g or (1 - b2) g^2, that would be.

@@ -1,5 +1,5 @@
 //! Configuration of the hybrid action representation model. Defaults follow the official
-//! code (specs/algorithms.md 2); every PAPER alternative is a field.
+//! code (algorithms spec 2); every PAPER alternative is a field.
 
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -82,7 +82,7 @@ pub struct ReprConfig {
     pub loss: LossWeights,
     /// Adam learning rate (1e-4).
     pub lr: f64,
-    /// Reset Adam's state before every step, as the CODE does (specs 2.5).
+    /// Reset Adam's state before every step, as the CODE does (algorithms spec 2.5).
     pub adam_reset: bool,
     /// Use tanh(E[k]) as the embedding of action k (CODE) or the raw row E[k] (PAPER, specs
     /// 3 and 10.3), in the VAE conditions, the nearest-neighbour decoding and the relabelling.

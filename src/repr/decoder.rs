@@ -1,5 +1,5 @@
 //! Conditional decoder p_psi(x_k, delta | z, s, e_k) with the dynamics head (paper Eq. 4, 10,
-//! Table 5; specs/algorithms.md 2.3):
+//! Table 5; algorithms spec 2.3):
 //!   c = ReLU(M_c [s, e_k]),  h = ReLU(M_z z),  v = c * h  (or [c, h]),
 //!   v = ReLU(M_2 ReLU(M_1 v)),
 //!   x_hat = tanh(M_x v)                                   (reconstruction, Eq. 4)

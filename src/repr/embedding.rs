@@ -1,5 +1,5 @@
 //! The discrete action embedding table E_zeta (paper Section 4, Eq. 3): K rows of width d1,
-//! initialised U(-1, 1). In the CODE every use goes through tanh (specs/algorithms.md 2.1):
+//! initialised U(-1, 1). In the CODE every use goes through tanh (algorithms spec 2.1):
 //! e_k = tanh(E[k]) is the VAE condition, the nearest-neighbour target and the relabel target.
 //! The PAPER uses the raw rows, e_k = E[k] (`squash` false).
 //!
@@ -108,7 +108,7 @@ impl<T: Float> Embedding<T> {
         }
     }
 
-    /// Nearest-neighbour decoding (specs 3, paper Eq. 6): k = argmin_j ||e_j - e||^2,
+    /// Nearest-neighbour decoding (algorithms spec 3, paper Eq. 6): k = argmin_j ||e_j - e||^2,
     /// computed as ||t_j||^2 - 2 t_j . e (||e||^2 is common to all j); ties go to the lowest j.
     pub fn nearest(&mut self, e: ArrayView2<T>, out: &mut [usize]) {
         let minus_two = T::from_f64(-2.0);

@@ -1,4 +1,4 @@
-//! Conditional encoder q_phi(z | x_k, s, e_k) (paper Eq. 4, Table 5; specs/algorithms.md 2.2):
+//! Conditional encoder q_phi(z | x_k, s, e_k) (paper Eq. 4, Table 5; algorithms spec 2.2):
 //!   c = ReLU(L_c [s, e_k]),  h = ReLU(L_x x_k),  u = c * h  (or [c, h]),
 //!   u = ReLU(L_2 ReLU(L_1 u)),  mu = L_mu u,  log_std = clamp(L_ls u, -4, 15),
 //!   z = mu + exp(log_std) * eps   (reparameterisation, eps ~ N(0, I) given by the caller).

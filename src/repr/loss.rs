@@ -1,4 +1,4 @@
-//! The representation loss (paper Eq. 5, 11, 12; specs/algorithms.md 2.4):
+//! The representation loss (paper Eq. 5, 11, 12; algorithms spec 2.4):
 //!   L = w_dyn L_dyn + w_rec L_rec + w_kl L_KL
 //!   L_rec = |x_hat - x|^2,  L_dyn = |delta_hat - (s' - s)|^2,
 //!   L_KL  = -1/2 (1 + log std^2 - mu^2 - std^2)   (KL(q || N(0, I)) per latent dim),

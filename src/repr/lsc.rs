@@ -1,4 +1,4 @@
-//! Latent Space Constraint (paper Sec. 5, App. A; specs/algorithms.md 4). The actor acts in
+//! Latent Space Constraint (paper Sec. 5, App. A; algorithms spec 4). The actor acts in
 //! [-1, 1]^d2; LSC maps that box onto the central c % of the latent values the encoder
 //! produces for real transitions, so the policy explores where the decoder is reliable:
 //!   z = z_a * half + mid,   z_a = (z - mid) / half,

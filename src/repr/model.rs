@@ -164,7 +164,7 @@ impl<T: Float> ActionRepr<T> {
         Ok(LossParts::weighted(&w, dyn_, rec, kl))
     }
 
-    /// One optimiser step on a batch (specs 2.4, 2.5). A non-finite loss is an error and the
+    /// One optimiser step on a batch (algorithms spec 2.4, 2.5). A non-finite loss is an error and the
     /// parameters are left untouched.
     pub fn train_step(&mut self, batch: ReprBatch<T>, rng: &mut Rng) -> Result<LossParts> {
         let n = batch.s.nrows();
@@ -190,7 +190,7 @@ impl<T: Float> ActionRepr<T> {
         Ok(parts)
     }
 
-    /// Decode latent actions (specs 3, paper Eq. 6): k = nearest row of tanh(E) to e;
+    /// Decode latent actions (algorithms spec 3, paper Eq. 6): k = nearest row of tanh(E) to e;
     /// z = LSC map of the actor-space z_a; x = decoder reconstruction head at (z, s, tanh(E[k])).
     /// Writes k into `k_out` and returns x (B x X, each row in (-1, 1)).
     pub fn decode(
@@ -263,7 +263,7 @@ impl<T: Float> ActionRepr<T> {
         Ok(self.encoder.z())
     }
 
-    /// The LSC pass (specs 4, paper App. A): encode M transitions with fresh noise, take the
+    /// The LSC pass (algorithms spec 4, paper App. A): encode M transitions with fresh noise, take the
     /// central `range_pct` % of each latent dimension as the bounds, and measure the dynamics
     /// reference loss D_ref = mean (delta_hat - delta)^2 with the VAE's own new sample.
     ///

@@ -1,4 +1,4 @@
-//! Representation Shift Correction (paper Sec. 5, App. A; specs/algorithms.md 5). The
+//! Representation Shift Correction (paper Sec. 5, App. A; algorithms spec 5). The
 //! representation keeps training while the RL buffer holds latent actions chosen under older
 //! versions of it; before every critic update the stored latents are checked against the
 //! current model and relabelled where they no longer mean the executed hybrid action.
