@@ -6,10 +6,11 @@ JOBS ?= $(shell nproc)
 build:
 	cargo build --release
 
-# Formatting, lints and the whole test suite in release mode (what CI runs).
+# Formatting, lints, docs without warnings and the whole test suite in release mode (what CI runs).
 test:
 	cargo fmt --all -- --check
 	cargo clippy --release --all-targets -- -D warnings
+	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps
 	cargo test --release
 
 # Criterion benchmarks (decode and update throughput); figures go to docs/performance.md.

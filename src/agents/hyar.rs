@@ -40,7 +40,7 @@ pub struct ReprSettings {
     pub lr: f64,
     /// Adam state reset before every VAE step (CODE quirk, algorithms spec 2.5).
     pub adam_reset: bool,
-    /// e_k = tanh(E[k]) (CODE) or the raw row E[k] (PAPER).
+    /// `e_k = tanh(E[k])` (CODE) or the raw row `E[k]` (PAPER).
     pub embedding_tanh: bool,
     pub batch_size: usize,
     /// Pre-training: at least this many steps, then the early stop (algorithms spec 2.7).

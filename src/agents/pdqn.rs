@@ -9,7 +9,7 @@
 //! - act: epsilon-greedy over k (epsilon 1 -> 0.01 over 1000 episodes), x(s) plus a tiny OU
 //!   noise on the chosen action's parameters;
 //! - Q step: y = r + gamma * not_done * max_k Q'(s', x'(s')) (PDQN-TD3: the min over two Q
-//!   trunks), loss MSE(Q(s, x_stored)[k], y), global norm clip;
+//!   trunks), loss `MSE(Q(s, x_stored)[k], y)`, global norm clip;
 //! - x step: ascend mean_n sum_k Q(s_n, x(s_n))_k through dQ/dx with inverting gradients on the
 //!   unsquashed outputs, norm clip; soft updates of both targets every step.
 
@@ -80,7 +80,7 @@ pub struct PdqnConfig {
     /// The release's `rnd < 1.0` epsilon test (Platform / Goal / Hard Goal scripts): every
     /// action is random.
     pub release_bug_always_random: bool,
-    /// PDQN-TD3: Q2's output layer is Q1's (the release computes layers_1[-1](trunk_2)).
+    /// PDQN-TD3: Q2's output layer is Q1's (the release computes `layers_1[-1](trunk_2)`).
     pub release_bug_shared_q2_head: bool,
 }
 

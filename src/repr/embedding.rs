@@ -1,7 +1,7 @@
 //! The discrete action embedding table E_zeta (paper Section 4, Eq. 3): K rows of width d1,
 //! initialised U(-1, 1). In the CODE every use goes through tanh (algorithms spec 2.1):
-//! e_k = tanh(E[k]) is the VAE condition, the nearest-neighbour target and the relabel target.
-//! The PAPER uses the raw rows, e_k = E[k] (`squash` false).
+//! `e_k = tanh(E[k])` is the VAE condition, the nearest-neighbour target and the relabel target.
+//! The PAPER uses the raw rows, `e_k = E[k]` (`squash` false).
 //!
 //! The rows as used ("squashed": tanh(E), or E itself) and their norms are cached for decoding;
 //! `refresh` must follow every change of E (the representation model calls it after each
@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 pub struct Embedding<T: Float> {
     /// K x d1, the raw table.
     pub table: Param<T>,
-    /// e_k = tanh(E[k]) (CODE) or E[k] (PAPER).
+    /// `e_k = tanh(E[k])` (CODE) or `E[k]` (PAPER).
     pub squash: bool,
     #[serde(skip)]
     squashed: Array2<T>,
@@ -85,14 +85,14 @@ impl<T: Float> Embedding<T> {
         self.squashed.view()
     }
 
-    /// out[n] = e_{k[n]}.
+    /// `out[n] = e_{k[n]}`.
     pub fn gather(&self, k: &[usize], mut out: ArrayViewMut2<T>) {
         for (n, &kn) in k.iter().enumerate() {
             out.row_mut(n).assign(&self.squashed.row(kn));
         }
     }
 
-    /// dL/dE[k[n]] += de[n] * (1 - tanh(E[k[n]])^2), or += de[n] for raw rows.
+    /// `dL/dE[k[n]] += de[n] * (1 - tanh(E[k[n]])^2)`, or `+= de[n]` for raw rows.
     pub fn accumulate_grad(&mut self, k: &[usize], de: ArrayView2<T>) {
         for (n, &kn) in k.iter().enumerate() {
             let sq = self.squashed.row(kn);

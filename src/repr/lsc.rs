@@ -3,7 +3,7 @@
 //! produces for real transitions, so the policy explores where the decoder is reliable:
 //!   z = z_a * half + mid,   z_a = (z - mid) / half,
 //! with, per dimension j over M sorted samples and border b = floor((100 - c)/2 * M / 100),
-//! lower_j = sorted[b], upper_j = sorted[M - b - 1], mid = (upper + lower)/2, half = (upper - lower)/2.
+//! `lower_j = sorted[b]`, `upper_j = sorted[M - b - 1]`, mid = (upper + lower)/2, half = (upper - lower)/2.
 
 use crate::error::{Error, Result};
 use crate::float::Float;

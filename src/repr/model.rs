@@ -191,7 +191,7 @@ impl<T: Float> ActionRepr<T> {
     }
 
     /// Decode latent actions (algorithms spec 3, paper Eq. 6): k = nearest row of tanh(E) to e;
-    /// z = LSC map of the actor-space z_a; x = decoder reconstruction head at (z, s, tanh(E[k])).
+    /// z = LSC map of the actor-space z_a; x = decoder reconstruction head at `(z, s, tanh(E[k]))`.
     /// Writes k into `k_out` and returns x (B x X, each row in (-1, 1)).
     pub fn decode(
         &mut self,

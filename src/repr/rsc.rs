@@ -4,8 +4,8 @@
 //! current model and relabelled where they no longer mean the executed hybrid action.
 //!
 //! Discrete part: if the stored e no longer decodes to the executed k, use
-//!   e = clamp(tanh(E[k]) + clamp(N(0, sigma^2), -c, c), -1, 1)
-//! (with raw embedding rows, E[k] in place of tanh(E[k])).
+//!   `e = clamp(tanh(E[k]) + clamp(N(0, sigma^2), -c, c), -1, 1)`
+//! (with raw embedding rows, `E[k]` in place of `tanh(E[k])`).
 //! Continuous part: predict delta_hat from the stored z; if the per-sample mean squared error
 //! against the observed s' - s is at least `threshold_mult` * D_ref, replace z by the
 //! encoding of the executed x_k, mapped back to actor space by the LSC inverse.
@@ -26,7 +26,7 @@ pub struct RscConfig {
     pub enabled: bool,
     /// Relabel z when the dynamics error is at least this multiple of D_ref (CODE 5, PAPER 4).
     pub threshold_mult: f64,
-    /// Std of the noise added to e_k = tanh(E[k]) for a relabelled e (0.1).
+    /// Std of the noise added to `e_k = tanh(E[k])` for a relabelled e (0.1).
     pub disc_noise_std: f64,
     /// That noise is clipped to +-this (CODE 0.5).
     pub disc_noise_clip: f64,
