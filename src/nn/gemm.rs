@@ -90,6 +90,10 @@ impl<T: Copy> Mat<T> {
 
 /// Pack rows `p0..p0+kc`, columns `j0..j0+nc` of B into panels of NR columns: panel c holds,
 /// for each p, the NR values B[p0 + p][j0 + c NR + 0..NR] (zero past the last column).
+///
+/// # Safety
+/// Rows `p0..p0 + kc` and columns `j0..j0 + nc` lie inside `b`, and `out` holds at least
+/// `kc * nc.div_ceil(NR) * NR` values.
 #[inline(always)]
 unsafe fn pack_b<T: Float, const NR: usize>(b: Mat<T>, p0: usize, kc: usize, j0: usize, nc: usize, out: &mut [T]) {
     let mut done = 0;
@@ -121,6 +125,10 @@ unsafe fn pack_b<T: Float, const NR: usize>(b: Mat<T>, p0: usize, kc: usize, j0:
 
 /// Pack the last, partial row panel of A (`rows` < MR rows, kc columns) zero-padded to MR rows,
 /// as a matrix with row stride 1 and column stride MR.
+///
+/// # Safety
+/// `a` has at least `rows` rows and `kc` columns, and `out` holds at least `MR * kc` values
+/// (the returned matrix points into `out`).
 #[inline(always)]
 unsafe fn pack_a_edge<T: Float, const MR: usize>(a: Mat<T>, rows: usize, kc: usize, out: &mut [T]) -> Mat<T> {
     for p in 0..kc {
@@ -136,6 +144,10 @@ unsafe fn pack_a_edge<T: Float, const MR: usize>(a: Mat<T>, rows: usize, kc: usi
 }
 
 /// C tile (rows x cols, strides rs / cs) = ab + beta C, not reading C when beta = 0.
+///
+/// # Safety
+/// `c` points at a tile of at least `rows` x `cols` elements (rows, cols <= MR, NR) reachable
+/// through the strides `rs` and `cs`, writable and not aliased by `ab`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 unsafe fn store<T: Float, const MR: usize, const NR: usize>(
@@ -177,6 +189,11 @@ fn micro<T: Float, const MR: usize, const NR: usize>(kc: usize, a: Mat<T>, b: &[
 /// beta)`: the C tile (MR rows of NR contiguous elements, row stride `rs`) = beta C + the product
 /// of an MR x kc slice of A (read in place through its strides) and a packed kc x NR B panel;
 /// beta = 0 does not read C.
+///
+/// # Safety
+/// `a` is m x k and `b` k x n inside their allocations, `c` points at an m x n matrix with
+/// strides `crs` / `ccs`, writable and aliasing neither; `abuf` and `bbuf` are the sizes
+/// `gemm_with` allocates for MR and NR; `kernel` upholds the contract above.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 unsafe fn blocked<T: Float, const MR: usize, const NR: usize>(
@@ -242,6 +259,10 @@ unsafe fn blocked<T: Float, const MR: usize, const NR: usize>(
 /// The f32 micro-kernel for AVX-512: 8 x 32, i.e. 16 zmm accumulators, two B loads and eight
 /// broadcasts per step of p. (Left to the compiler, the portable loop is vectorised across the
 /// wrong axis and spills.)
+///
+/// # Safety
+/// The CPU has AVX-512F; `a` has 8 rows and `kc` columns in bounds, `b` holds 32 `kc` packed
+/// values (asserted), and `c` points at an 8 x 32 tile with row stride `rs`, writable.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 #[inline]
@@ -278,6 +299,10 @@ unsafe fn micro_f32_avx512(kc: usize, a: Mat<f32>, b: &[f32], c: *mut f32, rs: i
 }
 
 /// The f32 micro-kernel for AVX2 + FMA: 6 x 16, 12 ymm accumulators.
+///
+/// # Safety
+/// The CPU has AVX2 and FMA; `a` has 6 rows and `kc` columns in bounds, `b` holds 16 `kc` packed
+/// values (asserted), and `c` points at a 6 x 16 tile with row stride `rs`, writable.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[inline]
@@ -314,6 +339,9 @@ unsafe fn micro_f32_avx2(kc: usize, a: Mat<f32>, b: &[f32], c: *mut f32, rs: isi
 }
 
 /// `blocked` for f32 with the AVX-512 kernel, packing and stores compiled for AVX-512 too.
+///
+/// # Safety
+/// The CPU has AVX-512F, and the arguments meet `blocked`'s contract with MR = 8, NR = 32.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 #[allow(clippy::too_many_arguments)]
@@ -335,6 +363,9 @@ unsafe fn blocked_f32_avx512(
 }
 
 /// `blocked` for f32 with the AVX2 kernel.
+///
+/// # Safety
+/// The CPU has AVX2 and FMA, and the arguments meet `blocked`'s contract with MR = 6, NR = 16.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]

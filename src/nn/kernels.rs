@@ -5,7 +5,9 @@
 //! x86-64 with AVX2 and FMA (detected at run time) they are compiled for those instructions.
 //! Tests check them against the general path ("otherwise identical").
 //!
-//! Contract: every operand is a row-major view whose rows are contiguous.
+//! The narrow paths take views whose rows are contiguous (a single column read as one slice must
+//! have unit row stride); any other view, strided or reversed, goes to the general path, so the
+//! public kernels are sound and exact for every view.
 
 use crate::float::Float;
 use crate::nn::activation::Activation;
@@ -82,19 +84,20 @@ pub fn axpy<T: Float>(alpha: T, x: &[T], y: &mut [T]) {
 #[inline(always)]
 fn row<'a, T: Float>(m: &'a ArrayView2<T>, r: usize) -> &'a [T] {
     let n = m.ncols();
-    let stride = m.strides()[0] as usize;
-    debug_assert!(m.strides()[1] == 1 || n <= 1);
-    // SAFETY: rows are contiguous (module contract) and r < nrows.
-    unsafe { std::slice::from_raw_parts(m.as_ptr().add(r * stride), n) }
+    debug_assert!(r < m.nrows() && contiguous_rows(m));
+    // SAFETY: every caller is reached only through a public kernel that checked its operands'
+    // rows contiguous (a row of one element always is) and loops r over 0..nrows; row r starts
+    // r row strides (of either sign) from the first element.
+    unsafe { std::slice::from_raw_parts(m.as_ptr().offset(r as isize * m.strides()[0]), n) }
 }
 
 #[inline(always)]
 fn row_mut<'a, T: Float>(m: &'a mut ArrayViewMut2<T>, r: usize) -> &'a mut [T] {
     let n = m.ncols();
-    let stride = m.strides()[0] as usize;
-    debug_assert!(m.strides()[1] == 1 || n <= 1);
+    debug_assert!(r < m.nrows() && contiguous_rows_mut(m));
+    let stride = m.strides()[0];
     // SAFETY: as in `row`; the view is uniquely borrowed.
-    unsafe { std::slice::from_raw_parts_mut(m.as_mut_ptr().add(r * stride), n) }
+    unsafe { std::slice::from_raw_parts_mut(m.as_mut_ptr().offset(r as isize * stride), n) }
 }
 
 fn contiguous_rows<T>(m: &ArrayView2<T>) -> bool {
@@ -103,6 +106,11 @@ fn contiguous_rows<T>(m: &ArrayView2<T>) -> bool {
 
 fn contiguous_rows_mut<T>(m: &ArrayViewMut2<T>) -> bool {
     m.ncols() <= 1 || m.strides()[1] == 1
+}
+
+/// A single column whose elements are contiguous (what the column paths read as one slice).
+fn unit_column<T>(w: &ArrayView2<T>) -> bool {
+    w.ncols() == 1 && (w.nrows() <= 1 || w.strides()[0] == 1)
 }
 
 /// Run `$body` (an expression generic over `const FMA: bool` via `$fma`) compiled for
@@ -142,8 +150,7 @@ fn forward_rows<T: Float, const FMA: bool>(x: ArrayView2<T>, w: ArrayView2<T>, m
 
 #[inline(always)]
 fn forward_column<T: Float, const FMA: bool>(x: ArrayView2<T>, w: ArrayView2<T>, mut y: ArrayViewMut2<T>) {
-    // w is one contiguous column of length k.
-    let wc = unsafe { std::slice::from_raw_parts(w.as_ptr(), w.nrows()) };
+    let wc = w.as_slice_memory_order().expect("one contiguous column (unit_column)");
     for r in 0..x.nrows() {
         y[[r, 0]] += dot_impl::<T, FMA>(row(&x, r), wc);
     }
@@ -162,7 +169,7 @@ fn input_grad_rows<T: Float, const FMA: bool>(dy: ArrayView2<T>, w: ArrayView2<T
 
 #[inline(always)]
 fn input_grad_column<T: Float, const FMA: bool>(dy: ArrayView2<T>, w: ArrayView2<T>, mut dx: ArrayViewMut2<T>) {
-    let wc = unsafe { std::slice::from_raw_parts(w.as_ptr(), w.nrows()) };
+    let wc = w.as_slice_memory_order().expect("one contiguous column (unit_column)");
     for r in 0..dy.nrows() {
         let g = dy[[r, 0]];
         for (d, &wi) in row_mut(&mut dx, r).iter_mut().zip(wc) {
@@ -296,7 +303,7 @@ pub fn dense<T: Float>(
         && contiguous_rows(&x)
         && contiguous_rows(&w)
         && contiguous_rows_mut(&y)
-        && (x.nrows() <= NARROW_ROWS || n == 1);
+        && (x.nrows() <= NARROW_ROWS || unit_column(&w));
     if narrow {
         for r in 0..y.nrows() {
             row_mut(&mut y, r).copy_from_slice(b);
@@ -323,7 +330,7 @@ pub fn input_grad<T: Float>(dy: ArrayView2<T>, w: ArrayView2<T>, mut dx: ArrayVi
         if dy.nrows() <= NARROW_ROWS {
             return ig_rows::run(dy, w, dx);
         }
-        if dy.ncols() == 1 {
+        if unit_column(&w) {
             return ig_col::run(dy, w, dx);
         }
     }
@@ -429,6 +436,36 @@ mod tests {
                         let want = act.apply(pre);
                         assert!((y[[i, j]] - want).abs() < 1e-12, "{act:?} {b}x{k}x{n} at ({i}, {j})");
                     }
+                }
+            }
+        }
+    }
+
+    /// The public kernels take any view: a single column cut from a wider matrix (row stride
+    /// > 1) and rows in reverse order (a negative row stride) give the general path's result.
+    #[test]
+    fn strided_and_reversed_views_give_the_general_result() {
+        use ndarray::s;
+        let mut r = Rng::new(9);
+        for &(b, k) in &[(2usize, 6usize), (9, 6), (40, 17)] {
+            let x = rand(&mut r, b, k);
+            let wide = rand(&mut r, k, 3);
+            let bias = rand(&mut r, 1, 1);
+            let dy = rand(&mut r, b, 1);
+            for w in [wide.slice(s![.., 1..2]), wide.slice(s![..;-1, 2..3])] {
+                let xr = x.slice(s![..;-1, ..]);
+                let (mut ya, mut yg) = (Array2::zeros((b, 1)), Array2::zeros((b, 1)));
+                dense(xr, w, bias.view(), Activation::Identity, ya.view_mut(), Path::Auto);
+                dense(xr, w, bias.view(), Activation::Identity, yg.view_mut(), Path::General);
+                let (mut da, mut dg) = (Array2::zeros((b, k)), Array2::zeros((b, k)));
+                input_grad(dy.view(), w, da.view_mut(), Path::Auto);
+                input_grad(dy.view(), w, dg.view_mut(), Path::General);
+                let (mut ga, mut gg) = (Array2::zeros((k, 1)), Array2::zeros((k, 1)));
+                weight_grad(xr, dy.view(), ga.view_mut(), Path::Auto);
+                weight_grad(xr, dy.view(), gg.view_mut(), Path::General);
+                for (a, g) in [(&ya, &yg), (&da, &dg), (&ga, &gg)] {
+                    let err = (a - g).iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                    assert!(err < 1e-12, "{b}x{k}, w strides {:?}: {err}", w.strides());
                 }
             }
         }
