@@ -11,7 +11,7 @@ const CONFIGS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/configs");
 
 fn small(env: EnvId, algo: Algo, seed: u64, extra: &[&str]) -> RunConfig {
     let mut set: Vec<String> = [
-        "train.warmup_episodes=60",
+        "hyar.warmup_episodes=60",
         "repr.pretrain_steps=60",
         "repr.lsc_samples=200",
         "train.total_steps=400",
@@ -19,9 +19,9 @@ fn small(env: EnvId, algo: Algo, seed: u64, extra: &[&str]) -> RunConfig {
         "train.eval_episodes=5",
         "train.checkpoint_secs=0",
         "train.checkpoint_episodes=25",
-        "train.rl_buffer=5000",
-        "train.rl_buffer_ddpg=5000",
-        "train.embed_buffer=5000",
+        "hyar.rl_buffer=5000",
+        "hyar.rl_buffer_ddpg=5000",
+        "hyar.embed_buffer=5000",
         "td3.hidden=32",
         "ddpg.hidden=32",
         "repr.hidden=32",
@@ -56,7 +56,7 @@ fn short_platform_scores(algo: Algo, steps: u64, seeds: &[u64]) -> Vec<f64> {
         .iter()
         .map(|&seed| {
             let set: Vec<String> = [
-                "train.warmup_episodes=500".to_string(),
+                "hyar.warmup_episodes=500".to_string(),
                 "repr.pretrain_steps=300".to_string(),
                 format!("train.total_steps={steps}"),
                 "train.final_evals=6".to_string(),
@@ -159,7 +159,7 @@ fn killed_run_resumes_to_the_uninterrupted_curve() {
         v.push("--out".into());
         v.push(out.display().to_string());
         for s in [
-            "train.warmup_episodes=60",
+            "hyar.warmup_episodes=60",
             "repr.pretrain_steps=60",
             "repr.lsc_samples=200",
             "train.total_steps=1200",
@@ -167,8 +167,8 @@ fn killed_run_resumes_to_the_uninterrupted_curve() {
             "train.eval_episodes=5",
             "train.checkpoint_secs=0",
             "train.checkpoint_episodes=40",
-            "train.rl_buffer=5000",
-            "train.embed_buffer=5000",
+            "hyar.rl_buffer=5000",
+            "hyar.embed_buffer=5000",
             "td3.hidden=32",
             "repr.hidden=32",
             "repr.update_start_episode=50",
@@ -342,8 +342,9 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
     let pdqn_b = small(EnvId::CatchPoint, Algo::Pdqn, 0, &["pdqn.hidden=8", "td3.tau=0.01"]);
     assert_eq!(pdqn_a.differences(&pdqn_b), vec!["pdqn.hidden".to_string()]);
     let ck = dir.join("checkpoint.bin");
-    // Format-3 and format-4 checkpoints still load, except for the PDQN family (whose config
-    // grew the passthrough's weights in 4 and the parameter network's output init in 5).
+    // Older formats load where only another family's state changed since: format 6 changed
+    // HyAR's, 4 and 5 the PDQN family's, so HyAR's format-5 checkpoints are refused, PDQN's load
+    // from 5 only, and the others' from 3 on.
     let as_format = |path: &Path, from: u8, to: u8| {
         let mut b = std::fs::read(path).unwrap();
         let at = b
@@ -353,24 +354,33 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
         b[at + 16] = to;
         std::fs::write(path, &b).unwrap();
     };
-    as_format(&ck, b'5', b'4');
-    assert!(RunDir::new(&dir).load_checkpoint(Some(&cfg)).is_ok());
-    as_format(&ck, b'4', b'3');
-    assert!(RunDir::new(&dir).load_checkpoint(Some(&cfg)).is_ok());
-    let pdqn_dir = tmp("format3-pdqn");
-    let pdqn = small(EnvId::CatchPoint, Algo::Pdqn, 0, &["pdqn.hidden=16"]);
-    RunDir::new(&pdqn_dir).train(pdqn.clone(), &mut Quiet).unwrap();
-    let ck_pdqn = pdqn_dir.join("checkpoint.bin");
-    for (from, to) in [(b'5', b'4'), (b'4', b'3')] {
-        as_format(&ck_pdqn, from, to);
-        let e = RunDir::new(&pdqn_dir)
-            .load_checkpoint(Some(&pdqn))
-            .unwrap_err()
-            .to_string();
-        let want = format!("format \"hyar-checkpoint-{}\" (pdqn)", to as char);
+    let refused = |dir: &Path, cfg: &RunConfig, format: u8| {
+        let e = RunDir::new(dir).load_checkpoint(Some(cfg)).unwrap_err().to_string();
+        let want = format!("format \"hyar-checkpoint-{}\" ({})", format as char, cfg.algo);
         assert!(e.contains(&want), "{e}");
+    };
+    as_format(&ck, b'6', b'5');
+    refused(&dir, &cfg, b'5');
+    as_format(&ck, b'5', b'6');
+    assert!(RunDir::new(&dir).load_checkpoint(Some(&cfg)).is_ok());
+    for (algo, loads_from) in [(Algo::Pdqn, b'5'), (Algo::Hppo, b'3')] {
+        let other_dir = tmp(&format!("format-{algo}"));
+        let other = small(EnvId::CatchPoint, algo, 0, &["pdqn.hidden=16"]);
+        RunDir::new(&other_dir).train(other.clone(), &mut Quiet).unwrap();
+        let ck_other = other_dir.join("checkpoint.bin");
+        for (from, to) in [(b'6', b'5'), (b'5', b'4'), (b'4', b'3')] {
+            as_format(&ck_other, from, to);
+            if to >= loads_from {
+                assert!(
+                    RunDir::new(&other_dir).load_checkpoint(Some(&other)).is_ok(),
+                    "{algo} {to}"
+                );
+            } else {
+                refused(&other_dir, &other, to);
+            }
+        }
+        let _ = std::fs::remove_dir_all(&other_dir);
     }
-    let _ = std::fs::remove_dir_all(&pdqn_dir);
     let mut bytes = std::fs::read(&ck).unwrap();
     bytes.truncate(bytes.len() / 2);
     std::fs::write(&ck, &bytes).unwrap();
@@ -461,7 +471,7 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
     use hyar::experiment::reproduce::Grid;
     let root = tmp("grid");
     let overrides: Vec<String> = [
-        "train.warmup_episodes=40",
+        "hyar.warmup_episodes=40",
         "repr.pretrain_steps=40",
         "repr.lsc_samples=100",
         "train.total_steps=300",

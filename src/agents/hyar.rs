@@ -91,22 +91,81 @@ pub enum LearnerConfig {
     Ddpg(DdpgConfig),
 }
 
-/// Everything the HyAR agent needs besides the env's sizes.
+/// HyAR's own loop settings, the `[hyar]` section (defaults: the CODE's Platform values; the
+/// per-env values are in `data/configs/`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct HyarParams {
-    pub repr: ReprSettings,
-    pub learner: LearnerConfig,
+#[serde(default, deny_unknown_fields)]
+pub struct HyarConfig {
+    /// Uniform-random warm-up episodes filling the embedding buffer before RL; not counted in
+    /// the RL budget (algorithms spec 2.7).
+    pub warmup_episodes: u64,
+    /// RL buffer capacity under HyAR-TD3 ...
+    pub rl_buffer: usize,
+    /// ... and under HyAR-DDPG (the CODE's scripts differ).
+    pub rl_buffer_ddpg: usize,
+    /// Embedding buffer capacity (warm-up and RL transitions for the representation).
+    pub embed_buffer: usize,
+    /// The latent policy's batch size.
     pub batch_size: usize,
     /// Updates start once this many RL env steps were taken (128).
     pub learning_starts: u64,
-    /// The CODE's extra update at every episode start.
+    /// The CODE's extra update at every episode start (1.33 updates per step on Platform).
     pub update_at_episode_start: bool,
+    /// Exploration std: sigma_start -> sigma_end linearly over this many episodes (algorithms
+    /// spec 6.3; PAPER: constant 0.1, i.e. sigma_start = sigma_end = 0.1).
     pub sigma_start: f64,
+    /// The exploration std after the decay.
     pub sigma_end: f64,
+    /// Episodes over which the exploration std decays.
     pub sigma_decay_episodes: u64,
-    pub rl_buffer: usize,
-    pub embed_buffer: usize,
-    pub warmup_episodes: u64,
+}
+
+impl Default for HyarConfig {
+    fn default() -> Self {
+        HyarConfig {
+            warmup_episodes: 5000,
+            rl_buffer: 100_000,
+            rl_buffer_ddpg: 100_000,
+            embed_buffer: 1_000_000,
+            batch_size: 128,
+            learning_starts: 128,
+            update_at_episode_start: true,
+            sigma_start: 1.0,
+            sigma_end: 0.1,
+            sigma_decay_episodes: 1000,
+        }
+    }
+}
+
+impl HyarConfig {
+    /// Every value usable, or a typed error naming the key.
+    pub fn check(&self) -> Result<()> {
+        if self.warmup_episodes == 0 {
+            return Err(Error::config(
+                "hyar.warmup_episodes",
+                "HyAR needs warm-up data to pre-train its representation",
+            ));
+        }
+        for (key, v) in [
+            ("hyar.rl_buffer", self.rl_buffer),
+            ("hyar.rl_buffer_ddpg", self.rl_buffer_ddpg),
+            ("hyar.embed_buffer", self.embed_buffer),
+            ("hyar.batch_size", self.batch_size),
+        ] {
+            if v == 0 {
+                return Err(Error::config(key, "must be at least 1"));
+            }
+        }
+        for (key, v) in [
+            ("hyar.sigma_start", self.sigma_start),
+            ("hyar.sigma_end", self.sigma_end),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::config(key, format!("must be finite and >= 0, got {v}")));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// The latent policy learner.
@@ -159,7 +218,8 @@ struct Scratch {
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct HyarAgent {
-    p: HyarParams,
+    cfg: HyarConfig,
+    repr_cfg: ReprSettings,
     param_sizes: Vec<usize>,
     repr: ActionRepr<f32>,
     learner: LatentAgent,
@@ -187,10 +247,20 @@ pub struct HyarAgent {
 }
 
 impl HyarAgent {
-    pub fn new(p: HyarParams, state_dim: usize, param_sizes: Vec<usize>, seed: u64) -> Result<Self> {
+    /// HyAR over the latent learner `learner`, for an env with `state_dim` observations and
+    /// one parameter vector of `param_sizes[k]` values per discrete action k.
+    pub fn new(
+        cfg: HyarConfig,
+        repr_cfg: ReprSettings,
+        learner: LearnerConfig,
+        state_dim: usize,
+        param_sizes: Vec<usize>,
+        seed: u64,
+    ) -> Result<Self> {
+        cfg.check()?;
         let k = param_sizes.len();
         let x = param_sizes.iter().copied().max().unwrap_or(0).max(1);
-        let r = &p.repr;
+        let r = &repr_cfg;
         let mut rc = ReprConfig::new(state_dim, k, x, r.embed_dim, r.latent_dim);
         rc.hidden = r.hidden;
         rc.fusion = r.fusion;
@@ -207,9 +277,15 @@ impl HyarAgent {
         let mut init = Rng::derive(seed, 3);
         let repr = ActionRepr::new(rc, &mut init)?;
         let (d1, d2) = (r.embed_dim, r.latent_dim);
-        let learner = match &p.learner {
-            LearnerConfig::Td3(c) => LatentAgent::Td3(Td3::new(c.clone(), state_dim, d1, d2, &mut init)?),
-            LearnerConfig::Ddpg(c) => LatentAgent::Ddpg(Ddpg::new(c.clone(), state_dim, d1, d2, &mut init)?),
+        let (learner, rl_buffer) = match learner {
+            LearnerConfig::Td3(c) => (
+                LatentAgent::Td3(Td3::new(c, state_dim, d1, d2, &mut init)?),
+                cfg.rl_buffer,
+            ),
+            LearnerConfig::Ddpg(c) => (
+                LatentAgent::Ddpg(Ddpg::new(c, state_dim, d1, d2, &mut init)?),
+                cfg.rl_buffer_ddpg,
+            ),
         };
         let dims = LatentDims {
             state: state_dim,
@@ -223,15 +299,16 @@ impl HyarAgent {
             ..dims
         };
         Ok(HyarAgent {
-            rl: LatentReplay::new(p.rl_buffer, dims)?,
-            embed: LatentReplay::new(p.embed_buffer, embed_dims)?,
+            rl: LatentReplay::new(rl_buffer, dims)?,
+            embed: LatentReplay::new(cfg.embed_buffer, embed_dims)?,
             bounds: LatentBounds::identity(d2),
             e_bounds: None,
             d_ref: 0.0,
             rng_explore: Rng::derive(seed, 4),
             rng_train: Rng::derive(seed, 5),
             rng_repr: Rng::derive(seed, 6),
-            p,
+            cfg,
+            repr_cfg,
             param_sizes,
             repr,
             learner,
@@ -246,7 +323,7 @@ impl HyarAgent {
 
     /// Exploration std for the current episode (algorithms spec 6.3).
     fn sigma(&self) -> f64 {
-        let p = &self.p;
+        let p = &self.cfg;
         if self.episodes >= p.sigma_decay_episodes {
             p.sigma_end
         } else {
@@ -262,7 +339,7 @@ impl HyarAgent {
 
     /// One VAE step on a batch from the embedding buffer; returns the total loss.
     fn repr_step(&mut self) -> Result<f64> {
-        let b = self.p.repr.batch_size;
+        let b = self.repr_cfg.batch_size;
         let dims = self.embed.dims();
         let batch = self.repr_batch.get_or_insert_with(|| LatentBatch::zeros(b, dims));
         self.embed.sample(&mut self.rng_repr, batch)?;
@@ -277,7 +354,7 @@ impl HyarAgent {
 
     /// LSC bounds and D_ref from fresh samples (algorithms spec 4).
     fn refresh_bounds(&mut self) -> Result<()> {
-        let m = self.p.repr.lsc_samples;
+        let m = self.repr_cfg.lsc_samples;
         let dims = self.embed.dims();
         let big = self.lsc_batch.get_or_insert_with(|| LatentBatch::zeros(m, dims));
         self.embed.sample(&mut self.rng_repr, big)?;
@@ -289,20 +366,20 @@ impl HyarAgent {
         };
         let (bounds, d_ref) = self
             .repr
-            .latent_bounds(rb, self.p.repr.lsc_range_pct, &mut self.rng_repr)?;
+            .latent_bounds(rb, self.repr_cfg.lsc_range_pct, &mut self.rng_repr)?;
         self.bounds = bounds;
         self.d_ref = d_ref;
-        if self.p.repr.lsc_rescale_e {
+        if self.repr_cfg.lsc_rescale_e {
             // The PAPER's LSC also bounds e: the central range of e_k over the samples.
-            let mut e = Array2::zeros((m, self.p.repr.embed_dim));
+            let mut e = Array2::zeros((m, self.repr_cfg.embed_dim));
             self.repr.embedding.gather(&big.k, e.view_mut());
-            self.e_bounds = Some(LatentBounds::from_samples(e.view(), self.p.repr.lsc_range_pct)?);
+            self.e_bounds = Some(LatentBounds::from_samples(e.view(), self.repr_cfg.lsc_range_pct)?);
         }
         Ok(())
     }
 
     fn train_once(&mut self) -> Result<TrainStats> {
-        let b = self.p.batch_size;
+        let b = self.cfg.batch_size;
         let dims = self.rl.dims();
         let batch = self.batch.get_or_insert_with(|| LatentBatch::zeros(b, dims));
         self.rl.sample(&mut self.rng_train, batch)?;
@@ -320,7 +397,7 @@ impl HybridAgent for HyarAgent {
     /// Actor output + N(0, sigma^2) noise, clipped to [-1, 1], decoded (algorithms spec 3).
     fn act(&mut self, obs: &[f64], explore: bool) -> Result<(usize, &[f64])> {
         let sigma = if explore { self.sigma() } else { 0.0 };
-        let (d1, d2) = (self.p.repr.embed_dim, self.p.repr.latent_dim);
+        let (d1, d2) = (self.repr_cfg.embed_dim, self.repr_cfg.latent_dim);
         let sc = &mut self.sc;
         if sc.s.ncols() != obs.len() {
             sc.s = Array2::zeros((1, obs.len()));
@@ -391,14 +468,14 @@ impl HybridAgent for HyarAgent {
     }
 
     fn update(&mut self, total_steps: u64) -> Result<Option<TrainStats>> {
-        if total_steps < self.p.learning_starts {
+        if total_steps < self.cfg.learning_starts {
             return Ok(None);
         }
         self.train_once().map(Some)
     }
 
     fn episode_start(&mut self, total_steps: u64) -> Result<Option<TrainStats>> {
-        if self.p.update_at_episode_start {
+        if self.cfg.update_at_episode_start {
             self.update(total_steps)
         } else {
             Ok(None)
@@ -408,7 +485,7 @@ impl HybridAgent for HyarAgent {
     /// Stage 2 representation updates (algorithms spec 2.8).
     fn episode_end(&mut self, episodes: u64) -> Result<Option<f64>> {
         self.episodes = episodes;
-        let r = &self.p.repr;
+        let r = &self.repr_cfg;
         if r.update_every_episodes > 0
             && episodes.is_multiple_of(r.update_every_episodes)
             && episodes >= r.update_start_episode
@@ -421,7 +498,7 @@ impl HybridAgent for HyarAgent {
     }
 
     fn warmup_episodes(&self) -> u64 {
-        self.p.warmup_episodes
+        self.cfg.warmup_episodes
     }
 
     fn observe_warmup(&mut self, e: &Experience) -> Result<()> {
@@ -435,7 +512,7 @@ impl HybridAgent for HyarAgent {
         if self.embed.is_empty() {
             return Err(Error::config("hyar", "the warm-up collected no transitions"));
         }
-        let min_steps = self.p.repr.pretrain_steps;
+        let min_steps = self.repr_cfg.pretrain_steps;
         let mut losses: Vec<f64> = Vec::new();
         for i in 0..min_steps + 10 {
             losses.push(self.repr_step()?);

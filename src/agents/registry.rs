@@ -15,6 +15,8 @@ use std::str::FromStr;
 pub enum Section {
     /// The training loop's settings (every algorithm).
     Train,
+    /// HyAR's loop settings (warm-up, buffers, batch, exploration).
+    Hyar,
     /// HyAR's representation model.
     Repr,
     /// HyAR-TD3's latent TD3.
@@ -37,8 +39,9 @@ pub enum Section {
 
 impl Section {
     /// Every section a config has.
-    pub const ALL: [Section; 10] = [
+    pub const ALL: [Section; 11] = [
         Section::Train,
+        Section::Hyar,
         Section::Repr,
         Section::Td3,
         Section::Ddpg,
@@ -54,6 +57,7 @@ impl Section {
     pub fn key(self) -> &'static str {
         match self {
             Section::Train => "train",
+            Section::Hyar => "hyar",
             Section::Repr => "repr",
             Section::Td3 => "td3",
             Section::Ddpg => "ddpg",
@@ -159,7 +163,7 @@ algorithms! {
     /// Hierarchical hybrid Q-network (a DDPG-style hierarchy in the release).
     Hhqn = "hhqn" { family: Hhqn, td3: false, reads: [Train, Hhqn] }
     /// HyAR with a latent DDPG policy.
-    HyarDdpg = "hyar-ddpg" { family: Hyar, td3: false, reads: [Train, Repr, Ddpg] }
+    HyarDdpg = "hyar-ddpg" { family: Hyar, td3: false, reads: [Train, Hyar, Repr, Ddpg] }
     /// PADDPG's actor with TD3's critics.
     Patd3 = "patd3" { family: Pa, td3: true, reads: [Train, Baseline, Patd3] }
     /// PDQN with twin Q networks and TD3's target rules.
@@ -167,7 +171,7 @@ algorithms! {
     /// HHQN with twin critics.
     HhqnTd3 = "hhqn-td3" { family: Hhqn, td3: true, reads: [Train, Hhqn] }
     /// HyAR with a latent TD3 policy (the paper's main algorithm).
-    HyarTd3 = "hyar-td3" { family: Hyar, td3: true, reads: [Train, Repr, Td3] }
+    HyarTd3 = "hyar-td3" { family: Hyar, td3: true, reads: [Train, Hyar, Repr, Td3] }
     /// Multi-pass DQN (Bester et al. 2019): PDQN with one Q pass per discrete action.
     Mpdqn = "mpdqn" | "mp-dqn" { family: Pdqn, td3: false, reads: [Train, Pdqn] }
 }

@@ -4,7 +4,7 @@
 
 use crate::agents::hhqn::HhqnConfig;
 use crate::agents::hppo::HppoConfig;
-pub use crate::agents::hyar::ReprSettings;
+pub use crate::agents::hyar::{HyarConfig, ReprSettings};
 use crate::agents::pa::{PaConfig, paddpg_default, patd3_default};
 use crate::agents::pdqn::PdqnConfig;
 pub use crate::agents::registry::Algo;
@@ -27,30 +27,18 @@ pub enum EvalEnv {
     Shared,
 }
 
-/// The training loop's settings (algorithms spec 2.6-2.8, 6.3, 7).
+/// The training loop's settings, shared by every algorithm (algorithms spec 7); HyAR's own
+/// loop settings are its `[hyar]` section.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrainSettings {
-    /// RL env steps (warm-up excluded).
+    /// RL env steps (HyAR's warm-up excluded).
     pub total_steps: u64,
-    /// Uniform-random warm-up episodes filling the embedding buffer.
-    pub warmup_episodes: u64,
-    /// RL buffer capacity for HyAR-TD3 and for HyAR-DDPG (the CODE scripts differ).
-    pub rl_buffer: usize,
-    pub rl_buffer_ddpg: usize,
-    pub embed_buffer: usize,
-    pub batch_size: usize,
-    /// Updates start once this many RL env steps were taken (128).
-    pub learning_starts: u64,
-    /// The CODE's extra update at every episode start (1.33 updates per step on Platform).
-    pub update_at_episode_start: bool,
-    /// Exploration std: sigma_start -> sigma_end linearly over this many episodes (algorithms spec 6.3;
-    /// PAPER: constant 0.1, i.e. sigma_start = sigma_end = 0.1).
-    pub sigma_start: f64,
-    pub sigma_end: f64,
-    pub sigma_decay_episodes: u64,
+    /// Evaluate every this many env steps ...
     pub eval_every: u64,
+    /// ... over this many episodes.
     pub eval_episodes: usize,
+    /// Where evaluation episodes run.
     pub eval_env: EvalEnv,
     /// final.json: mean of the metric over the last this many evaluations.
     pub final_evals: usize,
@@ -60,20 +48,25 @@ pub struct TrainSettings {
     pub checkpoint_episodes: u64,
 }
 
+/// Keys of HyAR's `[hyar]` section that older configs (checkpoints and `config.toml` files
+/// before format 6) kept in `[train]`; [`RunConfig::from_toml`] moves them.
+const MOVED_TO_HYAR: [&str; 10] = [
+    "warmup_episodes",
+    "rl_buffer",
+    "rl_buffer_ddpg",
+    "embed_buffer",
+    "batch_size",
+    "learning_starts",
+    "update_at_episode_start",
+    "sigma_start",
+    "sigma_end",
+    "sigma_decay_episodes",
+];
+
 impl Default for TrainSettings {
     fn default() -> Self {
         TrainSettings {
             total_steps: 200_000,
-            warmup_episodes: 5000,
-            rl_buffer: 100_000,
-            rl_buffer_ddpg: 100_000,
-            embed_buffer: 1_000_000,
-            batch_size: 128,
-            learning_starts: 128,
-            update_at_episode_start: true,
-            sigma_start: 1.0,
-            sigma_end: 0.1,
-            sigma_decay_episodes: 1000,
             eval_every: 500,
             eval_episodes: 100,
             eval_env: EvalEnv::Separate,
@@ -94,6 +87,9 @@ pub struct RunConfig {
     pub env_options: EnvOptions,
     #[serde(default)]
     pub train: TrainSettings,
+    /// HyAR's loop settings (warm-up, buffers, batch, exploration schedule).
+    #[serde(default)]
+    pub hyar: HyarConfig,
     #[serde(default)]
     pub repr: ReprSettings,
     #[serde(default)]
@@ -172,6 +168,23 @@ impl RunConfig {
     }
 
     fn from_table(mut table: toml::Table) -> Result<Self> {
+        // An older config's HyAR keys in [train] (and `--set train.warmup_episodes=..`, as the
+        // docs of earlier versions wrote it) go to [hyar], overriding what it holds.
+        if let Some(toml::Value::Table(train)) = table.get_mut("train") {
+            let moved: Vec<(String, toml::Value)> = MOVED_TO_HYAR
+                .iter()
+                .filter_map(|k| train.remove(*k).map(|v| (k.to_string(), v)))
+                .collect();
+            if !moved.is_empty() {
+                let hyar = table
+                    .entry("hyar")
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+                let Some(hyar) = hyar.as_table_mut() else {
+                    return Err(Error::config("hyar", "must be a table"));
+                };
+                hyar.extend(moved);
+            }
+        }
         // PADDPG's and PATD3's sections default to their own values, not to HyAR-DDPG's and
         // HyAR-TD3's: a partly given table is completed from them, key by key, before serde
         // would fill the rest from the shared struct's defaults.
@@ -201,6 +214,7 @@ impl RunConfig {
             seed: 0,
             env_options: EnvOptions::default(),
             train: TrainSettings::default(),
+            hyar: HyarConfig::default(),
             repr: ReprSettings::default(),
             td3: Td3Config::default(),
             ddpg: DdpgConfig::default(),
@@ -259,8 +273,8 @@ impl RunConfig {
 
     pub fn rl_buffer(&self) -> usize {
         match self.algo {
-            Algo::HyarTd3 => self.train.rl_buffer,
-            Algo::HyarDdpg => self.train.rl_buffer_ddpg,
+            Algo::HyarTd3 => self.hyar.rl_buffer,
+            Algo::HyarDdpg => self.hyar.rl_buffer_ddpg,
             Algo::Paddpg | Algo::Patd3 => self.baseline.rl_buffer,
             Algo::Pdqn | Algo::PdqnTd3 | Algo::Mpdqn => self.pdqn.rl_buffer,
             Algo::Hhqn | Algo::HhqnTd3 => self.hhqn.rl_buffer,
@@ -281,10 +295,6 @@ impl RunConfig {
         let t = &self.train;
         let positive = [
             ("train.total_steps", t.total_steps as f64),
-            ("train.rl_buffer", t.rl_buffer as f64),
-            ("train.rl_buffer_ddpg", t.rl_buffer_ddpg as f64),
-            ("train.embed_buffer", t.embed_buffer as f64),
-            ("train.batch_size", t.batch_size as f64),
             ("train.eval_every", t.eval_every as f64),
             ("train.eval_episodes", t.eval_episodes as f64),
             ("train.final_evals", t.final_evals as f64),
@@ -298,17 +308,7 @@ impl RunConfig {
                 return Err(Error::config(f, "must be at least 1"));
             }
         }
-        if self.algo.is_hyar() && t.warmup_episodes == 0 {
-            return Err(Error::config(
-                "train.warmup_episodes",
-                "HyAR needs warm-up data to pre-train its representation",
-            ));
-        }
-        for (f, v) in [("train.sigma_start", t.sigma_start), ("train.sigma_end", t.sigma_end)] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(Error::config(f, format!("must be finite and >= 0, got {v}")));
-            }
-        }
+        self.hyar.check()?;
         let c = self.repr.lsc_range_pct;
         if !(c > 0.0 && c <= 100.0) {
             return Err(Error::config(
@@ -368,6 +368,43 @@ fn apply_override(table: &mut toml::Table, spec: &str) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A config written before HyAR's keys had their own section (a `config.toml` of
+    /// `results/runs`, a `--set train.warmup_episodes=..`) still loads, its keys in `[hyar]`,
+    /// and is the same run as the config written today.
+    #[test]
+    fn older_configs_keep_hyars_keys_in_train_and_load_as_the_same_run() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/configs");
+        let old = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("results/runs/hard-move-8/hyar-td3/seed0/config.toml"),
+        )
+        .unwrap();
+        assert!(old.contains("[train]") && old.contains("warmup_episodes = 5000") && !old.contains("[hyar]"));
+        let cfg = RunConfig::from_toml(&old).unwrap();
+        assert_eq!(cfg.hyar.warmup_episodes, 5000);
+        assert_eq!(cfg.hyar.rl_buffer, 1_000_000);
+        let now = RunConfig::load(&dir, EnvId::HardMove(8), Algo::HyarTd3, 0, &[]).unwrap();
+        assert_eq!(cfg.differences(&now), Vec::<String>::new());
+        // Both spellings of an override reach [hyar]; the old one overrides the file's value.
+        for key in ["train.warmup_episodes", "hyar.warmup_episodes"] {
+            let c = RunConfig::load(&dir, EnvId::Platform, Algo::HyarTd3, 0, &[format!("{key}=7")]).unwrap();
+            assert_eq!(c.hyar.warmup_episodes, 7, "{key}");
+        }
+        // A baseline does not read [hyar]: another warm-up is the same baseline run.
+        let a = RunConfig::load(&dir, EnvId::Platform, Algo::Pdqn, 0, &[]).unwrap();
+        let b = RunConfig::load(&dir, EnvId::Platform, Algo::Pdqn, 0, &["hyar.warmup_episodes=7".into()]).unwrap();
+        assert!(a.differences(&b).is_empty());
+        let h = RunConfig::load(
+            &dir,
+            EnvId::Platform,
+            Algo::HyarDdpg,
+            0,
+            &["hyar.warmup_episodes=7".into()],
+        )
+        .unwrap();
+        let h0 = RunConfig::load(&dir, EnvId::Platform, Algo::HyarDdpg, 0, &[]).unwrap();
+        assert_eq!(h.differences(&h0), vec!["hyar.warmup_episodes".to_string()]);
+    }
 
     /// A new config section must be registered (and so named in some algorithm's `reads`),
     /// or the identity check would never see it.

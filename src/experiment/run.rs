@@ -12,7 +12,7 @@
 use super::config::{Algo, EvalEnv, RunConfig};
 use crate::agents::hhqn::Hhqn;
 use crate::agents::hppo::Hppo;
-use crate::agents::hyar::{HyarAgent, HyarParams, LearnerConfig};
+use crate::agents::hyar::{HyarAgent, LearnerConfig};
 use crate::agents::pa::PaAgent;
 use crate::agents::pdqn::{Pdqn, PdqnVariant};
 use crate::agents::{Experience, HybridAgent, TrainStats};
@@ -36,7 +36,6 @@ pub enum AnyAgent {
 
 impl AnyAgent {
     pub fn new(cfg: &RunConfig, state_dim: usize, param_sizes: Vec<usize>) -> Result<Self> {
-        let t = &cfg.train;
         let seed = cfg.seed;
         Ok(match cfg.algo {
             Algo::HyarTd3 | Algo::HyarDdpg => {
@@ -44,20 +43,14 @@ impl AnyAgent {
                     Algo::HyarTd3 => LearnerConfig::Td3(cfg.td3.clone()),
                     _ => LearnerConfig::Ddpg(cfg.ddpg.clone()),
                 };
-                let p = HyarParams {
-                    repr: cfg.repr.clone(),
+                AnyAgent::Hyar(HyarAgent::new(
+                    cfg.hyar.clone(),
+                    cfg.repr.clone(),
                     learner,
-                    batch_size: t.batch_size,
-                    learning_starts: t.learning_starts,
-                    update_at_episode_start: t.update_at_episode_start,
-                    sigma_start: t.sigma_start,
-                    sigma_end: t.sigma_end,
-                    sigma_decay_episodes: t.sigma_decay_episodes,
-                    rl_buffer: cfg.rl_buffer(),
-                    embed_buffer: t.embed_buffer,
-                    warmup_episodes: t.warmup_episodes,
-                };
-                AnyAgent::Hyar(HyarAgent::new(p, state_dim, param_sizes, seed)?)
+                    state_dim,
+                    param_sizes,
+                    seed,
+                )?)
             }
             Algo::Paddpg => AnyAgent::Pa(PaAgent::paddpg(
                 cfg.baseline.clone(),
@@ -115,7 +108,7 @@ pub fn warmup_steps(cfg: &RunConfig) -> Result<u64> {
     random_episodes(
         &mut env,
         cfg.seed,
-        cfg.train.warmup_episodes,
+        cfg.hyar.warmup_episodes,
         &mut |_| Ok(()),
         &mut |_, _, _| (),
     )
@@ -300,6 +293,8 @@ impl Run {
             return Err(Error::config("run", "prepare() must run before training"));
         }
         let t = self.cfg.train.clone();
+        // RSC's relabel counts are per HyAR batch (the other agents report none).
+        let relabel_batch = self.cfg.hyar.batch_size;
         let mut rec = EpisodeRecord {
             episode: self.episodes + 1,
             ..Default::default()
@@ -308,7 +303,7 @@ impl Run {
         let agent = self.agent.inner();
         let (mut k, x) = agent.act(&s, true)?;
         let mut x = x.to_vec();
-        rec.add(agent.episode_start(self.total_steps)?, t.batch_size);
+        rec.add(agent.episode_start(self.total_steps)?, relabel_batch);
         loop {
             self.total_steps += 1;
             let step = self.env.step(k, &x)?;
@@ -335,7 +330,7 @@ impl Run {
                 x.clear();
                 x.extend_from_slice(x2);
             }
-            rec.add(agent.update(self.total_steps)?, t.batch_size);
+            rec.add(agent.update(self.total_steps)?, relabel_batch);
             if self.total_steps.is_multiple_of(t.eval_every) {
                 let shared = t.eval_env == EvalEnv::Shared;
                 if shared && !step.done() {

@@ -14,11 +14,20 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::Instant;
 
-const FORMAT: &str = "hyar-checkpoint-5";
-/// Formats 3 and 4 differ only in the PDQN family's config (format 4 added the passthrough's
-/// weights, format 5 the parameter network's output init), so the other algorithms' checkpoints
-/// in them still load.
-const FORMATS_WITHOUT_PDQN: [&str; 2] = ["hyar-checkpoint-3", "hyar-checkpoint-4"];
+const FORMAT: &str = "hyar-checkpoint-6";
+
+/// Whether this build reads a checkpoint of `format` written for `algo`. Each format after 3
+/// changed one family's state: 4 and 5 the PDQN family's (the passthrough's weights, the
+/// parameter network's output init), 6 HyAR's (its loop settings moved to the `[hyar]` section),
+/// so the other algorithms' checkpoints in the older formats still load.
+fn readable(format: &str, algo: Algo) -> bool {
+    match format {
+        FORMAT => true,
+        "hyar-checkpoint-5" => !algo.is_hyar(),
+        "hyar-checkpoint-3" | "hyar-checkpoint-4" => !algo.is_hyar() && !algo.is_pdqn_family(),
+        _ => false,
+    }
+}
 const PROGRESS_HEADER: &str = "episode,total_steps,length,return,success,updates,critic_loss,actor_loss,rsc_discrete,rsc_continuous,repr_loss,wall_s\n";
 const EVAL_HEADER: &str =
     "total_steps,episode,score,mean_return,success_rate,mean_length,train_return_last100,wall_s\n";
@@ -113,9 +122,7 @@ impl RunDir {
         };
         let (head, _) = postcard::take_from_bytes::<Header>(&bytes).map_err(corrupt)?;
         let ck_cfg = RunConfig::from_toml(&head.config_toml)?;
-        let readable = head.format == FORMAT
-            || (FORMATS_WITHOUT_PDQN.contains(&head.format.as_str()) && !ck_cfg.algo.is_pdqn_family());
-        if !readable {
+        if !readable(&head.format, ck_cfg.algo) {
             return Err(Error::config(
                 "checkpoint",
                 format!(

@@ -171,7 +171,7 @@ impl Grid {
             writeln!(
                 rows,
                 "| {env} | {} | {m:.0} +- {s:.0} | {:.1} % | {} |",
-                cfg.train.warmup_episodes,
+                cfg.hyar.warmup_episodes,
                 100.0 * m / budget,
                 seeds.len()
             )
