@@ -111,8 +111,8 @@ pub struct HyarConfig {
     pub learning_starts: u64,
     /// The CODE's extra update at every episode start (1.33 updates per step on Platform).
     pub update_at_episode_start: bool,
-    /// Exploration std: sigma_start -> sigma_end linearly over this many episodes (algorithms
-    /// spec 6.3; PAPER: constant 0.1, i.e. sigma_start = sigma_end = 0.1).
+    /// Exploration std: sigma_start -> sigma_end linearly over `sigma_decay_episodes`
+    /// (algorithms spec 6.3; PAPER: constant 0.1, i.e. sigma_start = sigma_end = 0.1).
     pub sigma_start: f64,
     /// The exploration std after the decay.
     pub sigma_end: f64,
