@@ -45,6 +45,16 @@ impl Error {
         }
     }
 
+    /// `value` if it is finite, else the [`Error::NonFinite`] naming `what` and the update
+    /// count `step` (the guard every loss passes before its update is applied).
+    pub fn check_finite(what: &'static str, value: f64, step: u64) -> Result<f64> {
+        if value.is_finite() {
+            Ok(value)
+        } else {
+            Err(Error::NonFinite { what, value, step })
+        }
+    }
+
     pub fn shape(layer: &str, expected: impl Into<String>, got: impl Into<String>) -> Self {
         Error::Shape {
             layer: layer.to_string(),

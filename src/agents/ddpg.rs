@@ -6,7 +6,7 @@
 use crate::agents::TrainStats;
 use crate::agents::networks::{Critic, LatentActor};
 use crate::agents::replay::LatentBatch;
-use crate::agents::td3::{ActorUpdate, critic_actions, latent_actor_step};
+use crate::agents::td3::{ActorUpdate, critic_actions, latent_actor_step, mse_grad};
 use crate::error::{Error, Result};
 use crate::float::Float;
 use crate::nn::{Adam, Buf, Module, soft_update};
@@ -155,22 +155,10 @@ impl<T: Float> Ddpg<T> {
             .for_each(|y, &r, &nd, &q| *y = r + nd * gamma * q);
 
         // Critic step: MSE(Q, y).
-        let scale = T::from_f64(2.0 / n as f64);
-        let mut critic_loss = 0.0;
         let qv = self.critic.forward(batch.s.view(), sc.a_used.view())?;
-        let mut g = sc.dq.rows(n, 1);
-        Zip::from(&mut g).and(&qv).and(&sc.y.view()).for_each(|g, &q, &y| {
-            let d = q - y;
-            critic_loss += d.to_f64() * d.to_f64() / n as f64;
-            *g = scale * d;
-        });
-        if !critic_loss.is_finite() {
-            return Err(Error::NonFinite {
-                what: "critic loss",
-                value: critic_loss,
-                step: self.iterations,
-            });
-        }
+        let mut critic_loss = 0.0;
+        mse_grad(qv, sc.y.view(), &mut sc.dq, &mut critic_loss);
+        Error::check_finite("critic loss", critic_loss, self.iterations)?;
         self.critic.net.zero_grad();
         self.critic.backward(sc.dq.view())?;
         self.critic_opt.step(&mut self.critic);

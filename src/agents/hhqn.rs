@@ -355,13 +355,7 @@ impl Hhqn {
                 critic_loss += critic_step(q2, s, a, y, 1.0, &mut sc.dq)?;
             }
         }
-        if !critic_loss.is_finite() {
-            return Err(Error::NonFinite {
-                what: "critic loss",
-                value: critic_loss,
-                step: self.critic_opt.steps(),
-            });
-        }
+        Error::check_finite("critic loss", critic_loss, self.critic_opt.steps())?;
         self.critic_opt
             .step_with_weight_decay(&mut self.critic, self.cfg.critic_weight_decay);
 
@@ -383,13 +377,7 @@ impl Hhqn {
         }
         let q = self.critic.q1.forward(batch.s.view(), sc.joint.view())?;
         let actor_loss = -q.iter().map(|&v| v as f64).sum::<f64>() / b as f64;
-        if !actor_loss.is_finite() {
-            return Err(Error::NonFinite {
-                what: "actor loss",
-                value: actor_loss,
-                step: self.hi_opt.steps(),
-            });
-        }
+        Error::check_finite("actor loss", actor_loss, self.hi_opt.steps())?;
         let dq = self.critic.q1.action_grad(1.0 / b as f32)?;
         let mut g = sc.g.rows(b, dq.ncols());
         g.assign(&dq);

@@ -439,13 +439,7 @@ impl Hppo {
                 v_loss += d * d / n as f64;
                 g[[i, 0]] = (2.0 * d / n as f64) as f32;
             }
-            if !v_loss.is_finite() {
-                return Err(Error::NonFinite {
-                    what: "value loss",
-                    value: v_loss,
-                    step: self.opt_value.steps(),
-                });
-            }
+            Error::check_finite("value loss", v_loss, self.opt_value.steps())?;
             self.value.zero_grad();
             self.value.backward_params(sc.g_value.view())?;
             self.opt_value.step(&mut self.value);
@@ -491,13 +485,7 @@ impl Hppo {
                 self.cfg.release_bug_discrete_ratio,
                 &mut sc.grads,
             );
-            if !loss.is_finite() {
-                return Err(Error::NonFinite {
-                    what: "policy loss",
-                    value: loss,
-                    step: self.opt_disc.steps(),
-                });
-            }
+            Error::check_finite("policy loss", loss, self.opt_disc.steps())?;
             pi_loss = loss;
             let to_f32 = |src: ArrayView2<f64>, dst: &mut Buf<f32>| {
                 dst.rows(src.nrows(), src.ncols())

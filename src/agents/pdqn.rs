@@ -643,13 +643,7 @@ impl Pdqn {
             }
             q_backward_params(net, lay, sc.dq.view(), &mut sc.q)?;
         }
-        if !q_loss.is_finite() {
-            return Err(Error::NonFinite {
-                what: "Q loss",
-                value: q_loss,
-                step: self.q_opt.steps(),
-            });
-        }
+        Error::check_finite("Q loss", q_loss, self.q_opt.steps())?;
         if self.cfg.release_bug_shared_q2_head
             && let Some(q2) = &mut self.q.q2
         {
@@ -668,13 +662,7 @@ impl Pdqn {
         // Parameter step: ascend mean_n sum_k Q1(s_n, x(s_n))_k with inverting gradients.
         let x = self.x.forward(batch.s.view())?;
         let (value, g) = param_objective_with(&mut self.q.q1, lay, batch.s.view(), x, &mut sc.q)?;
-        if !value.is_finite() {
-            return Err(Error::NonFinite {
-                what: "parameter objective",
-                value,
-                step: self.x_opt.steps(),
-            });
-        }
+        Error::check_finite("parameter objective", value, self.x_opt.steps())?;
         let mut gm = sc.g.rows(b, g.ncols());
         gm.assign(&g);
         invert_gradients(gm.view_mut(), x, -1.0, 1.0);

@@ -95,6 +95,19 @@ impl Td3Config {
     }
 }
 
+/// MSE(q, y) over a batch column, added row by row to `loss` (TD3's twins sum into one
+/// running total, as the critic update logs it); writes dMSE/dq = 2 (q - y) / n into `grad`.
+pub(crate) fn mse_grad<T: Float>(q: ArrayView2<T>, y: ArrayView2<T>, grad: &mut Buf<T>, loss: &mut f64) {
+    let n = q.nrows();
+    let scale = T::from_f64(2.0 / n as f64);
+    let mut g = grad.rows(n, 1);
+    Zip::from(&mut g).and(&q).and(&y).for_each(|g, &q, &y| {
+        let d = q - y;
+        *loss += d.to_f64() * d.to_f64() / n as f64;
+        *g = scale * d;
+    });
+}
+
 #[derive(Clone, Debug, Default)]
 struct Scratch<T> {
     a_used: Buf<T>,
@@ -191,28 +204,16 @@ impl<T: Float> Td3<T> {
             .for_each(|y, &r, &nd, &q1, &q2| *y = r + nd * gamma * q1.min(q2));
 
         // Critic step: MSE(Q1, y) + MSE(Q2, y).
-        let scale = T::from_f64(2.0 / n as f64);
         let mut critic_loss = 0.0;
         for (q, dq) in [(&mut self.critic.q1, &mut sc.dq1), (&mut self.critic.q2, &mut sc.dq2)] {
             let qv = q.forward(batch.s.view(), sc.a_used.view())?;
-            let mut g = dq.rows(n, 1);
-            Zip::from(&mut g).and(&qv).and(&sc.y.view()).for_each(|g, &q, &y| {
-                let d = q - y;
-                critic_loss += d.to_f64() * d.to_f64() / n as f64;
-                *g = scale * d;
-            });
+            mse_grad(qv, sc.y.view(), dq, &mut critic_loss);
             // Backward right away: the second forward would overwrite this critic's caches
             // only for itself, so each net is finished before moving on.
             q.net.zero_grad();
             q.backward(dq.view())?;
         }
-        if !critic_loss.is_finite() {
-            return Err(Error::NonFinite {
-                what: "critic loss",
-                value: critic_loss,
-                step: self.iterations,
-            });
-        }
+        Error::check_finite("critic loss", critic_loss, self.iterations)?;
         self.critic_opt.step(&mut self.critic);
         self.iterations += 1;
 
@@ -294,13 +295,7 @@ pub(crate) fn latent_actor_step<T: Float>(
     a_pi.rows(n, a.ncols()).assign(&a);
     let q = critic.forward(s, a_pi.view())?;
     let actor_loss = -q.iter().map(|v| v.to_f64()).sum::<f64>() / n as f64;
-    if !actor_loss.is_finite() {
-        return Err(Error::NonFinite {
-            what: "actor loss",
-            value: actor_loss,
-            step,
-        });
-    }
+    Error::check_finite("actor loss", actor_loss, step)?;
     // g = d mean_n Q / da, then the actor descends -g (after inverting gradients).
     let g = critic.action_grad(T::from_f64(1.0 / n as f64))?;
     let mut da = da_buf.rows(n, g.ncols());

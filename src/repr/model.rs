@@ -175,13 +175,7 @@ impl<T: Float> ActionRepr<T> {
         let parts = self.loss_backward(batch, eps.view());
         self.scratch.eps = eps;
         let parts = parts?;
-        if !parts.total.is_finite() {
-            return Err(Error::NonFinite {
-                what: "representation loss",
-                value: parts.total,
-                step: self.steps,
-            });
-        }
+        Error::check_finite("representation loss", parts.total, self.steps)?;
         let mut adam = std::mem::replace(&mut self.adam, Adam::new(1.0).expect("valid"));
         adam.step(self);
         self.adam = adam;
