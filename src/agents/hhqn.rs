@@ -263,12 +263,7 @@ impl Hhqn {
             None
         };
         let critic = Critics { q1, q2 };
-        let mut offsets = Vec::new();
-        let mut acc = 0;
-        for &n in &sizes {
-            offsets.push(acc);
-            acc += n;
-        }
+        let offsets = crate::envs::param_offsets(&sizes);
         let dims = LatentDims {
             state: state_dim,
             param: sizes.iter().copied().max().unwrap_or(0).max(1),

@@ -356,12 +356,7 @@ impl Hppo {
         cfg.check()?;
         let (k, p, h) = (sizes.len(), sizes.iter().sum::<usize>().max(1), cfg.hidden);
         let mut init = Rng::derive(seed, 3);
-        let mut offsets = Vec::new();
-        let mut acc = 0;
-        for &n in &sizes {
-            offsets.push(acc);
-            acc += n;
-        }
+        let offsets = crate::envs::param_offsets(&sizes);
         Ok(Hppo {
             disc: Mlp::new("disc", &[state_dim, h, h, k], Activation::Identity, &mut init)?,
             cont: Mlp::new("cont", &[state_dim, h, h, p], Activation::Tanh, &mut init)?,

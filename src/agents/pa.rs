@@ -129,14 +129,7 @@ impl PaAgent {
         let k = param_sizes.len();
         let p = param_sizes.iter().sum::<usize>().max(1);
         let x = param_sizes.iter().copied().max().unwrap_or(0).max(1);
-        let offsets = param_sizes
-            .iter()
-            .scan(0, |acc, &n| {
-                let o = *acc;
-                *acc += n;
-                Some(o)
-            })
-            .collect();
+        let offsets = crate::envs::param_offsets(&param_sizes);
         let dims = LatentDims {
             state: state_dim,
             param: x,

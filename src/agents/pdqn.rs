@@ -282,12 +282,7 @@ pub struct Layout {
 
 impl Layout {
     pub fn new(state_dim: usize, sizes: Vec<usize>, multipass: bool) -> Self {
-        let mut offsets = Vec::with_capacity(sizes.len());
-        let mut acc = 0;
-        for &n in &sizes {
-            offsets.push(acc);
-            acc += n;
-        }
+        let offsets = crate::envs::param_offsets(&sizes);
         Layout {
             state_dim,
             sizes,

@@ -68,6 +68,19 @@ impl ActionSpace {
     }
 }
 
+/// Where each action's parameters start in the concatenation of all of them (the offset of
+/// every k, as [`ActionSpace::offset`] gives one), for agents that keep the table.
+pub fn param_offsets(param_sizes: &[usize]) -> Vec<usize> {
+    param_sizes
+        .iter()
+        .scan(0, |acc, &n| {
+            let o = *acc;
+            *acc += n;
+            Some(o)
+        })
+        .collect()
+}
+
 /// What one agent step returns besides the observation (read it with [`HybridEnv::obs`]).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Step {
