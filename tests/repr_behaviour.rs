@@ -569,3 +569,51 @@ fn raw_embedding_rows_decode_and_relabel_in_their_own_range() {
     assert_eq!(e_mapped[[2, 0]], noise / 3.0);
     assert!(e_mapped.iter().all(|v| v.abs() <= 1.0));
 }
+
+/// `visit_pair` meets every tensor of a module beside its twin, so a hard (or soft) update
+/// copies the whole module: after `hard_update(a, b)` every tensor of `a` is `b`'s.
+fn copies_every_tensor<M: Module<f64>>(mut a: M, b: &M, what: &str) {
+    let values = |m: &M| {
+        let mut v = Vec::new();
+        m.visit(&mut |p| v.push(p.value.clone()));
+        v
+    };
+    let before = values(&a);
+    let want = values(b);
+    assert!(
+        before.len() > 2 && before != want,
+        "{what}: two different modules to start from"
+    );
+    let mut pairs = 0;
+    a.visit_pair(b, &mut |_, _| pairs += 1);
+    assert_eq!(pairs, want.len(), "{what}: visit_pair meets every tensor");
+    hyar::nn::hard_update(&mut a, b);
+    assert_eq!(values(&a), want, "{what}");
+}
+
+#[test]
+fn hard_updates_copy_every_tensor_of_the_representation() {
+    use hyar::repr::decoder::Decoder;
+    use hyar::repr::encoder::Encoder;
+    use hyar::repr::{DynamicsHead, Fusion};
+    for fusion in [Fusion::Product, Fusion::Concat] {
+        for head in [DynamicsHead::Cascaded, DynamicsHead::Parallel] {
+            let mut cfg = ReprConfig::new(5, 3, 2, 4, 4);
+            cfg.hidden = 16;
+            cfg.fusion = fusion;
+            cfg.dynamics_head = head;
+            let (mut r0, mut r1) = (Rng::new(1), Rng::new(2));
+            let what = format!("{fusion:?} {head:?}");
+            copies_every_tensor(
+                Encoder::<f64>::new(&cfg, &mut r0).unwrap(),
+                &Encoder::<f64>::new(&cfg, &mut r1).unwrap(),
+                &format!("encoder {what}"),
+            );
+            copies_every_tensor(
+                Decoder::<f64>::new(&cfg, &mut r0).unwrap(),
+                &Decoder::<f64>::new(&cfg, &mut r1).unwrap(),
+                &format!("decoder {what}"),
+            );
+        }
+    }
+}

@@ -242,6 +242,27 @@ mod tests {
         (w - step * m / (v.sqrt() * inv + opt.eps as f32), m, v)
     }
 
+    /// Every hyperparameter out of range is refused with its name; the edges that are
+    /// usable (beta 0, a tiny eps) are accepted.
+    #[test]
+    fn bad_hyperparameters_are_refused_by_name() {
+        let bad = [
+            (0.0, 0.9, 0.999, 1e-8, "adam.lr"),
+            (f64::NAN, 0.9, 0.999, 1e-8, "adam.lr"),
+            (1e-3, 1.0, 0.999, 1e-8, "adam.beta1"),
+            (1e-3, 0.9, -0.1, 1e-8, "adam.beta2"),
+            (1e-3, 0.9, 0.999, 0.0, "adam.eps"),
+            (1e-3, 0.9, 0.999, -1e-8, "adam.eps"),
+            (1e-3, 0.9, 0.999, f64::INFINITY, "adam.eps"),
+            (1e-3, 0.9, 0.999, f64::NAN, "adam.eps"),
+        ];
+        for (lr, b1, b2, eps, key) in bad {
+            let e = Adam::<f32>::with(lr, b1, b2, eps, false).unwrap_err().to_string();
+            assert!(e.contains(key), "lr {lr} betas {b1} {b2} eps {eps}: {e}");
+        }
+        assert!(Adam::<f32>::with(1e-3, 0.0, 0.0, 1e-300, true).is_ok());
+    }
+
     /// One step from subnormal moments, at t = 1 (the largest bias corrections) and late: weights
     /// take exactly the unflushed step; the moments that would be subnormal are 0.
     #[test]
