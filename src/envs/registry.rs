@@ -166,6 +166,15 @@ pub enum Env {
     HardMove(HardMove),
 }
 
+/// A particle env's initial state: agent and target positions.
+fn placed((agent, target): Placement) -> EnvInit {
+    EnvInit {
+        agent: Some(agent),
+        target: Some(target),
+        y0: None,
+    }
+}
+
 fn agent_target(id: EnvId, init: &EnvInit) -> Result<Option<Placement>, EnvError> {
     if init.y0.is_some() {
         return Err(EnvError::BadInit {
@@ -271,22 +280,8 @@ impl Env {
                 y0: Some(g.positions()[0][1]),
                 ..EnvInit::default()
             },
-            Env::CatchPoint(c) => {
-                let (agent, target) = c.positions();
-                EnvInit {
-                    agent: Some(agent),
-                    target: Some(target),
-                    y0: None,
-                }
-            }
-            Env::HardMove(h) => {
-                let (agent, target) = h.positions();
-                EnvInit {
-                    agent: Some(agent),
-                    target: Some(target),
-                    y0: None,
-                }
-            }
+            Env::CatchPoint(c) => placed(c.positions()),
+            Env::HardMove(h) => placed(h.positions()),
         }
     }
 
