@@ -44,15 +44,32 @@ fn files() -> Vec<PathBuf> {
     out
 }
 
+/// A file's text as one line, comment markers dropped, so a citation wrapped over two comment
+/// lines reads as one.
+fn flat(text: &str) -> String {
+    text.lines()
+        .map(|l| {
+            let l = l.trim_start();
+            ["//!", "///", "//", "#"]
+                .iter()
+                .find_map(|m| l.strip_prefix(m))
+                .unwrap_or(l)
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 /// Every citation in `text`: (document, the section numbers it names), and the bare citations
-/// ("spec 8.3" without a document), as the lines they are on.
+/// ("spec 8.3" without a document), each with the words around it.
 fn citations(text: &str) -> (Vec<(&'static str, Vec<String>)>, Vec<String>) {
     let (mut found, mut bare) = (Vec::new(), Vec::new());
     for line in text.lines() {
         let words: Vec<&str> = line.split_whitespace().collect();
         for (i, w) in words.iter().enumerate() {
             let w = w.trim_start_matches(['(', '`', '"']);
-            let next = words.get(i + 1).map(|n| n.trim_start_matches('('));
+            // "spec 8.3", "specs 2.7", "spec section 8", "specs sections 1 and 6".
+            let first = i + 1 + usize::from(words.get(i + 1).is_some_and(|n| matches!(*n, "section" | "sections")));
+            let next = words.get(first).map(|n| n.trim_start_matches('('));
             if !matches!(w, "spec" | "specs") || !next.is_some_and(|n| n.starts_with(|c: char| c.is_ascii_digit())) {
                 continue;
             }
@@ -60,13 +77,13 @@ fn citations(text: &str) -> (Vec<(&'static str, Vec<String>)>, Vec<String>) {
                 Some("algorithms") => "algorithms.md",
                 Some("environments") => "environments.md",
                 _ => {
-                    bare.push(line.trim().to_string());
+                    bare.push(words[i.saturating_sub(6)..(i + 3).min(words.len())].join(" "));
                     continue;
                 }
             };
             // "8.3", "2.6-2.8", "8.1, 8.2", "1 and 6": numbers until a word that is none.
             let mut nums = Vec::new();
-            for n in &words[i + 1..] {
+            for n in &words[first..] {
                 if *n == "and" {
                     continue;
                 }
@@ -103,7 +120,7 @@ fn every_spec_citation_names_a_section_that_exists() {
     let (mut missing, mut bare, mut count) = (Vec::new(), Vec::new(), 0);
     for f in files() {
         let text = std::fs::read_to_string(&f).unwrap();
-        let (found, b) = citations(&text);
+        let (found, b) = citations(&flat(&text));
         bare.extend(b.into_iter().map(|l| format!("{}: {l}", f.display())));
         for (doc, nums) in found {
             let have = &known.iter().find(|(d, _)| *d == doc).unwrap().1;
@@ -141,6 +158,12 @@ fn the_citation_scanner_reads_lists_and_ranges_and_catches_bad_ones() {
             ("environments.md", vec!["1".into(), "6".into()]),
         ]
     );
+    assert_eq!(bare.len(), 1);
+    // A citation wrapped over two comment lines is read whole.
+    let (found, bare) = citations(&flat(
+        "/// the values (algorithms\n/// spec 8.3) and the CODE's (specs\n/// section 1)",
+    ));
+    assert_eq!(found, vec![("algorithms.md", vec!["8.3".to_string()])]);
     assert_eq!(bare.len(), 1);
     let s = sections("algorithms.md");
     assert!(s.contains(&"8.3".to_string()) && s.contains(&"12".to_string()) && !s.contains(&"8.9".to_string()));

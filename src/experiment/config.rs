@@ -1,5 +1,5 @@
-//! A run's full configuration: `data/configs/<env>.toml` (the CODE's per-env values, specs
-//! section 1 and 6) overlaid with command-line `--set key=value` overrides. Every key of the
+//! A run's full configuration: `data/configs/<env>.toml` (the CODE's per-env values,
+//! algorithms spec 1 and 6) overlaid with command-line `--set key=value` overrides. Every key of the
 //! paper-vs-code list (algorithms spec 11) and every Table 8 ablation is a field here.
 
 use crate::agents::hhqn::HhqnConfig;

@@ -84,8 +84,8 @@ pub struct ReprConfig {
     pub lr: f64,
     /// Reset Adam's state before every step, as the CODE does (algorithms spec 2.5).
     pub adam_reset: bool,
-    /// Use `tanh(E[k])` as the embedding of action k (CODE) or the raw row `E[k]` (PAPER, specs
-    /// 3 and 10.3), in the VAE conditions, the nearest-neighbour decoding and the relabelling.
+    /// Use `tanh(E[k])` as the embedding of action k (CODE) or the raw row `E[k]` (PAPER,
+    /// algorithms spec 3 and 10, item 3), in the VAE conditions, the nearest-neighbour decoding and the relabelling.
     pub embedding_tanh: bool,
 }
 
