@@ -25,7 +25,7 @@ fn update(c: &mut Criterion) {
             b.iter(|| {
                 fx.step();
                 fx.step();
-                black_box(fx.agent.iterations)
+                black_box(fx.agent.nets.iterations)
             })
         });
     }

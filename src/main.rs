@@ -6,7 +6,7 @@ use hyar::experiment::reproduce::Grid;
 use hyar::experiment::run_dir::{Observer, RunDir};
 use hyar::experiment::{Algo, EpisodeRecord, Run, RunConfig};
 use hyar::nn::gradcheck::REL_TOL;
-use hyar::repr::{ActionRepr, DynamicsHead, Fusion, LossWeights, ReprBatch, ReprConfig};
+use hyar::repr::{ActionRepr, DynamicsHead, Fusion, LossWeights, ReprBatch, ReprConfig, ReprDims};
 use hyar::rng::Rng;
 use ndarray::Array2;
 use std::process::ExitCode;
@@ -219,7 +219,12 @@ struct AuditArgs {
 }
 
 fn audit(a: &AuditArgs) -> Result<bool, hyar::Error> {
-    let mut cfg = ReprConfig::new(a.state_dim, a.actions, a.param_dim, a.latent, a.latent);
+    let dims = ReprDims {
+        state_dim: a.state_dim,
+        num_actions: a.actions,
+        param_dim: a.param_dim,
+    };
+    let mut cfg = ReprConfig::sized(a.latent, a.latent);
     cfg.hidden = a.hidden;
     cfg.fusion = match a.fusion {
         FusionArg::Product => Fusion::Product,
@@ -229,15 +234,15 @@ fn audit(a: &AuditArgs) -> Result<bool, hyar::Error> {
         HeadArg::Cascaded => DynamicsHead::Cascaded,
         HeadArg::Parallel => DynamicsHead::Parallel,
     };
-    cfg.loss = match a.loss {
+    cfg = cfg.with_loss(match a.loss {
         LossArg::Code => LossWeights::CODE,
         LossArg::Paper => LossWeights::PAPER,
-    };
+    });
     if a.batch == 0 {
         return Err(hyar::Error::config("--batch", "must be at least 1"));
     }
     let mut rng = Rng::new(a.seed);
-    let mut repr = ActionRepr::<f64>::new(cfg, &mut rng)?;
+    let mut repr = ActionRepr::<f64>::new(dims, cfg, &mut rng)?;
     let b = a.batch;
     let s = Array2::from_shape_fn((b, a.state_dim), |_| rng.normal());
     let k: Vec<usize> = (0..b).map(|_| rng.below(a.actions)).collect();

@@ -68,7 +68,7 @@ fn hyar_td3_update_allocates_nothing_after_warm_up() {
             }
         });
         assert_eq!(n, 0, "{}: {n} allocations in 6 training calls", shape.name);
-        assert_eq!(fx.agent.iterations, 8);
+        assert_eq!(fx.agent.nets.iterations, 8);
     }
 }
 
@@ -143,7 +143,8 @@ fn every_agent_acts_without_allocating_after_warm_up() {
     let mut failures = Vec::new();
     for algo in Algo::ALL {
         let cfg = RunConfig::load(configs, EnvId::Platform, algo, 0, &[]).unwrap();
-        let mut any = AnyAgent::new(&cfg, env.obs_dim(), env.action_space().param_sizes.clone()).unwrap();
+        let sizes = env.action_space().param_sizes.clone();
+        let mut any = AnyAgent::new(&cfg.agent_context(env.obs_dim(), &sizes)).unwrap();
         let agent = any.inner();
         for explore in [true, false] {
             agent.act(&obs, explore).unwrap();
@@ -169,7 +170,8 @@ fn baseline_training_allocations(algo: hyar::experiment::Algo) -> usize {
     let configs = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/configs"));
     let cfg = RunConfig::load(configs, EnvId::Platform, algo, 0, &[]).unwrap();
     let mut env = Env::new(EnvId::Platform, &EnvOptions::default(), 2).unwrap();
-    let mut any = AnyAgent::new(&cfg, env.obs_dim(), env.action_space().param_sizes.clone()).unwrap();
+    let sizes = env.action_space().param_sizes.clone();
+    let mut any = AnyAgent::new(&cfg.agent_context(env.obs_dim(), &sizes)).unwrap();
     let agent = any.inner();
     let (mut s, mut x) = (Vec::with_capacity(64), Vec::with_capacity(64));
     let (mut total, mut episodes) = (0u64, 0u64);

@@ -6,7 +6,7 @@
 use hyar::agents::{Critic, LatentActor};
 use hyar::nn::gradcheck::{GradReport, REL_TOL, STEP, assert_all_pass, check_input, check_params};
 use hyar::nn::{Activation, Adam, Linear, Mlp, Module, Param, invert_gradients};
-use hyar::repr::{ActionRepr, DynamicsHead, Fusion, LossWeights, ReprBatch, ReprConfig};
+use hyar::repr::{ActionRepr, DynamicsHead, Fusion, LossWeights, ReprBatch, ReprConfig, ReprDims};
 use hyar::rng::Rng;
 use ndarray::{Array2, ArrayView2, array};
 
@@ -105,13 +105,14 @@ fn vae_case_with(
     tweak: impl FnOnce(&mut ReprConfig),
 ) -> VaeCase {
     let mut rng = Rng::new(seed);
-    let mut cfg = ReprConfig::new(5, 4, 2, 3, 3);
+    let dims = dims(5, 4, 2);
+    let mut cfg = ReprConfig::sized(3, 3);
     cfg.hidden = 16;
     cfg.fusion = fusion;
     cfg.dynamics_head = head;
-    cfg.loss = loss;
+    cfg = cfg.with_loss(loss);
     tweak(&mut cfg);
-    let repr = ActionRepr::<f64>::new(cfg, &mut rng).unwrap();
+    let repr = ActionRepr::<f64>::new(dims, cfg, &mut rng).unwrap();
     let b = 6;
     VaeCase {
         repr,
@@ -243,7 +244,7 @@ fn log_std_clamp_passes_no_gradient_outside_its_range() {
     cfg.log_std_min = -2.0;
     cfg.log_std_max = 1.0;
     let mut rng = Rng::new(61);
-    case.repr = ActionRepr::new(cfg, &mut rng).unwrap();
+    case.repr = ActionRepr::new(case.repr.dims, cfg, &mut rng).unwrap();
     // Push latent dim 0 far above the upper bound and dim 1 far below the lower; dim 2 stays inside.
     let b = &mut case.repr.encoder.log_std.b.value;
     b[[0, 0]] = 20.0;
@@ -418,4 +419,13 @@ fn the_audit_reports_a_wrong_backward() {
         dotsum(good.clone().forward(xp.view()).unwrap(), &w4)
     });
     assert!(!r.passes(), "{r}");
+}
+
+/// The sizes of a representation: observation width, discrete actions K, parameter width X.
+fn dims(state_dim: usize, num_actions: usize, param_dim: usize) -> ReprDims {
+    ReprDims {
+        state_dim,
+        num_actions,
+        param_dim,
+    }
 }

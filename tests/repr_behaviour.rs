@@ -8,7 +8,7 @@ use hyar::agents::{LatentBatch, Rsc, Td3, Td3Config};
 mod fixtures;
 use fixtures::{Shape, UpdateFixture};
 use hyar::nn::{Activation, Linear, Mlp, Module};
-use hyar::repr::{ActionRepr, LatentBounds, Relabeler, ReprBatch, ReprConfig, RscBatch, RscConfig};
+use hyar::repr::{ActionRepr, LatentBounds, Relabeler, ReprBatch, ReprConfig, ReprDims, RscBatch, RscConfig};
 use hyar::rng::Rng;
 use ndarray::{Array2, array, s};
 
@@ -42,25 +42,28 @@ fn constructors_reject_bad_sizes_and_options() {
         Err(hyar::nn::NnError::Config { .. })
     ));
     assert!(Mlp::<f32>::new("x", &[3], Activation::Tanh, &mut rng).is_err());
-    let mut cfg = ReprConfig::new(4, 3, 1, 6, 6);
+    let dims = dims(4, 3, 1);
+    let mut cfg = ReprConfig::sized(6, 6);
     cfg.latent_dim = 0;
-    let e = ActionRepr::<f32>::new(cfg.clone(), &mut rng).unwrap_err().to_string();
+    let e = ActionRepr::<f32>::new(dims, cfg.clone(), &mut rng)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("latent_dim"), "{e}");
     cfg.latent_dim = 6;
     cfg.log_std_min = 20.0;
     assert!(
-        ActionRepr::<f32>::new(cfg.clone(), &mut rng)
+        ActionRepr::<f32>::new(dims, cfg.clone(), &mut rng)
             .unwrap_err()
             .to_string()
             .contains("log_std")
     );
     cfg.log_std_min = -4.0;
-    cfg.loss.kl = f64::NAN;
+    cfg.w_kl = f64::NAN;
     assert!(
-        ActionRepr::<f32>::new(cfg, &mut rng)
+        ActionRepr::<f32>::new(dims, cfg, &mut rng)
             .unwrap_err()
             .to_string()
-            .contains("loss.kl")
+            .contains("repr.w_kl")
     );
     let td3 = Td3Config {
         policy_freq: 0,
@@ -95,7 +98,7 @@ fn toy_batch(rng: &mut Rng, n: usize) -> (Array2<f32>, Vec<usize>, Array2<f32>, 
 #[test]
 fn bad_actions_in_a_batch_are_errors_and_nan_loss_is_reported() {
     let mut rng = Rng::new(1);
-    let mut repr = ActionRepr::<f32>::new(ReprConfig::new(3, 3, 1, 4, 4), &mut rng).unwrap();
+    let mut repr = ActionRepr::<f32>::new(dims(3, 3, 1), ReprConfig::sized(4, 4), &mut rng).unwrap();
     let (s, mut k, x, d) = toy_batch(&mut rng, 8);
     k[2] = 3;
     let b = ReprBatch {
@@ -134,7 +137,7 @@ fn bad_actions_in_a_batch_are_errors_and_nan_loss_is_reported() {
     let mut fx = UpdateFixture::<f32>::new(Shape::PLATFORM, 16, 2);
     fx.replay.sample(&mut fx.rng, &mut fx.batch).unwrap();
     fx.batch.r[[3, 0]] = f32::INFINITY;
-    let before = fx.agent.critic.q1.net.layers[1].w.value.clone();
+    let before = fx.agent.nets.critic.q1.net.layers[1].w.value.clone();
     let e = fx
         .agent
         .train(
@@ -158,17 +161,18 @@ fn bad_actions_in_a_batch_are_errors_and_nan_loss_is_reported() {
         ),
         "{e}"
     );
-    assert_eq!(fx.agent.critic.q1.net.layers[1].w.value, before);
+    assert_eq!(fx.agent.nets.critic.q1.net.layers[1].w.value, before);
 }
 
 #[test]
 fn representation_learns_a_toy_dynamics() {
     let mut rng = Rng::new(7);
-    let mut cfg = ReprConfig::new(3, 3, 1, 4, 4);
+    let dims = dims(3, 3, 1);
+    let mut cfg = ReprConfig::sized(4, 4);
     // Persistent Adam at a larger step: the CODE's sign-SGD 1e-4 learns, but slowly.
     cfg.adam_reset = false;
     cfg.lr = 1e-3;
-    let mut repr = ActionRepr::<f32>::new(cfg, &mut rng).unwrap();
+    let mut repr = ActionRepr::<f32>::new(dims, cfg, &mut rng).unwrap();
     let mut first = None;
     let mut last = 0.0;
     for step in 0..400 {
@@ -194,7 +198,7 @@ fn representation_learns_a_toy_dynamics() {
 #[test]
 fn lsc_pass_bounds_cover_the_central_latent_mass() {
     let mut rng = Rng::new(3);
-    let mut repr = ActionRepr::<f32>::new(ReprConfig::new(3, 3, 1, 4, 4), &mut rng).unwrap();
+    let mut repr = ActionRepr::<f32>::new(dims(3, 3, 1), ReprConfig::sized(4, 4), &mut rng).unwrap();
     let (s, k, x, d) = toy_batch(&mut rng, 5000);
     let b = ReprBatch {
         s: s.view(),
@@ -222,7 +226,7 @@ fn lsc_pass_bounds_cover_the_central_latent_mass() {
 #[test]
 fn lsc_pass_does_not_depend_on_its_chunking() {
     let mut rng = Rng::new(4);
-    let repr = ActionRepr::<f32>::new(ReprConfig::new(3, 3, 1, 4, 4), &mut rng).unwrap();
+    let repr = ActionRepr::<f32>::new(dims(3, 3, 1), ReprConfig::sized(4, 4), &mut rng).unwrap();
     let (s, k, x, d) = toy_batch(&mut rng, 1000);
     let b = ReprBatch {
         s: s.view(),
@@ -249,7 +253,7 @@ fn lsc_pass_does_not_depend_on_its_chunking() {
 
 /// A model whose embedding rows are far apart, so nearest-neighbour decoding is unambiguous.
 fn separated_repr(rng: &mut Rng) -> ActionRepr<f64> {
-    let mut repr = ActionRepr::<f64>::new(ReprConfig::new(2, 3, 1, 2, 2), rng).unwrap();
+    let mut repr = ActionRepr::<f64>::new(dims(2, 3, 1), ReprConfig::sized(2, 2), rng).unwrap();
     repr.embedding.table.value = array![[3.0, 3.0], [-3.0, 3.0], [0.0, -3.0]];
     repr.embedding.refresh();
     repr
@@ -392,8 +396,8 @@ fn same_seed_same_updates_different_seed_differs() {
             fx.step();
         }
         let mut v = Vec::new();
-        fx.agent.actor.visit(&mut |p| v.extend(p.value.iter().copied()));
-        fx.agent.critic.visit(&mut |p| v.extend(p.value.iter().copied()));
+        fx.agent.nets.actor.visit(&mut |p| v.extend(p.value.iter().copied()));
+        fx.agent.nets.critic.visit(&mut |p| v.extend(p.value.iter().copied()));
         fx.repr.visit(&mut |p| v.extend(p.value.iter().copied()));
         v
     };
@@ -534,9 +538,10 @@ fn raw_embedding_rows_decode_and_relabel_in_their_own_range() {
     // brought into the actor's [-1, 1] only at the end: clamped directly without LSC on e, or
     // mapped through the e bounds and then clamped.
     let mut rng = Rng::new(8);
-    let mut cfg = ReprConfig::new(2, 3, 1, 2, 2);
+    let dims = dims(2, 3, 1);
+    let mut cfg = ReprConfig::sized(2, 2);
     cfg.embedding_tanh = false;
-    let mut repr = ActionRepr::<f64>::new(cfg, &mut rng).unwrap();
+    let mut repr = ActionRepr::<f64>::new(dims, cfg, &mut rng).unwrap();
     repr.embedding.table.value = array![[3.0, 3.0], [-3.0, 3.0], [0.0, -3.0]];
     repr.embedding.refresh();
     assert_eq!(repr.embedding.squashed(), repr.embedding.table.value);
@@ -598,22 +603,32 @@ fn hard_updates_copy_every_tensor_of_the_representation() {
     use hyar::repr::{DynamicsHead, Fusion};
     for fusion in [Fusion::Product, Fusion::Concat] {
         for head in [DynamicsHead::Cascaded, DynamicsHead::Parallel] {
-            let mut cfg = ReprConfig::new(5, 3, 2, 4, 4);
+            let dims = dims(5, 3, 2);
+            let mut cfg = ReprConfig::sized(4, 4);
             cfg.hidden = 16;
             cfg.fusion = fusion;
             cfg.dynamics_head = head;
             let (mut r0, mut r1) = (Rng::new(1), Rng::new(2));
             let what = format!("{fusion:?} {head:?}");
             copies_every_tensor(
-                Encoder::<f64>::new(&cfg, &mut r0).unwrap(),
-                &Encoder::<f64>::new(&cfg, &mut r1).unwrap(),
+                Encoder::<f64>::new(&dims, &cfg, &mut r0).unwrap(),
+                &Encoder::<f64>::new(&dims, &cfg, &mut r1).unwrap(),
                 &format!("encoder {what}"),
             );
             copies_every_tensor(
-                Decoder::<f64>::new(&cfg, &mut r0).unwrap(),
-                &Decoder::<f64>::new(&cfg, &mut r1).unwrap(),
+                Decoder::<f64>::new(&dims, &cfg, &mut r0).unwrap(),
+                &Decoder::<f64>::new(&dims, &cfg, &mut r1).unwrap(),
                 &format!("decoder {what}"),
             );
         }
+    }
+}
+
+/// The sizes of a representation: observation width, discrete actions K, parameter width X.
+fn dims(state_dim: usize, num_actions: usize, param_dim: usize) -> ReprDims {
+    ReprDims {
+        state_dim,
+        num_actions,
+        param_dim,
     }
 }

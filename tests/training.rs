@@ -342,9 +342,9 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
     let pdqn_b = small(EnvId::CatchPoint, Algo::Pdqn, 0, &["pdqn.hidden=8", "td3.tau=0.01"]);
     assert_eq!(pdqn_a.differences(&pdqn_b), vec!["pdqn.hidden".to_string()]);
     let ck = dir.join("checkpoint.bin");
-    // Older formats load where only another family's state changed since: format 6 changed
-    // HyAR's, 4 and 5 the PDQN family's, so HyAR's format-5 checkpoints are refused, PDQN's load
-    // from 5 only, and the others' from 3 on.
+    // Older formats load where only another family's state changed since: formats 6 and 7
+    // changed HyAR's, 4 and 5 the PDQN family's, so HyAR's format-6 checkpoints are refused,
+    // PDQN's load from 5 only, and the others' from 3 on.
     let as_format = |path: &Path, from: u8, to: u8| {
         let mut b = std::fs::read(path).unwrap();
         let at = b
@@ -359,16 +359,16 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
         let want = format!("format \"hyar-checkpoint-{}\" ({})", format as char, cfg.algo);
         assert!(e.contains(&want), "{e}");
     };
-    as_format(&ck, b'6', b'5');
-    refused(&dir, &cfg, b'5');
-    as_format(&ck, b'5', b'6');
+    as_format(&ck, b'7', b'6');
+    refused(&dir, &cfg, b'6');
+    as_format(&ck, b'6', b'7');
     assert!(RunDir::new(&dir).load_checkpoint(Some(&cfg)).is_ok());
     for (algo, loads_from) in [(Algo::Pdqn, b'5'), (Algo::Hppo, b'3')] {
         let other_dir = tmp(&format!("format-{algo}"));
         let other = small(EnvId::CatchPoint, algo, 0, &["pdqn.hidden=16"]);
         RunDir::new(&other_dir).train(other.clone(), &mut Quiet).unwrap();
         let ck_other = other_dir.join("checkpoint.bin");
-        for (from, to) in [(b'6', b'5'), (b'5', b'4'), (b'4', b'3')] {
+        for (from, to) in [(b'7', b'6'), (b'6', b'5'), (b'5', b'4'), (b'4', b'3')] {
             as_format(&ck_other, from, to);
             if to >= loads_from {
                 assert!(

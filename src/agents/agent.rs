@@ -47,6 +47,10 @@ pub trait HybridAgent {
     }
     /// Rebuild what checkpoints do not store (gradient buffers, caches).
     fn restore(&mut self);
+    /// How evaluation episodes choose actions, for final.json's description.
+    fn eval_policy(&self) -> &'static str {
+        "greedy"
+    }
 }
 
 /// Losses of one training call, as every agent's `update` reports them (the training loop

@@ -4,14 +4,15 @@
 //! target updates with separate rates.
 
 use crate::agents::TrainStats;
-use crate::agents::networks::{Critic, LatentActor};
+use crate::agents::networks::{ActorCritic, Critic, LatentActor};
 use crate::agents::replay::LatentBatch;
 use crate::agents::td3::{ActorUpdate, critic_actions, latent_actor_step, mse_grad};
 use crate::error::{Error, Result};
 use crate::float::Float;
-use crate::nn::{Adam, Buf, Module, soft_update};
+use crate::nn::{Buf, Module, soft_update};
 use crate::repr::{Relabeler, Rsc, RscConfig};
 use crate::rng::Rng;
+use crate::validate::Keys;
 use ndarray::Zip;
 use serde::{Deserialize, Serialize};
 
@@ -48,29 +49,16 @@ impl Default for DdpgConfig {
 }
 
 impl DdpgConfig {
-    pub fn check(&self) -> Result<()> {
-        for (f, v) in [
-            ("ddpg.actor_lr", self.actor_lr),
-            ("ddpg.critic_lr", self.critic_lr),
-            ("ddpg.actor_clip_norm", self.actor_clip_norm),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(Error::config(f, format!("must be positive, got {v}")));
-            }
-        }
-        for (f, v) in [
-            ("ddpg.gamma", self.gamma),
-            ("ddpg.tau_actor", self.tau_actor),
-            ("ddpg.tau_critic", self.tau_critic),
-        ] {
-            if !(0.0..=1.0).contains(&v) {
-                return Err(Error::config(f, format!("must lie in [0, 1], got {v}")));
-            }
-        }
-        if self.hidden == 0 {
-            return Err(Error::config("ddpg.hidden", "must be at least 1"));
-        }
-        self.rsc.check()
+    pub fn check(&self, section: &str) -> Result<()> {
+        let k = Keys::new(section);
+        k.positive("actor_lr", self.actor_lr)?;
+        k.positive("critic_lr", self.critic_lr)?;
+        k.positive("actor_clip_norm", self.actor_clip_norm)?;
+        k.fraction("gamma", self.gamma)?;
+        k.fraction("tau_actor", self.tau_actor)?;
+        k.fraction("tau_critic", self.tau_critic)?;
+        k.size("hidden", self.hidden)?;
+        self.rsc.check(&k.nested("rsc"))
     }
 }
 
@@ -87,13 +75,8 @@ struct Scratch<T> {
 #[serde(bound = "")]
 pub struct Ddpg<T: Float> {
     pub cfg: DdpgConfig,
-    pub actor: LatentActor<T>,
-    pub actor_target: LatentActor<T>,
-    pub critic: Critic<T>,
-    pub critic_target: Critic<T>,
-    pub actor_opt: Adam<T>,
-    pub critic_opt: Adam<T>,
-    pub iterations: u64,
+    /// Actor, critic, targets, optimisers, update count.
+    pub nets: ActorCritic<T, Critic<T>>,
     #[serde(skip)]
     relabeler: Relabeler<T>,
     #[serde(skip)]
@@ -103,25 +86,16 @@ pub struct Ddpg<T: Float> {
 impl<T: Float> Ddpg<T> {
     /// After loading from a checkpoint: gradient buffers of every network.
     pub fn restore_grads(&mut self) {
-        self.actor.restore_grads();
-        self.actor_target.restore_grads();
-        self.critic.restore_grads();
-        self.critic_target.restore_grads();
+        self.nets.restore_grads();
     }
 
     pub fn new(cfg: DdpgConfig, state_dim: usize, embed_dim: usize, latent_dim: usize, rng: &mut Rng) -> Result<Self> {
-        cfg.check()?;
+        cfg.check("ddpg")?;
         let actor = LatentActor::new(state_dim, embed_dim, latent_dim, cfg.hidden, rng)?;
         let critic = Critic::new("q", state_dim, embed_dim + latent_dim, cfg.hidden, rng)?;
         Ok(Ddpg {
-            actor_target: actor.clone(),
-            critic_target: critic.clone(),
-            actor,
-            critic,
-            actor_opt: Adam::new(cfg.actor_lr)?,
-            critic_opt: Adam::new(cfg.critic_lr)?,
+            nets: ActorCritic::new(actor, critic, cfg.actor_lr, cfg.critic_lr)?,
             cfg,
-            iterations: 0,
             relabeler: Relabeler::new(),
             scratch: Scratch::default(),
         })
@@ -130,7 +104,7 @@ impl<T: Float> Ddpg<T> {
     /// One training call: critic step on relabelled latents, actor step, soft updates.
     pub fn train(&mut self, batch: &LatentBatch<T>, rsc: Option<Rsc<'_, T>>, rng: &mut Rng) -> Result<TrainStats> {
         let n = batch.len();
-        let (d1, d2) = (self.actor.embed_dim, self.actor.latent_dim);
+        let (d1, d2) = (self.nets.actor.embed_dim, self.nets.actor.latent_dim);
         let sc = &mut self.scratch;
 
         // Representation Shift Correction of the stored latents (App. A).
@@ -144,8 +118,8 @@ impl<T: Float> Ddpg<T> {
         )?;
 
         // Compute the target Q value: y = r + gamma * not_done * Q'(s', actor'(s')).
-        let a_next = self.actor_target.forward(batch.s_next.view())?;
-        let qn = self.critic_target.forward(batch.s_next.view(), a_next)?;
+        let a_next = self.nets.actor_target.forward(batch.s_next.view())?;
+        let qn = self.nets.critic_target.forward(batch.s_next.view(), a_next)?;
         let gamma = T::from_f64(self.cfg.gamma);
         let mut y = sc.y.rows(n, 1);
         Zip::from(&mut y)
@@ -155,28 +129,28 @@ impl<T: Float> Ddpg<T> {
             .for_each(|y, &r, &nd, &q| *y = r + nd * gamma * q);
 
         // Critic step: MSE(Q, y).
-        let qv = self.critic.forward(batch.s.view(), sc.a_used.view())?;
+        let qv = self.nets.critic.forward(batch.s.view(), sc.a_used.view())?;
         let mut critic_loss = 0.0;
         mse_grad(qv, sc.y.view(), &mut sc.dq, &mut critic_loss);
-        Error::check_finite("critic loss", critic_loss, self.iterations)?;
-        self.critic.net.zero_grad();
-        self.critic.backward(sc.dq.view())?;
-        self.critic_opt.step(&mut self.critic);
-        self.iterations += 1;
+        Error::check_finite("critic loss", critic_loss, self.nets.iterations)?;
+        self.nets.critic.net.zero_grad();
+        self.nets.critic.backward(sc.dq.view())?;
+        self.nets.critic_opt.step(&mut self.nets.critic);
+        self.nets.iterations += 1;
 
         let actor_loss = latent_actor_step(
-            &mut self.actor,
-            &mut self.critic,
-            &mut self.actor_opt,
+            &mut self.nets.actor,
+            &mut self.nets.critic,
+            &mut self.nets.actor_opt,
             batch.s.view(),
             &mut sc.a_pi,
             &mut sc.da,
             self.cfg.actor_update,
             self.cfg.actor_clip_norm,
-            self.iterations,
+            self.nets.iterations,
         )?;
-        soft_update(&mut self.critic_target, &self.critic, self.cfg.tau_critic);
-        soft_update(&mut self.actor_target, &self.actor, self.cfg.tau_actor);
+        soft_update(&mut self.nets.critic_target, &self.nets.critic, self.cfg.tau_critic);
+        soft_update(&mut self.nets.actor_target, &self.nets.actor, self.cfg.tau_actor);
         Ok(TrainStats {
             critic_loss,
             actor_loss: Some(actor_loss),

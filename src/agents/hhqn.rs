@@ -14,14 +14,16 @@
 use crate::agents::TrainStats;
 use crate::agents::agent::{Experience, HybridAgent};
 use crate::agents::networks::Critic;
+use crate::agents::registry::{AgentContext, BuildAgent};
 use crate::agents::replay::StoreRows;
 use crate::agents::{LatentBatch, LatentDims, LatentReplay, LatentTransition};
 use crate::error::{Error, Result};
 use crate::float::Float;
 use crate::nn::{
-    Activation, Adam, Buf, Mlp, Module, Param, clip_grad_norm, invert_gradients, soft_update, soft_update_with_floor,
+    Activation, Adam, Buf, Mlp, Module, clip_grad_norm, invert_gradients, soft_update, soft_update_with_floor,
 };
 use crate::rng::Rng;
+use crate::validate::Keys;
 use ndarray::{Array2, ArrayView1, ArrayView2, Zip, s};
 use serde::{Deserialize, Serialize};
 
@@ -72,30 +74,17 @@ impl Default for HhqnConfig {
 
 impl HhqnConfig {
     pub fn check(&self) -> Result<()> {
-        for (f, v) in [
-            ("hhqn.actor_lr", self.actor_lr),
-            ("hhqn.critic_lr", self.critic_lr),
-            ("hhqn.actor_clip_norm", self.actor_clip_norm),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(Error::config(f, format!("must be positive, got {v}")));
-            }
-        }
-        for (f, v) in [("hhqn.gamma", self.gamma), ("hhqn.tau", self.tau)] {
-            if !(0.0..=1.0).contains(&v) {
-                return Err(Error::config(f, format!("must lie in [0, 1], got {v}")));
-            }
-        }
-        if !(self.noise_std >= 0.0 && self.critic_weight_decay >= 0.0) {
-            return Err(Error::config("hhqn", "noise_std and critic_weight_decay must be >= 0"));
-        }
-        if self.hidden == 0 || self.batch_size == 0 || self.rl_buffer == 0 {
-            return Err(Error::config(
-                "hhqn",
-                "hidden, batch_size and rl_buffer must be at least 1",
-            ));
-        }
-        Ok(())
+        let k = Keys::new("hhqn");
+        k.positive("actor_lr", self.actor_lr)?;
+        k.positive("critic_lr", self.critic_lr)?;
+        k.positive("actor_clip_norm", self.actor_clip_norm)?;
+        k.fraction("gamma", self.gamma)?;
+        k.fraction("tau", self.tau)?;
+        k.non_negative("noise_std", self.noise_std)?;
+        k.non_negative("critic_weight_decay", self.critic_weight_decay)?;
+        k.size("hidden", self.hidden)?;
+        k.size("batch_size", self.batch_size)?;
+        k.size("rl_buffer", self.rl_buffer)
     }
 }
 
@@ -174,20 +163,7 @@ fn low_level<'a, T: Float>(
     Ok(lo.forward(inp.view())?)
 }
 
-impl<T: Float> Module<T> for Hierarchy<T> {
-    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
-        self.hi.visit(f);
-        self.lo.visit(f);
-    }
-    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
-        self.hi.visit_mut(f);
-        self.lo.visit_mut(f);
-    }
-    fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
-        self.hi.visit_pair(&o.hi, f);
-        self.lo.visit_pair(&o.lo, f);
-    }
-}
+crate::impl_module!(Hierarchy { hi, lo });
 
 /// One or two critics.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -197,26 +173,7 @@ struct Critics<T: Float> {
     q2: Option<Critic<T>>,
 }
 
-impl<T: Float> Module<T> for Critics<T> {
-    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
-        self.q1.visit(f);
-        if let Some(q) = &self.q2 {
-            q.visit(f);
-        }
-    }
-    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
-        self.q1.visit_mut(f);
-        if let Some(q) = &mut self.q2 {
-            q.visit_mut(f);
-        }
-    }
-    fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
-        self.q1.visit_pair(&o.q1, f);
-        if let (Some(a), Some(b)) = (&mut self.q2, &o.q2) {
-            a.visit_pair(b, f);
-        }
-    }
-}
+crate::impl_module!(Critics { q1, q2 });
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Hhqn {
@@ -247,6 +204,20 @@ pub struct Hhqn {
     store: StoreRows,
     #[serde(skip)]
     scratch: TrainScratch,
+}
+
+impl BuildAgent for Hhqn {
+    /// `[hhqn]`; twin critics for HHQN-TD3.
+    fn from_context(ctx: &AgentContext) -> Result<Self> {
+        let sizes = ctx.param_sizes.to_vec();
+        Hhqn::new(
+            ctx.sections.hhqn.clone(),
+            ctx.algo.is_td3_based(),
+            ctx.state_dim,
+            sizes,
+            ctx.seed,
+        )
+    }
 }
 
 impl Hhqn {
@@ -304,13 +275,22 @@ impl Hhqn {
     }
 
     fn train_on(&mut self, batch: &LatentBatch<f32>) -> Result<TrainStats> {
+        self.target_values(batch)?;
+        let critic_loss = self.critic_update(batch)?;
+        let actor_loss = self.actor_update(batch)?;
+        self.update_targets();
+        Ok(TrainStats {
+            critic_loss,
+            actor_loss: Some(actor_loss),
+            discrete_relabelled: 0,
+            continuous_relabelled: 0,
+        })
+    }
+
+    /// y = r + gamma (1 - done) Q'(s', mu'(s')) through the target hierarchy (the twins'
+    /// minimum for HHQN-TD3), into `scratch.y`.
+    fn target_values(&mut self, batch: &LatentBatch<f32>) -> Result<()> {
         let b = batch.len();
-        let bugs = (
-            self.cfg.release_bug_frozen_low_target,
-            self.cfg.release_bug_next_state_actor_grad,
-            self.cfg.release_bug_identical_twins,
-        );
-        // Compute the target Q value through the target hierarchy.
         let sc = &mut self.scratch;
         self.actor_target.run(batch.s_next.view())?;
         join(
@@ -321,7 +301,7 @@ impl Hhqn {
         let q1n = self.critic_target.q1.forward(batch.s_next.view(), sc.joint.view())?;
         sc.qn.rows(b, 1).assign(&q1n);
         if let Some(q2) = &mut self.critic_target.q2
-            && !bugs.2
+            && !self.cfg.release_bug_identical_twins
         {
             let q2n = q2.forward(batch.s_next.view(), sc.joint.view())?;
             Zip::from(&mut sc.qn.view_mut())
@@ -334,14 +314,19 @@ impl Hhqn {
             .and(&batch.not_done)
             .and(&sc.qn.view())
             .for_each(|y, &r, &nd, &q| *y = r + nd * gamma * q);
+        Ok(())
+    }
 
-        // Critic step(s) on the stored (a_K, x_P), with L2 weight decay.
+    /// Critic step(s) on the stored (a_K, x_P) towards `scratch.y`, with L2 weight decay;
+    /// returns the critic loss.
+    fn critic_update(&mut self, batch: &LatentBatch<f32>) -> Result<f64> {
+        let sc = &mut self.scratch;
         join(&mut sc.stored, batch.e.view(), batch.z.view());
         self.critic.zero_grad();
         let twins = self.critic.q2.is_some();
         let (s, a, y) = (batch.s.view(), sc.stored.view(), sc.y.view());
         let mut critic_loss = 0.0;
-        if twins && bugs.2 {
+        if twins && self.cfg.release_bug_identical_twins {
             // Identical twins: the doubled loss lands on Q1 alone.
             critic_loss += critic_step(&mut self.critic.q1, s, a, y, 2.0, &mut sc.dq)?;
         } else {
@@ -353,12 +338,17 @@ impl Hhqn {
         Error::check_finite("critic loss", critic_loss, self.critic_opt.steps())?;
         self.critic_opt
             .step_with_weight_decay(&mut self.critic, self.cfg.critic_weight_decay);
+        Ok(critic_loss)
+    }
 
-        // Actor step: dQ1/d(a_K, x_P) at the actors' output, inverting gradients, then both
-        // actors by the chain rule.
+    /// Actor step: dQ1/d(a_K, x_P) at the actors' output, inverting gradients, then both
+    /// actors by the chain rule; returns -mean Q1.
+    fn actor_update(&mut self, batch: &LatentBatch<f32>) -> Result<f64> {
+        let b = batch.len();
+        let sc = &mut self.scratch;
         self.actor.run(batch.s.view())?;
         let k = self.actor.hi.outputs();
-        if bugs.1 {
+        if self.cfg.release_bug_next_state_actor_grad {
             // The release's mix-up: the low level evaluated at the next state.
             sc.a.rows(b, k).assign(&self.actor.hi.output());
             let xs = self.actor.low(batch.s_next.view(), sc.a.view())?;
@@ -385,20 +375,19 @@ impl Hhqn {
         clip_grad_norm(&mut self.actor.lo, self.cfg.actor_clip_norm);
         self.hi_opt.step(&mut self.actor.hi);
         self.lo_opt.step(&mut self.actor.lo);
+        Ok(actor_loss)
+    }
 
+    /// Soft target updates (the critic's with the weight-decay floor; the low level's frozen
+    /// under the release's bug).
+    fn update_targets(&mut self) {
         let tau = self.cfg.tau;
         let floor = self.critic_opt.weight_floor(self.cfg.critic_weight_decay);
         soft_update_with_floor(&mut self.critic_target, &self.critic, tau, floor);
         soft_update(&mut self.actor_target.hi, &self.actor.hi, tau);
-        if !bugs.0 {
+        if !self.cfg.release_bug_frozen_low_target {
             soft_update(&mut self.actor_target.lo, &self.actor.lo, tau);
         }
-        Ok(TrainStats {
-            critic_loss,
-            actor_loss: Some(actor_loss),
-            discrete_relabelled: 0,
-            continuous_relabelled: 0,
-        })
     }
 }
 

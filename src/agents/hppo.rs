@@ -12,9 +12,11 @@
 
 use crate::agents::TrainStats;
 use crate::agents::agent::{Experience, HybridAgent};
+use crate::agents::registry::{AgentContext, BuildAgent};
 use crate::error::{Error, Result};
 use crate::nn::{Activation, Adam, Buf, Mlp, Module, Param};
 use crate::rng::Rng;
+use crate::validate::Keys;
 use ndarray::{Array2, ArrayView2};
 use serde::{Deserialize, Serialize};
 
@@ -62,24 +64,14 @@ impl Default for HppoConfig {
 
 impl HppoConfig {
     pub fn check(&self) -> Result<()> {
-        for (f, v) in [("hppo.actor_lr", self.actor_lr), ("hppo.critic_lr", self.critic_lr)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(Error::config(f, format!("must be positive, got {v}")));
-            }
-        }
-        for (f, v) in [
-            ("hppo.gamma", self.gamma),
-            ("hppo.lambda", self.lambda),
-            ("hppo.clip", self.clip),
-        ] {
-            if !(0.0..=1.0).contains(&v) {
-                return Err(Error::config(f, format!("must lie in [0, 1], got {v}")));
-            }
-        }
-        if self.hidden == 0 || self.rollout_steps == 0 {
-            return Err(Error::config("hppo", "hidden and rollout_steps must be at least 1"));
-        }
-        Ok(())
+        let k = Keys::new("hppo");
+        k.positive("actor_lr", self.actor_lr)?;
+        k.positive("critic_lr", self.critic_lr)?;
+        k.fraction("gamma", self.gamma)?;
+        k.fraction("lambda", self.lambda)?;
+        k.fraction("clip", self.clip)?;
+        k.size("hidden", self.hidden)?;
+        k.size("rollout_steps", self.rollout_steps)
     }
 }
 
@@ -264,17 +256,7 @@ impl LogStd {
     }
 }
 
-impl Module<f32> for LogStd {
-    fn visit(&self, f: &mut dyn FnMut(&Param<f32>)) {
-        f(&self.p)
-    }
-    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<f32>)) {
-        f(&mut self.p)
-    }
-    fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut Param<f32>, &Param<f32>)) {
-        f(&mut self.p, &o.p)
-    }
-}
+crate::impl_module!(LogStd: f32 { p });
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 struct Sample {
@@ -351,6 +333,18 @@ struct ActScratch {
     spare: Vec<Sample>,
 }
 
+impl BuildAgent for Hppo {
+    /// `[hppo]`.
+    fn from_context(ctx: &AgentContext) -> Result<Self> {
+        Hppo::new(
+            ctx.sections.hppo.clone(),
+            ctx.state_dim,
+            ctx.param_sizes.to_vec(),
+            ctx.seed,
+        )
+    }
+}
+
 impl Hppo {
     pub fn new(cfg: HppoConfig, state_dim: usize, sizes: Vec<usize>, seed: u64) -> Result<Self> {
         cfg.check()?;
@@ -415,6 +409,25 @@ impl Hppo {
     }
 
     fn ppo_update(&mut self) -> Result<TrainStats> {
+        self.stage_rollout();
+        let v_loss = self.value_epochs()?;
+        let pi_loss = self.policy_epochs()?;
+        // Finished samples keep their vectors for the next rollout's steps.
+        self.act.spare.append(&mut self.rollout);
+        self.adv.clear();
+        self.ret.clear();
+        self.path_start = 0;
+        Ok(TrainStats {
+            critic_loss: v_loss,
+            actor_loss: Some(pi_loss),
+            discrete_relabelled: 0,
+            continuous_relabelled: 0,
+        })
+    }
+
+    /// The rollout as update tensors: states, actions, the behaviour policy's values and the
+    /// advantages normalised over the batch.
+    fn stage_rollout(&mut self) {
         let n = self.rollout.len();
         let sd = self.rollout[0].s.len();
         let sc = &mut self.upd;
@@ -422,24 +435,6 @@ impl Hppo {
         for (mut row, x) in s.rows_mut().into_iter().zip(&self.rollout) {
             row.iter_mut().zip(&x.s).for_each(|(d, &v)| *d = v);
         }
-        let s = sc.s.view();
-        // Value epochs: MSE to the value targets.
-        let mut v_loss = 0.0;
-        for _ in 0..self.cfg.critic_epochs {
-            let v = self.value.forward(s)?;
-            let mut g = sc.g_value.rows(n, 1);
-            v_loss = 0.0;
-            for i in 0..n {
-                let d = v[[i, 0]] as f64 - self.ret[i];
-                v_loss += d * d / n as f64;
-                g[[i, 0]] = (2.0 * d / n as f64) as f32;
-            }
-            Error::check_finite("value loss", v_loss, self.opt_value.steps())?;
-            self.value.zero_grad();
-            self.value.backward_params(sc.g_value.view())?;
-            self.opt_value.step(&mut self.value);
-        }
-        // Advantages normalised over the batch.
         let m = self.adv.iter().sum::<f64>() / n as f64;
         let sdv = (self.adv.iter().map(|a| (a - m) * (a - m)).sum::<f64>() / n as f64).sqrt();
         sc.adv.clear();
@@ -455,6 +450,36 @@ impl Hppo {
         sc.old_d.extend(self.rollout.iter().map(|x| x.old_d));
         sc.old_c.clear();
         sc.old_c.extend(self.rollout.iter().map(|x| x.old_c));
+    }
+
+    /// `critic_epochs` full-batch steps of the value MSE to the returns; the last loss.
+    fn value_epochs(&mut self) -> Result<f64> {
+        let n = self.rollout.len();
+        let sc = &mut self.upd;
+        let mut v_loss = 0.0;
+        for _ in 0..self.cfg.critic_epochs {
+            let v = self.value.forward(sc.s.view())?;
+            let mut g = sc.g_value.rows(n, 1);
+            v_loss = 0.0;
+            for i in 0..n {
+                let d = v[[i, 0]] as f64 - self.ret[i];
+                v_loss += d * d / n as f64;
+                g[[i, 0]] = (2.0 * d / n as f64) as f32;
+            }
+            Error::check_finite("value loss", v_loss, self.opt_value.steps())?;
+            self.value.zero_grad();
+            self.value.backward_params(sc.g_value.view())?;
+            self.opt_value.step(&mut self.value);
+        }
+        Ok(v_loss)
+    }
+
+    /// `actor_epochs` full-batch steps of the clipped surrogate on both heads and the shared
+    /// log-std; the last loss.
+    fn policy_epochs(&mut self) -> Result<f64> {
+        let n = self.rollout.len();
+        let sc = &mut self.upd;
+        let s = sc.s.view();
         let batch = SurrogateBatch {
             k: &sc.k,
             pi: sc.pi.view(),
@@ -502,21 +527,20 @@ impl Hppo {
             }
             self.opt_std.step(&mut self.log_std);
         }
-        // Finished samples keep their vectors for the next rollout's steps.
-        self.act.spare.append(&mut self.rollout);
-        self.adv.clear();
-        self.ret.clear();
-        self.path_start = 0;
-        Ok(TrainStats {
-            critic_loss: v_loss,
-            actor_loss: Some(pi_loss),
-            discrete_relabelled: 0,
-            continuous_relabelled: 0,
-        })
+        Ok(pi_loss)
     }
 }
 
 impl HybridAgent for Hppo {
+    /// HPPO evaluates with its sampling policy, as the CODE does (algorithms spec 8.8).
+    fn eval_policy(&self) -> &'static str {
+        if self.cfg.stochastic_eval {
+            "sampled-policy"
+        } else {
+            "greedy"
+        }
+    }
+
     fn act(&mut self, obs: &[f64], explore: bool) -> Result<(usize, &[f64])> {
         let sc = &mut self.act;
         for (d, &o) in sc.s.rows(1, obs.len()).iter_mut().zip(obs) {

@@ -11,78 +11,19 @@
 //! - every 10 episodes from episode 1000: one VAE step and new LSC bounds.
 
 use crate::agents::agent::{Experience, HybridAgent};
+use crate::agents::registry::{AgentContext, BuildAgent};
 use crate::agents::replay::StoreRows;
+use crate::agents::schedule::LinearDecay;
 use crate::agents::{
     Ddpg, DdpgConfig, LatentActor, LatentBatch, LatentDims, LatentReplay, LatentTransition, Rsc, Td3, Td3Config,
     TrainStats,
 };
 use crate::error::{Error, Result};
-use crate::repr::{ActionRepr, DynamicsHead, Fusion, LatentBounds, LossWeights, Reduction, ReprBatch, ReprConfig};
+use crate::repr::{ActionRepr, LatentBounds, ReprBatch, ReprConfig, ReprDims};
 use crate::rng::Rng;
+use crate::validate::Keys;
 use ndarray::{Array1, Array2};
 use serde::{Deserialize, Serialize};
-
-/// The representation model's settings (sizes come from the env).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ReprSettings {
-    /// d1 (CODE 6; Catch Point 4). Table 8 ablation: 3 / 6 / 12.
-    pub embed_dim: usize,
-    /// d2 (CODE 6; Catch Point 4).
-    pub latent_dim: usize,
-    pub hidden: usize,
-    pub fusion: Fusion,
-    pub dynamics_head: DynamicsHead,
-    pub w_dynamics: f64,
-    pub w_reconstruction: f64,
-    pub w_kl: f64,
-    pub reduction: Reduction,
-    pub lr: f64,
-    /// Adam state reset before every VAE step (CODE quirk, algorithms spec 2.5).
-    pub adam_reset: bool,
-    /// `e_k = tanh(E[k])` (CODE) or the raw row `E[k]` (PAPER).
-    pub embedding_tanh: bool,
-    pub batch_size: usize,
-    /// Pre-training: at least this many steps, then the early stop (algorithms spec 2.7).
-    pub pretrain_steps: u64,
-    /// One VAE step every this many training episodes (0: the representation stays fixed
-    /// after pre-training, the "fixed" ablation).
-    pub update_every_episodes: u64,
-    /// ... from this training episode on (CODE 1000).
-    pub update_start_episode: u64,
-    /// LSC: central range c in percent (96) over this many encoded samples (5000).
-    pub lsc_range_pct: f64,
-    pub lsc_samples: usize,
-    /// Apply LSC to the embedding part e too (PAPER); the CODE constrains z only.
-    pub lsc_rescale_e: bool,
-}
-
-impl Default for ReprSettings {
-    fn default() -> Self {
-        let w = LossWeights::CODE;
-        ReprSettings {
-            embed_dim: 6,
-            latent_dim: 6,
-            hidden: 256,
-            fusion: Fusion::Product,
-            dynamics_head: DynamicsHead::Cascaded,
-            w_dynamics: w.dynamics,
-            w_reconstruction: w.reconstruction,
-            w_kl: w.kl,
-            reduction: w.reduction,
-            lr: 1e-4,
-            adam_reset: true,
-            embedding_tanh: true,
-            batch_size: 64,
-            pretrain_steps: 5000,
-            update_every_episodes: 10,
-            update_start_episode: 1000,
-            lsc_range_pct: 96.0,
-            lsc_samples: 5000,
-            lsc_rescale_e: false,
-        }
-    }
-}
 
 /// The latent policy learner.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -140,31 +81,18 @@ impl Default for HyarConfig {
 impl HyarConfig {
     /// Every value usable, or a typed error naming the key.
     pub fn check(&self) -> Result<()> {
-        if self.warmup_episodes == 0 {
-            return Err(Error::config(
-                "hyar.warmup_episodes",
-                "HyAR needs warm-up data to pre-train its representation",
-            ));
-        }
-        for (key, v) in [
-            ("hyar.rl_buffer", self.rl_buffer),
-            ("hyar.rl_buffer_ddpg", self.rl_buffer_ddpg),
-            ("hyar.embed_buffer", self.embed_buffer),
-            ("hyar.batch_size", self.batch_size),
-        ] {
-            if v == 0 {
-                return Err(Error::config(key, "must be at least 1"));
-            }
-        }
-        for (key, v) in [
-            ("hyar.sigma_start", self.sigma_start),
-            ("hyar.sigma_end", self.sigma_end),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(Error::config(key, format!("must be finite and >= 0, got {v}")));
-            }
-        }
-        Ok(())
+        let k = Keys::new("hyar");
+        k.require(
+            "warmup_episodes",
+            self.warmup_episodes > 0,
+            "HyAR needs warm-up data to pre-train its representation, got 0",
+        )?;
+        k.size("rl_buffer", self.rl_buffer)?;
+        k.size("rl_buffer_ddpg", self.rl_buffer_ddpg)?;
+        k.size("embed_buffer", self.embed_buffer)?;
+        k.size("batch_size", self.batch_size)?;
+        k.non_negative("sigma_start", self.sigma_start)?;
+        k.non_negative("sigma_end", self.sigma_end)
     }
 }
 
@@ -179,8 +107,8 @@ enum LatentAgent {
 impl LatentAgent {
     fn actor_mut(&mut self) -> &mut LatentActor<f32> {
         match self {
-            LatentAgent::Td3(a) => &mut a.actor,
-            LatentAgent::Ddpg(a) => &mut a.actor,
+            LatentAgent::Td3(a) => &mut a.nets.actor,
+            LatentAgent::Ddpg(a) => &mut a.nets.actor,
         }
     }
 
@@ -219,7 +147,6 @@ struct Scratch {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct HyarAgent {
     cfg: HyarConfig,
-    repr_cfg: ReprSettings,
     param_sizes: Vec<usize>,
     repr: ActionRepr<f32>,
     learner: LatentAgent,
@@ -246,37 +173,37 @@ pub struct HyarAgent {
     lsc_batch: Option<LatentBatch<f32>>,
 }
 
+impl BuildAgent for HyarAgent {
+    /// `[hyar]`, `[repr]` and the latent learner's section: `[td3]` for HyAR-TD3, `[ddpg]` for
+    /// HyAR-DDPG.
+    fn from_context(ctx: &AgentContext) -> Result<Self> {
+        let s = &ctx.sections;
+        let learner = match ctx.algo.is_td3_based() {
+            true => LearnerConfig::Td3(s.td3.clone()),
+            false => LearnerConfig::Ddpg(s.ddpg.clone()),
+        };
+        let sizes = ctx.param_sizes.to_vec();
+        HyarAgent::new(s.hyar.clone(), s.repr.clone(), learner, ctx.state_dim, sizes, ctx.seed)
+    }
+}
+
 impl HyarAgent {
     /// HyAR over the latent learner `learner`, for an env with `state_dim` observations and
     /// one parameter vector of `param_sizes[k]` values per discrete action k.
     pub fn new(
         cfg: HyarConfig,
-        repr_cfg: ReprSettings,
+        repr_cfg: ReprConfig,
         learner: LearnerConfig,
         state_dim: usize,
         param_sizes: Vec<usize>,
         seed: u64,
     ) -> Result<Self> {
         cfg.check()?;
-        let k = param_sizes.len();
-        let x = param_sizes.iter().copied().max().unwrap_or(0).max(1);
-        let r = &repr_cfg;
-        let mut rc = ReprConfig::new(state_dim, k, x, r.embed_dim, r.latent_dim);
-        rc.hidden = r.hidden;
-        rc.fusion = r.fusion;
-        rc.dynamics_head = r.dynamics_head;
-        rc.loss = LossWeights {
-            dynamics: r.w_dynamics,
-            reconstruction: r.w_reconstruction,
-            kl: r.w_kl,
-            reduction: r.reduction,
-        };
-        rc.lr = r.lr;
-        rc.adam_reset = r.adam_reset;
-        rc.embedding_tanh = r.embedding_tanh;
+        let rd = ReprDims::of_env(state_dim, &param_sizes);
+        let x = rd.param_dim;
+        let (d1, d2) = (repr_cfg.embed_dim, repr_cfg.latent_dim);
         let mut init = Rng::derive(seed, 3);
-        let repr = ActionRepr::new(rc, &mut init)?;
-        let (d1, d2) = (r.embed_dim, r.latent_dim);
+        let repr = ActionRepr::new(rd, repr_cfg, &mut init)?;
         let (learner, rl_buffer) = match learner {
             LearnerConfig::Td3(c) => (
                 LatentAgent::Td3(Td3::new(c, state_dim, d1, d2, &mut init)?),
@@ -308,7 +235,6 @@ impl HyarAgent {
             rng_train: Rng::derive(seed, 5),
             rng_repr: Rng::derive(seed, 6),
             cfg,
-            repr_cfg,
             param_sizes,
             repr,
             learner,
@@ -324,11 +250,12 @@ impl HyarAgent {
     /// Exploration std for the current episode (algorithms spec 6.3).
     fn sigma(&self) -> f64 {
         let p = &self.cfg;
-        if self.episodes >= p.sigma_decay_episodes {
-            p.sigma_end
-        } else {
-            p.sigma_start - (p.sigma_start - p.sigma_end) * self.episodes as f64 / p.sigma_decay_episodes as f64
+        LinearDecay {
+            start: p.sigma_start,
+            end: p.sigma_end,
+            over: p.sigma_decay_episodes,
         }
+        .at(self.episodes)
     }
 
     /// s, s' and the zero-padded executed x in f32 scratch rows (sized once, then reused).
@@ -339,7 +266,7 @@ impl HyarAgent {
 
     /// One VAE step on a batch from the embedding buffer; returns the total loss.
     fn repr_step(&mut self) -> Result<f64> {
-        let b = self.repr_cfg.batch_size;
+        let b = self.repr.cfg.batch_size;
         let dims = self.embed.dims();
         let batch = self.repr_batch.get_or_insert_with(|| LatentBatch::zeros(b, dims));
         self.embed.sample(&mut self.rng_repr, batch)?;
@@ -354,7 +281,7 @@ impl HyarAgent {
 
     /// LSC bounds and D_ref from fresh samples (algorithms spec 4).
     fn refresh_bounds(&mut self) -> Result<()> {
-        let m = self.repr_cfg.lsc_samples;
+        let m = self.repr.cfg.lsc_samples;
         let dims = self.embed.dims();
         let big = self.lsc_batch.get_or_insert_with(|| LatentBatch::zeros(m, dims));
         self.embed.sample(&mut self.rng_repr, big)?;
@@ -366,14 +293,14 @@ impl HyarAgent {
         };
         let (bounds, d_ref) = self
             .repr
-            .latent_bounds(rb, self.repr_cfg.lsc_range_pct, &mut self.rng_repr)?;
+            .latent_bounds(rb, self.repr.cfg.lsc_range_pct, &mut self.rng_repr)?;
         self.bounds = bounds;
         self.d_ref = d_ref;
-        if self.repr_cfg.lsc_rescale_e {
+        if self.repr.cfg.lsc_rescale_e {
             // The PAPER's LSC also bounds e: the central range of e_k over the samples.
-            let mut e = Array2::zeros((m, self.repr_cfg.embed_dim));
+            let mut e = Array2::zeros((m, self.repr.cfg.embed_dim));
             self.repr.embedding.gather(&big.k, e.view_mut());
-            self.e_bounds = Some(LatentBounds::from_samples(e.view(), self.repr_cfg.lsc_range_pct)?);
+            self.e_bounds = Some(LatentBounds::from_samples(e.view(), self.repr.cfg.lsc_range_pct)?);
         }
         Ok(())
     }
@@ -397,7 +324,7 @@ impl HybridAgent for HyarAgent {
     /// Actor output + N(0, sigma^2) noise, clipped to [-1, 1], decoded (algorithms spec 3).
     fn act(&mut self, obs: &[f64], explore: bool) -> Result<(usize, &[f64])> {
         let sigma = if explore { self.sigma() } else { 0.0 };
-        let (d1, d2) = (self.repr_cfg.embed_dim, self.repr_cfg.latent_dim);
+        let (d1, d2) = (self.repr.cfg.embed_dim, self.repr.cfg.latent_dim);
         let sc = &mut self.sc;
         if sc.s.ncols() != obs.len() {
             sc.s = Array2::zeros((1, obs.len()));
@@ -485,7 +412,7 @@ impl HybridAgent for HyarAgent {
     /// Stage 2 representation updates (algorithms spec 2.8).
     fn episode_end(&mut self, episodes: u64) -> Result<Option<f64>> {
         self.episodes = episodes;
-        let r = &self.repr_cfg;
+        let r = &self.repr.cfg;
         if r.update_every_episodes > 0
             && episodes.is_multiple_of(r.update_every_episodes)
             && episodes >= r.update_start_episode
@@ -512,7 +439,7 @@ impl HybridAgent for HyarAgent {
         if self.embed.is_empty() {
             return Err(Error::config("hyar", "the warm-up collected no transitions"));
         }
-        let min_steps = self.repr_cfg.pretrain_steps;
+        let min_steps = self.repr.cfg.pretrain_steps;
         let mut losses: Vec<f64> = Vec::new();
         for i in 0..min_steps + 10 {
             losses.push(self.repr_step()?);

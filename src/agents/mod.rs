@@ -11,6 +11,7 @@ pub mod pa;
 pub mod pdqn;
 pub mod registry;
 pub mod replay;
+pub mod schedule;
 pub mod td3;
 
 pub use crate::repr::Rsc;

@@ -7,7 +7,7 @@
 
 use crate::error::{Error, Result};
 use crate::float::Float;
-use crate::nn::{Activation, Buf, Mlp, Module, Param};
+use crate::nn::{Activation, Adam, Buf, Mlp, Module};
 use crate::rng::Rng;
 use ndarray::{ArrayView2, s};
 use serde::{Deserialize, Serialize};
@@ -103,23 +103,8 @@ impl<T: Float> Critic<T> {
     }
 }
 
-macro_rules! module_via_net {
-    ($t:ident) => {
-        impl<T: Float> Module<T> for $t<T> {
-            fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
-                self.net.visit(f)
-            }
-            fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
-                self.net.visit_mut(f)
-            }
-            fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
-                self.net.visit_pair(&o.net, f)
-            }
-        }
-    };
-}
-module_via_net!(LatentActor);
-module_via_net!(Critic);
+crate::impl_module!(LatentActor { net });
+crate::impl_module!(Critic { net });
 
 /// The twin critics of TD3 (independent weights; Q1 drives the actor).
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -138,17 +123,48 @@ impl<T: Float> TwinCritic<T> {
     }
 }
 
-impl<T: Float> Module<T> for TwinCritic<T> {
-    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
-        self.q1.visit(f);
-        self.q2.visit(f);
+crate::impl_module!(TwinCritic { q1, q2 });
+
+/// What TD3 and DDPG share: the online and target actor and critic (TD3's twins or DDPG's
+/// one), their optimisers and the update count.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound(serialize = "C: Serialize", deserialize = "C: Deserialize<'de>"))]
+pub struct ActorCritic<T: Float, C> {
+    /// The latent actor mu(s) -> (e, z_a).
+    pub actor: LatentActor<T>,
+    /// Its target copy.
+    pub actor_target: LatentActor<T>,
+    /// The critic(s).
+    pub critic: C,
+    /// Their target copy.
+    pub critic_target: C,
+    /// The actor's Adam.
+    pub actor_opt: Adam<T>,
+    /// The critic's Adam.
+    pub critic_opt: Adam<T>,
+    /// Critic updates so far.
+    pub iterations: u64,
+}
+
+impl<T: Float, C: Module<T> + Clone> ActorCritic<T, C> {
+    /// Targets start as copies of the online networks.
+    pub fn new(actor: LatentActor<T>, critic: C, actor_lr: f64, critic_lr: f64) -> Result<Self> {
+        Ok(ActorCritic {
+            actor_target: actor.clone(),
+            critic_target: critic.clone(),
+            actor,
+            critic,
+            actor_opt: Adam::new(actor_lr)?,
+            critic_opt: Adam::new(critic_lr)?,
+            iterations: 0,
+        })
     }
-    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
-        self.q1.visit_mut(f);
-        self.q2.visit_mut(f);
-    }
-    fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
-        self.q1.visit_pair(&o.q1, f);
-        self.q2.visit_pair(&o.q2, f);
+
+    /// After loading from a checkpoint: gradient buffers of every network.
+    pub fn restore_grads(&mut self) {
+        self.actor.restore_grads();
+        self.actor_target.restore_grads();
+        self.critic.restore_grads();
+        self.critic_target.restore_grads();
     }
 }

@@ -9,12 +9,14 @@
 //! Exploration: constant N(0, 0.1^2) on every actor output, clipped to [-1, 1].
 
 use crate::agents::agent::{Experience, HybridAgent};
+use crate::agents::registry::{AgentContext, BuildAgent};
 use crate::agents::replay::StoreRows;
 use crate::agents::{
     Ddpg, DdpgConfig, LatentBatch, LatentDims, LatentReplay, LatentTransition, Td3, Td3Config, TrainStats,
 };
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::rng::Rng;
+use crate::validate::Keys;
 use ndarray::{Array1, Array2};
 use serde::{Deserialize, Serialize};
 
@@ -42,13 +44,10 @@ impl Default for PaConfig {
 
 impl PaConfig {
     pub fn check(&self) -> Result<()> {
-        if !(self.noise_std.is_finite() && self.noise_std >= 0.0) {
-            return Err(Error::config("baseline.noise_std", "must be finite and >= 0"));
-        }
-        if self.batch_size == 0 || self.rl_buffer == 0 {
-            return Err(Error::config("baseline", "batch_size and rl_buffer must be at least 1"));
-        }
-        Ok(())
+        let k = Keys::new("baseline");
+        k.non_negative("noise_std", self.noise_std)?;
+        k.size("batch_size", self.batch_size)?;
+        k.size("rl_buffer", self.rl_buffer)
     }
 }
 
@@ -101,6 +100,17 @@ pub struct PaAgent {
     sc: Scratch,
     #[serde(skip)]
     batch: Option<LatentBatch<f32>>,
+}
+
+impl BuildAgent for PaAgent {
+    /// `[baseline]` and `[paddpg]` (PADDPG) or `[patd3]` (PATD3).
+    fn from_context(ctx: &AgentContext) -> Result<Self> {
+        let (s, sizes) = (&ctx.sections, ctx.param_sizes.to_vec());
+        match ctx.algo.is_td3_based() {
+            true => PaAgent::patd3(s.baseline.clone(), s.patd3.clone(), ctx.state_dim, sizes, ctx.seed),
+            false => PaAgent::paddpg(s.baseline.clone(), s.paddpg.clone(), ctx.state_dim, sizes, ctx.seed),
+        }
+    }
 }
 
 impl PaAgent {
@@ -160,8 +170,8 @@ impl HybridAgent for PaAgent {
             *d = v as f32;
         }
         let out = match &mut self.learner {
-            Learner::Ddpg(l) => l.actor.forward(sc.s.view())?,
-            Learner::Td3(l) => l.actor.forward(sc.s.view())?,
+            Learner::Ddpg(l) => l.nets.actor.forward(sc.s.view())?,
+            Learner::Td3(l) => l.nets.actor.forward(sc.s.view())?,
         };
         if sc.a.len() != out.ncols() {
             sc.a = Array1::zeros(out.ncols());

@@ -15,12 +15,15 @@
 
 use crate::agents::TrainStats;
 use crate::agents::agent::{Experience, HybridAgent};
+use crate::agents::registry::{AgentContext, Algo, BuildAgent};
 use crate::agents::replay::StoreRows;
+use crate::agents::schedule::LinearDecay;
 use crate::agents::{LatentBatch, LatentDims, LatentReplay, LatentTransition};
 use crate::error::{Error, Result};
 use crate::float::Float;
-use crate::nn::{Activation, Adam, Buf, Mlp, Module, Param, clip_grad_norm, invert_gradients, soft_update};
+use crate::nn::{Activation, Adam, Buf, Mlp, Module, clip_grad_norm, invert_gradients, soft_update};
 use crate::rng::Rng;
+use crate::validate::Keys;
 use ndarray::{Array2, ArrayView1, ArrayView2, ArrayViewMut2, s};
 use serde::{Deserialize, Serialize};
 
@@ -115,33 +118,19 @@ impl Default for PdqnConfig {
 
 impl PdqnConfig {
     pub fn check(&self, state_dim: usize, total_params: usize) -> Result<()> {
-        for (f, v) in [
-            ("pdqn.q_lr", self.q_lr),
-            ("pdqn.x_lr", self.x_lr),
-            ("pdqn.clip_norm", self.clip_norm),
-            ("pdqn.x_output_std", self.x_output_std),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(Error::config(f, format!("must be positive, got {v}")));
-            }
-        }
-        for (f, v) in [
-            ("pdqn.tau_q", self.tau_q),
-            ("pdqn.tau_x", self.tau_x),
-            ("pdqn.gamma", self.gamma),
-            ("pdqn.epsilon_start", self.epsilon_start),
-            ("pdqn.epsilon_end", self.epsilon_end),
-        ] {
-            if !(0.0..=1.0).contains(&v) {
-                return Err(Error::config(f, format!("must lie in [0, 1], got {v}")));
-            }
-        }
-        if self.hidden == 0 || self.batch_size == 0 || self.rl_buffer == 0 {
-            return Err(Error::config(
-                "pdqn",
-                "hidden, batch_size and rl_buffer must be at least 1",
-            ));
-        }
+        let k = Keys::new("pdqn");
+        k.positive("q_lr", self.q_lr)?;
+        k.positive("x_lr", self.x_lr)?;
+        k.positive("clip_norm", self.clip_norm)?;
+        k.positive("x_output_std", self.x_output_std)?;
+        k.fraction("tau_q", self.tau_q)?;
+        k.fraction("tau_x", self.tau_x)?;
+        k.fraction("gamma", self.gamma)?;
+        k.fraction("epsilon_start", self.epsilon_start)?;
+        k.fraction("epsilon_end", self.epsilon_end)?;
+        k.size("hidden", self.hidden)?;
+        k.size("batch_size", self.batch_size)?;
+        k.size("rl_buffer", self.rl_buffer)?;
         if !self.initial_params.is_empty() && self.initial_params.len() != total_params {
             return Err(Error::config(
                 "pdqn.initial_params",
@@ -181,26 +170,7 @@ pub struct QNets<T: Float> {
     pub q2: Option<Mlp<T>>,
 }
 
-impl<T: Float> Module<T> for QNets<T> {
-    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
-        self.q1.visit(f);
-        if let Some(q) = &self.q2 {
-            q.visit(f);
-        }
-    }
-    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
-        self.q1.visit_mut(f);
-        if let Some(q) = &mut self.q2 {
-            q.visit_mut(f);
-        }
-    }
-    fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
-        self.q1.visit_pair(&o.q1, f);
-        if let (Some(a), Some(b)) = (&mut self.q2, &o.q2) {
-            a.visit_pair(b, f);
-        }
-    }
-}
+crate::impl_module!(QNets { q1, q2 });
 
 /// The frozen passthrough x0(s) = W s + b of the hand-made initial parameters (never trained).
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -240,17 +210,7 @@ pub struct ParamNet<T: Float> {
     out: Buf<T>,
 }
 
-impl<T: Float> Module<T> for ParamNet<T> {
-    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
-        self.net.visit(f);
-    }
-    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
-        self.net.visit_mut(f);
-    }
-    fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
-        self.net.visit_pair(&o.net, f);
-    }
-}
+crate::impl_module!(ParamNet { net });
 
 impl<T: Float> ParamNet<T> {
     pub fn new(net: Mlp<T>, passthrough: Passthrough<T>) -> Self {
@@ -505,6 +465,19 @@ struct TrainScratch {
     g: Buf<f32>,
 }
 
+impl BuildAgent for Pdqn {
+    /// `[pdqn]`; the variant from the algorithm.
+    fn from_context(ctx: &AgentContext) -> Result<Self> {
+        let variant = match ctx.algo {
+            Algo::PdqnTd3 => PdqnVariant::PdqnTd3,
+            Algo::Mpdqn => PdqnVariant::MpDqn,
+            _ => PdqnVariant::Pdqn,
+        };
+        let sizes = ctx.param_sizes.to_vec();
+        Pdqn::new(ctx.sections.pdqn.clone(), variant, ctx.state_dim, sizes, ctx.seed)
+    }
+}
+
 impl Pdqn {
     pub fn new(cfg: PdqnConfig, variant: PdqnVariant, state_dim: usize, sizes: Vec<usize>, seed: u64) -> Result<Self> {
         let layout = Layout::new(state_dim, sizes, variant == PdqnVariant::MpDqn);
@@ -580,13 +553,15 @@ impl Pdqn {
         Ok(agent)
     }
 
+    /// Epsilon for the current episode: linear decay (algorithms spec 8.3).
     fn epsilon(&self) -> f64 {
         let c = &self.cfg;
-        if self.episodes >= c.epsilon_episodes {
-            c.epsilon_end
-        } else {
-            c.epsilon_start - (c.epsilon_start - c.epsilon_end) * self.episodes as f64 / c.epsilon_episodes as f64
+        LinearDecay {
+            start: c.epsilon_start,
+            end: c.epsilon_end,
+            over: c.epsilon_episodes,
         }
+        .at(self.episodes)
     }
 
     fn sync_shared_head(&mut self) {
@@ -595,15 +570,34 @@ impl Pdqn {
 
     fn train_once(&mut self) -> Result<TrainStats> {
         let bug = self.cfg.release_bug_shared_q2_head;
-        let b = self.cfg.batch_size;
         let dims = self.replay.dims();
-        let batch = self.batch.get_or_insert_with(|| LatentBatch::zeros(b, dims));
-        self.replay.sample(&mut self.rng_train, batch)?;
-        let lay = &self.layout;
+        let b = self.cfg.batch_size;
+        // Taken out for the update's steps and put back: sized once, reused every call.
+        let mut batch = self.batch.take().unwrap_or_else(|| LatentBatch::zeros(b, dims));
+        self.replay.sample(&mut self.rng_train, &mut batch)?;
         sync_shared_head(bug, &mut self.q, &mut self.q_target);
+        let stats = self.target_values(&batch).and_then(|()| {
+            let q_loss = self.q_update(&batch)?;
+            let value = self.param_update(&batch)?;
+            Ok(TrainStats {
+                critic_loss: q_loss,
+                actor_loss: Some(-value),
+                discrete_relabelled: 0,
+                continuous_relabelled: 0,
+            })
+        });
+        self.batch = Some(batch);
+        let stats = stats?;
+        soft_update(&mut self.q_target, &self.q, self.cfg.tau_q);
+        soft_update(&mut self.x_target, &self.x, self.cfg.tau_x);
+        sync_shared_head(bug, &mut self.q, &mut self.q_target);
+        Ok(stats)
+    }
 
-        // Compute the target: max_k Q'(s', x'(s')) (twin: the min of the two maxima).
-        let sc = &mut self.scratch;
+    /// y = r + gamma (1 - done) max_k Q'(s', x'(s'))_k (twin: the min of the two maxima),
+    /// into `scratch.y`.
+    fn target_values(&mut self, batch: &LatentBatch<f32>) -> Result<()> {
+        let (lay, sc, b) = (&self.layout, &mut self.scratch, batch.len());
         let xn = self.x_target.forward(batch.s_next.view())?;
         let qn = q_forward_with(&mut self.q_target.q1, lay, batch.s_next.view(), xn, &mut sc.q)?;
         sc.next.clear();
@@ -621,8 +615,12 @@ impl Pdqn {
         let gamma = self.cfg.gamma as f32;
         sc.y.clear();
         sc.y.extend((0..b).map(|n| batch.r[[n, 0]] + batch.not_done[[n, 0]] * gamma * sc.next[n]));
+        Ok(())
+    }
 
-        // Q step: MSE(Q(s, x_stored)[k], y) for each trunk.
+    /// Q step: MSE(Q(s, x_stored)[k], y) for each trunk; returns the summed loss.
+    fn q_update(&mut self, batch: &LatentBatch<f32>) -> Result<f64> {
+        let (lay, sc, b) = (&self.layout, &mut self.scratch, batch.len());
         self.q.zero_grad();
         let mut q_loss = 0.0;
         let (q1, q2) = (&mut self.q.q1, self.q.q2.as_mut());
@@ -652,9 +650,14 @@ impl Pdqn {
         }
         clip_grad_norm(&mut self.q, self.cfg.clip_norm);
         self.q_opt.step(&mut self.q);
-        sync_shared_head(bug, &mut self.q, &mut self.q_target);
+        sync_shared_head(self.cfg.release_bug_shared_q2_head, &mut self.q, &mut self.q_target);
+        Ok(q_loss)
+    }
 
-        // Parameter step: ascend mean_n sum_k Q1(s_n, x(s_n))_k with inverting gradients.
+    /// Parameter step: ascend mean_n sum_k Q1(s_n, x(s_n))_k with inverting gradients;
+    /// returns the objective.
+    fn param_update(&mut self, batch: &LatentBatch<f32>) -> Result<f64> {
+        let (lay, sc, b) = (&self.layout, &mut self.scratch, batch.len());
         let x = self.x.forward(batch.s.view())?;
         let (value, g) = param_objective_with(&mut self.q.q1, lay, batch.s.view(), x, &mut sc.q)?;
         Error::check_finite("parameter objective", value, self.x_opt.steps())?;
@@ -666,16 +669,7 @@ impl Pdqn {
         self.x.net.backward_params(sc.g.view())?;
         clip_grad_norm(&mut self.x, self.cfg.clip_norm);
         self.x_opt.step(&mut self.x);
-
-        soft_update(&mut self.q_target, &self.q, self.cfg.tau_q);
-        soft_update(&mut self.x_target, &self.x, self.cfg.tau_x);
-        sync_shared_head(bug, &mut self.q, &mut self.q_target);
-        Ok(TrainStats {
-            critic_loss: q_loss,
-            actor_loss: Some(-value),
-            discrete_relabelled: 0,
-            continuous_relabelled: 0,
-        })
+        Ok(value)
     }
 }
 

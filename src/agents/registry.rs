@@ -5,7 +5,14 @@
 //! build each agent (`experiment::run`) are exhaustive over [`Algo`], so the compiler points to
 //! every place a new algorithm needs.
 
+use crate::agents::hhqn::{Hhqn, HhqnConfig};
+use crate::agents::hppo::{Hppo, HppoConfig};
+use crate::agents::hyar::{HyarAgent, HyarConfig};
+use crate::agents::pa::{PaAgent, PaConfig};
+use crate::agents::pdqn::{Pdqn, PdqnConfig};
+use crate::agents::{DdpgConfig, HybridAgent, Td3Config};
 use crate::error::{Error, Result};
+use crate::repr::ReprConfig;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::fmt;
 use std::str::FromStr;
@@ -223,6 +230,106 @@ impl<'de> Deserialize<'de> for Algo {
     fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
         let s = String::deserialize(d)?;
         s.parse().map_err(serde::de::Error::custom)
+    }
+}
+
+/// A run's config sections, as the agents read them (each reads those its
+/// `algorithms!` entry names).
+#[derive(Clone, Copy, Debug)]
+pub struct Sections<'a> {
+    /// `[hyar]`: HyAR's loop settings.
+    pub hyar: &'a HyarConfig,
+    /// `[repr]`: HyAR's representation.
+    pub repr: &'a ReprConfig,
+    /// `[td3]`: HyAR-TD3's latent TD3.
+    pub td3: &'a Td3Config,
+    /// `[ddpg]`: HyAR-DDPG's latent DDPG.
+    pub ddpg: &'a DdpgConfig,
+    /// `[baseline]`: PADDPG's and PATD3's loop settings.
+    pub baseline: &'a PaConfig,
+    /// `[paddpg]`: PADDPG's DDPG.
+    pub paddpg: &'a DdpgConfig,
+    /// `[patd3]`: PATD3's TD3.
+    pub patd3: &'a Td3Config,
+    /// `[pdqn]`: PDQN, PDQN-TD3 and MP-DQN.
+    pub pdqn: &'a PdqnConfig,
+    /// `[hhqn]`: HHQN and HHQN-TD3.
+    pub hhqn: &'a HhqnConfig,
+    /// `[hppo]`: HPPO.
+    pub hppo: &'a HppoConfig,
+}
+
+/// Everything an agent is built from; every agent has the same constructor,
+/// [`BuildAgent::from_context`].
+#[derive(Clone, Copy, Debug)]
+pub struct AgentContext<'a> {
+    /// The algorithm to build (a family with several reads its variant from it).
+    pub algo: Algo,
+    /// Observation dimension.
+    pub state_dim: usize,
+    /// P_k, the parameter count of every discrete action k.
+    pub param_sizes: &'a [usize],
+    /// The run seed; each agent derives its streams from it.
+    pub seed: u64,
+    /// The run's config sections.
+    pub sections: Sections<'a>,
+}
+
+/// The one constructor signature of every agent family.
+pub trait BuildAgent: HybridAgent + Sized {
+    /// The agent `ctx.algo` with the sections it reads, or a typed error naming a bad key.
+    fn from_context(ctx: &AgentContext) -> Result<Self>;
+}
+
+/// Every agent family, for static dispatch and checkpoints (variant order is the checkpoint
+/// layout: append, never reorder).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[allow(clippy::large_enum_variant)]
+pub enum AnyAgent {
+    /// HyAR-TD3 and HyAR-DDPG.
+    Hyar(HyarAgent),
+    /// PADDPG and PATD3.
+    Pa(PaAgent),
+    /// PDQN, PDQN-TD3 and MP-DQN.
+    Pdqn(Pdqn),
+    /// HHQN and HHQN-TD3.
+    Hhqn(Hhqn),
+    /// HPPO.
+    Hppo(Hppo),
+}
+
+impl AnyAgent {
+    /// The agent `ctx.algo`, built by its family's [`BuildAgent::from_context`].
+    pub fn new(ctx: &AgentContext) -> Result<Self> {
+        Ok(match ctx.algo.family() {
+            Family::Hyar => AnyAgent::Hyar(HyarAgent::from_context(ctx)?),
+            Family::Pa => AnyAgent::Pa(PaAgent::from_context(ctx)?),
+            Family::Pdqn => AnyAgent::Pdqn(Pdqn::from_context(ctx)?),
+            Family::Hhqn => AnyAgent::Hhqn(Hhqn::from_context(ctx)?),
+            Family::Hppo => AnyAgent::Hppo(Hppo::from_context(ctx)?),
+        })
+    }
+
+    /// The agent behind the common interface, read-only.
+    pub fn get(&self) -> &dyn HybridAgent {
+        match self {
+            AnyAgent::Hyar(a) => a,
+            AnyAgent::Pa(a) => a,
+            AnyAgent::Pdqn(a) => a,
+            AnyAgent::Hhqn(a) => a,
+            AnyAgent::Hppo(a) => a,
+        }
+    }
+
+    /// The agent behind the common interface.
+    pub fn inner(&mut self) -> &mut dyn HybridAgent {
+        match self {
+            AnyAgent::Hyar(a) => a,
+            AnyAgent::Pa(a) => a,
+            AnyAgent::Pdqn(a) => a,
+            AnyAgent::Hhqn(a) => a,
+            AnyAgent::Hppo(a) => a,
+        }
     }
 }
 

@@ -3,13 +3,14 @@
 //! gradients and norm clipping, soft target updates.
 
 use crate::agents::TrainStats;
-use crate::agents::networks::{Critic, LatentActor, TwinCritic};
+use crate::agents::networks::{ActorCritic, Critic, LatentActor, TwinCritic};
 use crate::agents::replay::LatentBatch;
 use crate::error::{Error, Result};
 use crate::float::Float;
 use crate::nn::{Adam, Buf, Module, clip_grad_norm, invert_gradients, soft_update};
 use crate::repr::{Relabeler, Rsc, RscBatch, RscConfig};
 use crate::rng::Rng;
+use crate::validate::Keys;
 use ndarray::{ArrayView2, ArrayViewMut2, Zip, s};
 use serde::{Deserialize, Serialize};
 
@@ -61,37 +62,18 @@ impl Default for Td3Config {
 }
 
 impl Td3Config {
-    pub fn check(&self) -> Result<()> {
-        let pos = [
-            ("td3.actor_lr", self.actor_lr),
-            ("td3.critic_lr", self.critic_lr),
-            ("td3.actor_clip_norm", self.actor_clip_norm),
-        ];
-        for (f, v) in pos {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(Error::config(f, format!("must be positive, got {v}")));
-            }
-        }
-        for (f, v) in [("td3.gamma", self.gamma), ("td3.tau", self.tau)] {
-            if !(0.0..=1.0).contains(&v) {
-                return Err(Error::config(f, format!("must lie in [0, 1], got {v}")));
-            }
-        }
-        for (f, v) in [
-            ("td3.policy_noise", self.policy_noise),
-            ("td3.noise_clip", self.noise_clip),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(Error::config(f, format!("must be finite and >= 0, got {v}")));
-            }
-        }
-        if self.policy_freq == 0 {
-            return Err(Error::config("td3.policy_freq", "must be at least 1"));
-        }
-        if self.hidden == 0 {
-            return Err(Error::config("td3.hidden", "must be at least 1"));
-        }
-        self.rsc.check()
+    pub fn check(&self, section: &str) -> Result<()> {
+        let k = Keys::new(section);
+        k.positive("actor_lr", self.actor_lr)?;
+        k.positive("critic_lr", self.critic_lr)?;
+        k.positive("actor_clip_norm", self.actor_clip_norm)?;
+        k.fraction("gamma", self.gamma)?;
+        k.fraction("tau", self.tau)?;
+        k.non_negative("policy_noise", self.policy_noise)?;
+        k.non_negative("noise_clip", self.noise_clip)?;
+        k.at_least_one("policy_freq", self.policy_freq)?;
+        k.size("hidden", self.hidden)?;
+        self.rsc.check(&k.nested("rsc"))
     }
 }
 
@@ -124,14 +106,8 @@ struct Scratch<T> {
 #[serde(bound = "")]
 pub struct Td3<T: Float> {
     pub cfg: Td3Config,
-    pub actor: LatentActor<T>,
-    pub actor_target: LatentActor<T>,
-    pub critic: TwinCritic<T>,
-    pub critic_target: TwinCritic<T>,
-    pub actor_opt: Adam<T>,
-    pub critic_opt: Adam<T>,
-    /// Critic updates so far.
-    pub iterations: u64,
+    /// Actor, critics, targets, optimisers, update count.
+    pub nets: ActorCritic<T, TwinCritic<T>>,
     #[serde(skip)]
     relabeler: Relabeler<T>,
     #[serde(skip)]
@@ -141,25 +117,16 @@ pub struct Td3<T: Float> {
 impl<T: Float> Td3<T> {
     /// After loading from a checkpoint: gradient buffers of every network.
     pub fn restore_grads(&mut self) {
-        self.actor.restore_grads();
-        self.actor_target.restore_grads();
-        self.critic.restore_grads();
-        self.critic_target.restore_grads();
+        self.nets.restore_grads();
     }
 
     pub fn new(cfg: Td3Config, state_dim: usize, embed_dim: usize, latent_dim: usize, rng: &mut Rng) -> Result<Self> {
-        cfg.check()?;
+        cfg.check("td3")?;
         let actor = LatentActor::new(state_dim, embed_dim, latent_dim, cfg.hidden, rng)?;
         let critic = TwinCritic::new(state_dim, embed_dim + latent_dim, cfg.hidden, rng)?;
         Ok(Td3 {
-            actor_target: actor.clone(),
-            critic_target: critic.clone(),
-            actor,
-            critic,
-            actor_opt: Adam::new(cfg.actor_lr)?,
-            critic_opt: Adam::new(cfg.critic_lr)?,
+            nets: ActorCritic::new(actor, critic, cfg.actor_lr, cfg.critic_lr)?,
             cfg,
-            iterations: 0,
             relabeler: Relabeler::new(),
             scratch: Scratch::default(),
         })
@@ -169,7 +136,7 @@ impl<T: Float> Td3<T> {
     /// every `policy_freq` calls, the actor step and the target updates.
     pub fn train(&mut self, batch: &LatentBatch<T>, rsc: Option<Rsc<'_, T>>, rng: &mut Rng) -> Result<TrainStats> {
         let n = batch.len();
-        let (d1, d2) = (self.actor.embed_dim, self.actor.latent_dim);
+        let (d1, d2) = (self.nets.actor.embed_dim, self.nets.actor.latent_dim);
         let one = T::one();
         let sc = &mut self.scratch;
 
@@ -184,16 +151,24 @@ impl<T: Float> Td3<T> {
         )?;
 
         // Compute the target Q value: smoothed target action, clipped double Q (Eq. 7).
-        let a_next = self.actor_target.forward(batch.s_next.view())?;
+        let a_next = self.nets.actor_target.forward(batch.s_next.view())?;
         let mut an = sc.a_next.rows(n, d1 + d2);
         let (sigma, clip) = (self.cfg.policy_noise, self.cfg.noise_clip);
         Zip::from(&mut an).and(&a_next).for_each(|o, &a| {
             let noise = T::from_f64((rng.normal() * sigma).clamp(-clip, clip));
             *o = (a + noise).clamp_to(-one, one);
         });
-        let q1n = self.critic_target.q1.forward(batch.s_next.view(), sc.a_next.view())?;
+        let q1n = self
+            .nets
+            .critic_target
+            .q1
+            .forward(batch.s_next.view(), sc.a_next.view())?;
         sc.q_next.rows(n, 1).assign(&q1n);
-        let q2n = self.critic_target.q2.forward(batch.s_next.view(), sc.a_next.view())?;
+        let q2n = self
+            .nets
+            .critic_target
+            .q2
+            .forward(batch.s_next.view(), sc.a_next.view())?;
         let gamma = T::from_f64(self.cfg.gamma);
         let mut y = sc.y.rows(n, 1);
         Zip::from(&mut y)
@@ -205,7 +180,10 @@ impl<T: Float> Td3<T> {
 
         // Critic step: MSE(Q1, y) + MSE(Q2, y).
         let mut critic_loss = 0.0;
-        for (q, dq) in [(&mut self.critic.q1, &mut sc.dq1), (&mut self.critic.q2, &mut sc.dq2)] {
+        for (q, dq) in [
+            (&mut self.nets.critic.q1, &mut sc.dq1),
+            (&mut self.nets.critic.q2, &mut sc.dq2),
+        ] {
             let qv = q.forward(batch.s.view(), sc.a_used.view())?;
             mse_grad(qv, sc.y.view(), dq, &mut critic_loss);
             // Backward right away: the second forward would overwrite this critic's caches
@@ -213,9 +191,9 @@ impl<T: Float> Td3<T> {
             q.net.zero_grad();
             q.backward(dq.view())?;
         }
-        Error::check_finite("critic loss", critic_loss, self.iterations)?;
-        self.critic_opt.step(&mut self.critic);
-        self.iterations += 1;
+        Error::check_finite("critic loss", critic_loss, self.nets.iterations)?;
+        self.nets.critic_opt.step(&mut self.nets.critic);
+        self.nets.iterations += 1;
 
         let mut stats = TrainStats {
             critic_loss,
@@ -225,20 +203,20 @@ impl<T: Float> Td3<T> {
         };
 
         // Delayed policy updates.
-        if self.iterations.is_multiple_of(self.cfg.policy_freq) {
+        if self.nets.iterations.is_multiple_of(self.cfg.policy_freq) {
             stats.actor_loss = Some(latent_actor_step(
-                &mut self.actor,
-                &mut self.critic.q1,
-                &mut self.actor_opt,
+                &mut self.nets.actor,
+                &mut self.nets.critic.q1,
+                &mut self.nets.actor_opt,
                 batch.s.view(),
                 &mut self.scratch.a_pi,
                 &mut self.scratch.da,
                 self.cfg.actor_update,
                 self.cfg.actor_clip_norm,
-                self.iterations,
+                self.nets.iterations,
             )?);
-            soft_update(&mut self.critic_target, &self.critic, self.cfg.tau);
-            soft_update(&mut self.actor_target, &self.actor, self.cfg.tau);
+            soft_update(&mut self.nets.critic_target, &self.nets.critic, self.cfg.tau);
+            soft_update(&mut self.nets.actor_target, &self.nets.actor, self.cfg.tau);
         }
         Ok(stats)
     }

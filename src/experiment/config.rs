@@ -4,15 +4,16 @@
 
 use crate::agents::hhqn::HhqnConfig;
 use crate::agents::hppo::HppoConfig;
-pub use crate::agents::hyar::{HyarConfig, ReprSettings};
+pub use crate::agents::hyar::HyarConfig;
 use crate::agents::pa::{PaConfig, paddpg_default, patd3_default};
 use crate::agents::pdqn::PdqnConfig;
 pub use crate::agents::registry::Algo;
-use crate::agents::registry::Section;
+use crate::agents::registry::{AgentContext, Section, Sections};
 use crate::agents::{DdpgConfig, Td3Config};
 use crate::envs::{EnvId, EnvOptions};
 use crate::error::{Error, Result};
-use crate::repr::LossWeights;
+pub use crate::repr::ReprConfig;
+use crate::validate::Keys;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -63,6 +64,17 @@ const MOVED_TO_HYAR: [&str; 10] = [
     "sigma_decay_episodes",
 ];
 
+impl TrainSettings {
+    /// Every value usable, or a typed error naming the key.
+    pub fn check(&self) -> Result<()> {
+        let k = Keys::new("train");
+        k.at_least_one("total_steps", self.total_steps)?;
+        k.at_least_one("eval_every", self.eval_every)?;
+        k.size("eval_episodes", self.eval_episodes)?;
+        k.size("final_evals", self.final_evals)
+    }
+}
+
 impl Default for TrainSettings {
     fn default() -> Self {
         TrainSettings {
@@ -91,7 +103,7 @@ pub struct RunConfig {
     #[serde(default)]
     pub hyar: HyarConfig,
     #[serde(default)]
-    pub repr: ReprSettings,
+    pub repr: ReprConfig,
     #[serde(default)]
     pub td3: Td3Config,
     #[serde(default)]
@@ -215,7 +227,7 @@ impl RunConfig {
             env_options: EnvOptions::default(),
             train: TrainSettings::default(),
             hyar: HyarConfig::default(),
-            repr: ReprSettings::default(),
+            repr: ReprConfig::default(),
             td3: Td3Config::default(),
             ddpg: DdpgConfig::default(),
             baseline: PaConfig::default(),
@@ -271,6 +283,28 @@ impl RunConfig {
         toml::to_string(self).expect("a run config always serialises")
     }
 
+    /// What the agent is built from: the env's sizes, the seed and this config's sections.
+    pub fn agent_context<'a>(&'a self, state_dim: usize, param_sizes: &'a [usize]) -> AgentContext<'a> {
+        AgentContext {
+            algo: self.algo,
+            state_dim,
+            param_sizes,
+            seed: self.seed,
+            sections: Sections {
+                hyar: &self.hyar,
+                repr: &self.repr,
+                td3: &self.td3,
+                ddpg: &self.ddpg,
+                baseline: &self.baseline,
+                paddpg: &self.paddpg,
+                patd3: &self.patd3,
+                pdqn: &self.pdqn,
+                hhqn: &self.hhqn,
+                hppo: &self.hppo,
+            },
+        }
+    }
+
     pub fn rl_buffer(&self) -> usize {
         match self.algo {
             Algo::HyarTd3 => self.hyar.rl_buffer,
@@ -282,45 +316,16 @@ impl RunConfig {
         }
     }
 
-    pub fn loss_weights(&self) -> LossWeights {
-        LossWeights {
-            dynamics: self.repr.w_dynamics,
-            reconstruction: self.repr.w_reconstruction,
-            kl: self.repr.w_kl,
-            reduction: self.repr.reduction,
-        }
-    }
-
+    /// Every section's values usable, or a typed error naming the key.
     pub fn check(&self) -> Result<()> {
-        let t = &self.train;
-        let positive = [
-            ("train.total_steps", t.total_steps as f64),
-            ("train.eval_every", t.eval_every as f64),
-            ("train.eval_episodes", t.eval_episodes as f64),
-            ("train.final_evals", t.final_evals as f64),
-            ("repr.batch_size", self.repr.batch_size as f64),
-            ("repr.lsc_samples", self.repr.lsc_samples as f64),
-            ("repr.embed_dim", self.repr.embed_dim as f64),
-            ("repr.latent_dim", self.repr.latent_dim as f64),
-        ];
-        for (f, v) in positive {
-            if v <= 0.0 {
-                return Err(Error::config(f, "must be at least 1"));
-            }
-        }
+        self.train.check()?;
         self.hyar.check()?;
-        let c = self.repr.lsc_range_pct;
-        if !(c > 0.0 && c <= 100.0) {
-            return Err(Error::config(
-                "repr.lsc_range_pct",
-                format!("must lie in (0, 100], got {c}"),
-            ));
-        }
-        self.td3.check()?;
-        self.ddpg.check()?;
+        self.repr.check()?;
+        self.td3.check("td3")?;
+        self.ddpg.check("ddpg")?;
         self.baseline.check()?;
-        self.paddpg.check()?;
-        self.patd3.check()?;
+        self.paddpg.check("paddpg")?;
+        self.patd3.check("patd3")?;
         self.hhqn.check()?;
         self.hppo.check()
     }

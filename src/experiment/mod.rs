@@ -8,5 +8,5 @@ pub mod run;
 pub mod run_dir;
 pub mod run_lock;
 
-pub use config::{Algo, EvalEnv, ReprSettings, RunConfig, TrainSettings};
+pub use config::{Algo, EvalEnv, ReprConfig, RunConfig, TrainSettings};
 pub use run::{AnyAgent, EpisodeRecord, EvalRecord, Run};

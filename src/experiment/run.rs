@@ -9,93 +9,15 @@
 //! after the episode: the agent's episode-end hook (HyAR: VAE step + new LSC bounds)
 //! ```
 
-use super::config::{Algo, EvalEnv, RunConfig};
-use crate::agents::hhqn::Hhqn;
-use crate::agents::hppo::Hppo;
-use crate::agents::hyar::{HyarAgent, LearnerConfig};
-use crate::agents::pa::PaAgent;
-use crate::agents::pdqn::{Pdqn, PdqnVariant};
-use crate::agents::{Experience, HybridAgent, TrainStats};
+use super::config::{EvalEnv, RunConfig};
+pub use crate::agents::registry::AnyAgent;
+use crate::agents::{Experience, TrainStats};
 use crate::envs::{Env, HybridEnv, Metric};
 use crate::error::{Error, Result};
 use crate::rng::Rng;
 use rand::RngCore;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
-
-/// Every algorithm, for checkpoints and static dispatch.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[allow(clippy::large_enum_variant)]
-pub enum AnyAgent {
-    Hyar(HyarAgent),
-    Pa(PaAgent),
-    Pdqn(Pdqn),
-    Hhqn(Hhqn),
-    Hppo(Hppo),
-}
-
-impl AnyAgent {
-    pub fn new(cfg: &RunConfig, state_dim: usize, param_sizes: Vec<usize>) -> Result<Self> {
-        let seed = cfg.seed;
-        Ok(match cfg.algo {
-            Algo::HyarTd3 | Algo::HyarDdpg => {
-                let learner = match cfg.algo {
-                    Algo::HyarTd3 => LearnerConfig::Td3(cfg.td3.clone()),
-                    _ => LearnerConfig::Ddpg(cfg.ddpg.clone()),
-                };
-                AnyAgent::Hyar(HyarAgent::new(
-                    cfg.hyar.clone(),
-                    cfg.repr.clone(),
-                    learner,
-                    state_dim,
-                    param_sizes,
-                    seed,
-                )?)
-            }
-            Algo::Paddpg => AnyAgent::Pa(PaAgent::paddpg(
-                cfg.baseline.clone(),
-                cfg.paddpg.clone(),
-                state_dim,
-                param_sizes,
-                seed,
-            )?),
-            Algo::Patd3 => AnyAgent::Pa(PaAgent::patd3(
-                cfg.baseline.clone(),
-                cfg.patd3.clone(),
-                state_dim,
-                param_sizes,
-                seed,
-            )?),
-            Algo::Pdqn | Algo::PdqnTd3 | Algo::Mpdqn => {
-                let variant = match cfg.algo {
-                    Algo::Pdqn => PdqnVariant::Pdqn,
-                    Algo::PdqnTd3 => PdqnVariant::PdqnTd3,
-                    _ => PdqnVariant::MpDqn,
-                };
-                AnyAgent::Pdqn(Pdqn::new(cfg.pdqn.clone(), variant, state_dim, param_sizes, seed)?)
-            }
-            Algo::Hhqn | Algo::HhqnTd3 => AnyAgent::Hhqn(Hhqn::new(
-                cfg.hhqn.clone(),
-                cfg.algo == Algo::HhqnTd3,
-                state_dim,
-                param_sizes,
-                seed,
-            )?),
-            Algo::Hppo => AnyAgent::Hppo(Hppo::new(cfg.hppo.clone(), state_dim, param_sizes, seed)?),
-        })
-    }
-
-    /// The agent behind the common interface.
-    pub fn inner(&mut self) -> &mut dyn HybridAgent {
-        match self {
-            AnyAgent::Hyar(a) => a,
-            AnyAgent::Pa(a) => a,
-            AnyAgent::Pdqn(a) => a,
-            AnyAgent::Hhqn(a) => a,
-            AnyAgent::Hppo(a) => a,
-        }
-    }
-}
 
 /// The env steps of a run's random warm-up (HyAR's; the baselines have none), which the RL
 /// budget does not count: the same episodes [`Run::prepare`] plays, replayed on a fresh env
@@ -235,11 +157,17 @@ pub struct Run {
 }
 
 impl Run {
+    /// How its evaluation episodes choose actions ("greedy", or HPPO's "sampled-policy").
+    pub fn eval_policy(&self) -> &'static str {
+        self.agent.get().eval_policy()
+    }
+
     pub fn new(cfg: RunConfig) -> Result<Self> {
         cfg.check()?;
         let env = Env::new(cfg.env, &cfg.env_options, Rng::derive(cfg.seed, 1).next_u64())?;
         let eval_env = Env::new(cfg.env, &cfg.env_options, Rng::derive(cfg.seed, 2).next_u64())?;
-        let agent = AnyAgent::new(&cfg, env.obs_dim(), env.action_space().param_sizes.clone())?;
+        let sizes = env.action_space().param_sizes.clone();
+        let agent = AnyAgent::new(&cfg.agent_context(env.obs_dim(), &sizes))?;
         Ok(Run {
             cfg,
             env,

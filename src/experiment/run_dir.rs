@@ -14,16 +14,17 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::Instant;
 
-const FORMAT: &str = "hyar-checkpoint-6";
+const FORMAT: &str = "hyar-checkpoint-7";
 
 /// Whether this build reads a checkpoint of `format` written for `algo`. Each format after 3
 /// changed one family's state: 4 and 5 the PDQN family's (the passthrough's weights, the
-/// parameter network's output init), 6 HyAR's (its loop settings moved to the `[hyar]` section),
-/// so the other algorithms' checkpoints in the older formats still load.
+/// parameter network's output init), 6 and 7 HyAR's (its loop settings moved to the `[hyar]`
+/// section; the representation's one `[repr]` config), so the other algorithms' checkpoints in
+/// the older formats still load.
 fn readable(format: &str, algo: Algo) -> bool {
     match format {
         FORMAT => true,
-        "hyar-checkpoint-5" => !algo.is_hyar(),
+        "hyar-checkpoint-6" | "hyar-checkpoint-5" => !algo.is_hyar(),
         "hyar-checkpoint-3" | "hyar-checkpoint-4" => !algo.is_hyar() && !algo.is_pdqn_family(),
         _ => false,
     }
@@ -126,7 +127,9 @@ impl RunDir {
             return Err(Error::config(
                 "checkpoint",
                 format!(
-                    "{}: format {:?} ({}), expected {FORMAT:?}",
+                    "{}: format {:?} ({}), expected {FORMAT:?}: an older hyar wrote it and this \
+                     algorithm's state has changed since; finish the run with that version or start \
+                     it again under another --out",
                     path.display(),
                     head.format,
                     ck_cfg.algo
@@ -191,31 +194,7 @@ impl RunDir {
     pub fn train(&self, cfg: RunConfig, obs: &mut dyn Observer) -> Result<FinalScore> {
         fs::create_dir_all(&self.dir).map_err(|e| io(&self.dir, e))?;
         let _lock = RunLock::acquire(&self.dir)?;
-        let config_path = self.path("config.toml");
-        let (mut run, progress_bytes, eval_bytes, wall0) = if self.checkpoint_path().exists() {
-            let resumed = self.load_checkpoint(Some(&cfg))?;
-            fs::write(&config_path, cfg.to_toml()).map_err(|e| io(&config_path, e))?;
-            resumed
-        } else {
-            if config_path.exists() {
-                let old = fs::read_to_string(&config_path).map_err(|e| io(&config_path, e))?;
-                let diff = match RunConfig::from_toml(&old) {
-                    Ok(o) => o.differences(&cfg).join(", "),
-                    Err(e) => format!("its config.toml does not parse: {e}"),
-                };
-                if !diff.is_empty() {
-                    return Err(Error::config(
-                        "run directory",
-                        format!(
-                            "{} holds a different run ({diff}); use another --out",
-                            self.dir.display()
-                        ),
-                    ));
-                }
-            }
-            fs::write(&config_path, cfg.to_toml()).map_err(|e| io(&config_path, e))?;
-            (Run::new(cfg)?, 0, 0, 0.0)
-        };
+        let (mut run, progress_bytes, eval_bytes, wall0) = self.open(cfg)?;
         let mut progress = self.truncate("progress.csv", progress_bytes, PROGRESS_HEADER)?;
         let mut evals = self.truncate("eval.csv", eval_bytes, EVAL_HEADER)?;
         let start = Instant::now();
@@ -227,40 +206,17 @@ impl RunDir {
         let t = run.cfg.train.clone();
         let mut last_ck = Instant::now();
         let mut episodes_since_ck = 0;
-        let mut rate_t = Instant::now();
-        let mut rate_steps = run.total_steps;
-        let mut rate = 0.0;
+        let mut rate = Rate::new(run.total_steps);
         while !run.finished() {
             let rec = run.train_episode()?;
             let w = wall(&start);
-            let line = format!(
-                "{},{},{},{},{},{},{},{},{},{},{},{:.1}\n",
-                rec.episode,
-                rec.total_steps,
-                rec.length,
-                f(rec.ret),
-                u8::from(rec.success),
-                rec.updates,
-                f(rec.critic_loss),
-                f(rec.actor_loss),
-                f(rec.rsc_discrete),
-                f(rec.rsc_continuous),
-                rec.repr_loss.map(f).unwrap_or_default(),
-                w
-            );
             progress
-                .write_all(line.as_bytes())
+                .write_all(progress_line(&rec, w).as_bytes())
                 .map_err(|e| io(&self.path("progress.csv"), e))?;
             for e in &rec.evals {
                 write_eval(&mut evals, e, w).map_err(|er| io(&self.path("eval.csv"), er))?;
             }
-            let dt = rate_t.elapsed().as_secs_f64();
-            if dt > 2.0 {
-                rate = (run.total_steps - rate_steps) as f64 / dt;
-                rate_t = Instant::now();
-                rate_steps = run.total_steps;
-            }
-            obs.episode(&run, &rec, rate);
+            obs.episode(&run, &rec, rate.update(run.total_steps));
             episodes_since_ck += 1;
             let due_time = t.checkpoint_secs > 0 && last_ck.elapsed().as_secs() >= t.checkpoint_secs;
             let due_eps = t.checkpoint_episodes > 0 && episodes_since_ck >= t.checkpoint_episodes;
@@ -274,10 +230,46 @@ impl RunDir {
         }
         let w = wall(&start);
         self.save_checkpoint(&run, w)?;
+        self.write_final(&run, w)
+    }
+
+    /// The run to continue: the checkpoint's (under `cfg`, which must be the same run), or a
+    /// new one, after checking that the directory's config.toml (if any) is this run's.
+    /// Returns it with the log lengths and wall clock it had reached.
+    fn open(&self, cfg: RunConfig) -> Result<(Run, u64, u64, f64)> {
+        let config_path = self.path("config.toml");
+        if self.checkpoint_path().exists() {
+            let resumed = self.load_checkpoint(Some(&cfg))?;
+            fs::write(&config_path, cfg.to_toml()).map_err(|e| io(&config_path, e))?;
+            return Ok(resumed);
+        }
+        if config_path.exists() {
+            let old = fs::read_to_string(&config_path).map_err(|e| io(&config_path, e))?;
+            let diff = match RunConfig::from_toml(&old) {
+                Ok(o) => o.differences(&cfg).join(", "),
+                Err(e) => format!("its config.toml does not parse: {e}"),
+            };
+            if !diff.is_empty() {
+                return Err(Error::config(
+                    "run directory",
+                    format!(
+                        "{} holds a different run ({diff}); use another --out",
+                        self.dir.display()
+                    ),
+                ));
+            }
+        }
+        fs::write(&config_path, cfg.to_toml()).map_err(|e| io(&config_path, e))?;
+        Ok((Run::new(cfg)?, 0, 0, 0.0))
+    }
+
+    /// final.json: the paper's metric over the last evaluations, and how it was measured.
+    fn write_final(&self, run: &Run, wall_s: f64) -> Result<FinalScore> {
+        let t = &run.cfg.train;
         let score = run
             .final_score()
             .ok_or_else(|| Error::config("train", "the run ended without an evaluation; lower train.eval_every"))?;
-        let k = run.cfg.train.final_evals.min(run.evals.len());
+        let k = t.final_evals.min(run.evals.len());
         let fin = FinalScore {
             env: run.cfg.env.to_string(),
             algo: run.cfg.algo.to_string(),
@@ -288,22 +280,63 @@ impl RunDir {
                 "mean of the last {k} evaluations of the {} ({} {} episodes each, every {} env steps)",
                 run.metric().name(),
                 t.eval_episodes,
-                // HPPO evaluates with its sampling policy, as the CODE does (algorithms spec 8.8).
-                if run.cfg.algo == Algo::Hppo && run.cfg.hppo.stochastic_eval {
-                    "sampled-policy"
-                } else {
-                    "greedy"
-                },
+                run.eval_policy(),
                 t.eval_every
             ),
             evaluations: run.evals.len(),
             total_steps: run.total_steps,
             episodes: run.episodes,
-            wall_s: w,
+            wall_s,
         };
         let path = self.final_path();
         fs::write(&path, serde_json::to_string_pretty(&fin).expect("serialises")).map_err(|e| io(&path, e))?;
         Ok(fin)
+    }
+}
+
+/// One progress.csv row.
+fn progress_line(rec: &EpisodeRecord, wall_s: f64) -> String {
+    format!(
+        "{},{},{},{},{},{},{},{},{},{},{},{:.1}\n",
+        rec.episode,
+        rec.total_steps,
+        rec.length,
+        f(rec.ret),
+        u8::from(rec.success),
+        rec.updates,
+        f(rec.critic_loss),
+        f(rec.actor_loss),
+        f(rec.rsc_discrete),
+        f(rec.rsc_continuous),
+        rec.repr_loss.map(f).unwrap_or_default(),
+        wall_s
+    )
+}
+
+/// Env steps per second, re-measured at most every 2 s for the progress display.
+struct Rate {
+    since: Instant,
+    steps: u64,
+    rate: f64,
+}
+
+impl Rate {
+    fn new(steps: u64) -> Self {
+        Rate {
+            since: Instant::now(),
+            steps,
+            rate: 0.0,
+        }
+    }
+
+    fn update(&mut self, steps: u64) -> f64 {
+        let dt = self.since.elapsed().as_secs_f64();
+        if dt > 2.0 {
+            self.rate = (steps - self.steps) as f64 / dt;
+            self.since = Instant::now();
+            self.steps = steps;
+        }
+        self.rate
     }
 }
 

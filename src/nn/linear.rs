@@ -9,7 +9,7 @@ use crate::float::Float;
 use crate::nn::activation::Activation;
 use crate::nn::buf::Buf;
 use crate::nn::kernels::{self, Path};
-use crate::nn::param::{Module, Param};
+use crate::nn::param::Param;
 use crate::rng::Rng;
 use ndarray::{Array2, ArrayView2, Axis};
 use ndarray_rand::RandomExt;
@@ -209,17 +209,4 @@ impl<T: Float> Linear<T> {
     }
 }
 
-impl<T: Float> Module<T> for Linear<T> {
-    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
-        f(&self.w);
-        f(&self.b);
-    }
-    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
-        f(&mut self.w);
-        f(&mut self.b);
-    }
-    fn visit_pair(&mut self, other: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
-        f(&mut self.w, &other.w);
-        f(&mut self.b, &other.b);
-    }
-}
+crate::impl_module!(Linear { w, b });

@@ -4,7 +4,7 @@ use super::error::{NnError as Error, Result};
 use crate::float::Float;
 use crate::nn::activation::Activation;
 use crate::nn::linear::Linear;
-use crate::nn::param::{Module, Param};
+
 use crate::rng::Rng;
 use ndarray::ArrayView2;
 use serde::{Deserialize, Serialize};
@@ -110,16 +110,4 @@ impl<T: Float> Mlp<T> {
     }
 }
 
-impl<T: Float> Module<T> for Mlp<T> {
-    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
-        self.layers.iter().for_each(|l| l.visit(f));
-    }
-    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
-        self.layers.iter_mut().for_each(|l| l.visit_mut(f));
-    }
-    fn visit_pair(&mut self, other: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
-        for (a, b) in self.layers.iter_mut().zip(&other.layers) {
-            a.visit_pair(b, f);
-        }
-    }
-}
+crate::impl_module!(Mlp { layers });

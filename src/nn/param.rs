@@ -46,6 +46,69 @@ impl<T: Float> Module<T> for Param<T> {
     }
 }
 
+/// A list of modules (an MLP's layers) visits them in order.
+impl<T: Float, M: Module<T>> Module<T> for Vec<M> {
+    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
+        self.iter().for_each(|m| m.visit(f));
+    }
+    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
+        self.iter_mut().for_each(|m| m.visit_mut(f));
+    }
+    fn visit_pair(&mut self, other: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
+        for (a, b) in self.iter_mut().zip(other) {
+            a.visit_pair(b, f);
+        }
+    }
+}
+
+/// An optional module (a second critic, a cascaded head) visits its tensors when present;
+/// a pair visits them when both are.
+impl<T: Float, M: Module<T>> Module<T> for Option<M> {
+    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
+        if let Some(m) = self {
+            m.visit(f);
+        }
+    }
+    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
+        if let Some(m) = self {
+            m.visit_mut(f);
+        }
+    }
+    fn visit_pair(&mut self, other: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
+        if let (Some(a), Some(b)) = (self, other) {
+            a.visit_pair(b, f);
+        }
+    }
+}
+
+/// [`Module`] for a struct from its parameter-holding fields, in visiting order: the three
+/// visitors written once. `impl_module!(Encoder { cond, input, body })` for a struct generic
+/// over its float `T`; `impl_module!(LogStd: f32 { p })` for a concrete one.
+#[macro_export]
+macro_rules! impl_module {
+    ($ty:ident { $($field:ident),+ $(,)? }) => {
+        impl<T: $crate::Float> $crate::nn::Module<T> for $ty<T> {
+            $crate::impl_module!(@body T; $($field),+);
+        }
+    };
+    ($ty:ident : $t:ty { $($field:ident),+ $(,)? }) => {
+        impl $crate::nn::Module<$t> for $ty {
+            $crate::impl_module!(@body $t; $($field),+);
+        }
+    };
+    (@body $t:ty; $($field:ident),+) => {
+        fn visit(&self, f: &mut dyn FnMut(&$crate::nn::Param<$t>)) {
+            $($crate::nn::Module::visit(&self.$field, f);)+
+        }
+        fn visit_mut(&mut self, f: &mut dyn FnMut(&mut $crate::nn::Param<$t>)) {
+            $($crate::nn::Module::visit_mut(&mut self.$field, f);)+
+        }
+        fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut $crate::nn::Param<$t>, &$crate::nn::Param<$t>)) {
+            $($crate::nn::Module::visit_pair(&mut self.$field, &o.$field, f);)+
+        }
+    };
+}
+
 /// Anything holding parameters. The visiting order is fixed, so two modules of the same
 /// structure (online and target networks) visit corresponding tensors in step.
 pub trait Module<T: Float> {

@@ -8,8 +8,8 @@
 
 use crate::error::{Error, Result};
 use crate::float::Float;
-use crate::nn::{Activation, Buf, Linear, Mlp, Module, Param};
-use crate::repr::config::{DynamicsHead, Fusion, ReprConfig};
+use crate::nn::{Activation, Buf, Linear, Mlp};
+use crate::repr::config::{DynamicsHead, Fusion, ReprConfig, ReprDims};
 use crate::repr::fusion;
 use crate::rng::Rng;
 use ndarray::{ArrayView2, s};
@@ -40,14 +40,14 @@ pub struct Decoder<T: Float> {
 }
 
 impl<T: Float> Decoder<T> {
-    pub fn new(cfg: &ReprConfig, rng: &mut Rng) -> Result<Self> {
+    pub fn new(dims: &ReprDims, cfg: &ReprConfig, rng: &mut Rng) -> Result<Self> {
         let h = cfg.hidden;
         let dyn_hidden = match cfg.dynamics_head {
             DynamicsHead::Cascaded => Some(Linear::new("decoder.dyn_hidden", h, h, Activation::Relu, rng)?),
             DynamicsHead::Parallel => None,
         };
         Ok(Decoder {
-            cond: Linear::new("decoder.cond", cfg.state_dim + cfg.embed_dim, h, Activation::Relu, rng)?,
+            cond: Linear::new("decoder.cond", dims.state_dim + cfg.embed_dim, h, Activation::Relu, rng)?,
             latent: Linear::new("decoder.latent", cfg.latent_dim, h, Activation::Relu, rng)?,
             body: Mlp::new(
                 "decoder.body",
@@ -55,11 +55,11 @@ impl<T: Float> Decoder<T> {
                 Activation::Relu,
                 rng,
             )?,
-            recon: Linear::new("decoder.recon", h, cfg.param_dim, Activation::Tanh, rng)?,
+            recon: Linear::new("decoder.recon", h, dims.param_dim, Activation::Tanh, rng)?,
             dyn_hidden,
-            dyn_out: Linear::new("decoder.dyn_out", h, cfg.state_dim, Activation::Tanh, rng)?,
+            dyn_out: Linear::new("decoder.dyn_out", h, dims.state_dim, Activation::Tanh, rng)?,
             fusion: cfg.fusion,
-            state_dim: cfg.state_dim,
+            state_dim: dims.state_dim,
             cond_in: Buf::new(),
             fused: Buf::new(),
             d_body: Buf::new(),
@@ -171,35 +171,11 @@ impl<T: Float> Decoder<T> {
     }
 }
 
-impl<T: Float> Module<T> for Decoder<T> {
-    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
-        self.cond.visit(f);
-        self.latent.visit(f);
-        self.body.visit(f);
-        self.recon.visit(f);
-        if let Some(m3) = &self.dyn_hidden {
-            m3.visit(f);
-        }
-        self.dyn_out.visit(f);
-    }
-    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
-        self.cond.visit_mut(f);
-        self.latent.visit_mut(f);
-        self.body.visit_mut(f);
-        self.recon.visit_mut(f);
-        if let Some(m3) = &mut self.dyn_hidden {
-            m3.visit_mut(f);
-        }
-        self.dyn_out.visit_mut(f);
-    }
-    fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
-        self.cond.visit_pair(&o.cond, f);
-        self.latent.visit_pair(&o.latent, f);
-        self.body.visit_pair(&o.body, f);
-        self.recon.visit_pair(&o.recon, f);
-        if let (Some(a), Some(b)) = (&mut self.dyn_hidden, &o.dyn_hidden) {
-            a.visit_pair(b, f);
-        }
-        self.dyn_out.visit_pair(&o.dyn_out, f);
-    }
-}
+crate::impl_module!(Decoder {
+    cond,
+    latent,
+    body,
+    recon,
+    dyn_hidden,
+    dyn_out
+});

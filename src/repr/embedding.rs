@@ -8,7 +8,7 @@
 //! optimiser step and after loading).
 
 use crate::float::Float;
-use crate::nn::param::{Module, Param};
+use crate::nn::param::Param;
 use crate::rng::Rng;
 use ndarray::{Array1, Array2, ArrayView2, ArrayViewMut2};
 use ndarray_rand::RandomExt;
@@ -123,17 +123,7 @@ impl<T: Float> Embedding<T> {
     }
 }
 
-impl<T: Float> Module<T> for Embedding<T> {
-    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
-        f(&self.table);
-    }
-    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
-        f(&mut self.table);
-    }
-    fn visit_pair(&mut self, other: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
-        f(&mut self.table, &other.table);
-    }
-}
+crate::impl_module!(Embedding { table });
 
 #[cfg(test)]
 mod tests {

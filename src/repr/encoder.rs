@@ -5,8 +5,8 @@
 
 use crate::error::{Error, Result};
 use crate::float::Float;
-use crate::nn::{Activation, Buf, Linear, Mlp, Module, Param};
-use crate::repr::config::{Fusion, ReprConfig};
+use crate::nn::{Activation, Buf, Linear, Mlp};
+use crate::repr::config::{Fusion, ReprConfig, ReprDims};
 use crate::repr::fusion;
 use crate::rng::Rng;
 use ndarray::{ArrayView2, Zip, s};
@@ -39,7 +39,7 @@ pub struct Encoder<T: Float> {
 }
 
 impl<T: Float> Encoder<T> {
-    pub fn new(cfg: &ReprConfig, rng: &mut Rng) -> Result<Self> {
+    pub fn new(dims: &ReprDims, cfg: &ReprConfig, rng: &mut Rng) -> Result<Self> {
         let h = cfg.hidden;
         let fused = fusion::width(cfg.fusion, h);
         let clamp = Activation::Clamp {
@@ -47,13 +47,13 @@ impl<T: Float> Encoder<T> {
             hi: cfg.log_std_max,
         };
         Ok(Encoder {
-            cond: Linear::new("encoder.cond", cfg.state_dim + cfg.embed_dim, h, Activation::Relu, rng)?,
-            input: Linear::new("encoder.input", cfg.param_dim, h, Activation::Relu, rng)?,
+            cond: Linear::new("encoder.cond", dims.state_dim + cfg.embed_dim, h, Activation::Relu, rng)?,
+            input: Linear::new("encoder.input", dims.param_dim, h, Activation::Relu, rng)?,
             body: Mlp::new("encoder.body", &[fused, h, h], Activation::Relu, rng)?,
             mu: Linear::new("encoder.mu", h, cfg.latent_dim, Activation::Identity, rng)?,
             log_std: Linear::new("encoder.log_std", h, cfg.latent_dim, clamp, rng)?,
             fusion: cfg.fusion,
-            state_dim: cfg.state_dim,
+            state_dim: dims.state_dim,
             cond_in: Buf::new(),
             fused: Buf::new(),
             d_fused: Buf::new(),
@@ -144,26 +144,10 @@ impl<T: Float> Encoder<T> {
     }
 }
 
-impl<T: Float> Module<T> for Encoder<T> {
-    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
-        self.cond.visit(f);
-        self.input.visit(f);
-        self.body.visit(f);
-        self.mu.visit(f);
-        self.log_std.visit(f);
-    }
-    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
-        self.cond.visit_mut(f);
-        self.input.visit_mut(f);
-        self.body.visit_mut(f);
-        self.mu.visit_mut(f);
-        self.log_std.visit_mut(f);
-    }
-    fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
-        self.cond.visit_pair(&o.cond, f);
-        self.input.visit_pair(&o.input, f);
-        self.body.visit_pair(&o.body, f);
-        self.mu.visit_pair(&o.mu, f);
-        self.log_std.visit_pair(&o.log_std, f);
-    }
-}
+crate::impl_module!(Encoder {
+    cond,
+    input,
+    body,
+    mu,
+    log_std
+});

@@ -13,7 +13,7 @@ pub mod lsc;
 pub mod model;
 pub mod rsc;
 
-pub use config::{DynamicsHead, Fusion, LossWeights, Reduction, ReprConfig};
+pub use config::{DynamicsHead, Fusion, LossWeights, Reduction, ReprConfig, ReprDims};
 pub use embedding::Embedding;
 pub use loss::LossParts;
 pub use lsc::LatentBounds;

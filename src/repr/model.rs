@@ -5,8 +5,8 @@
 
 use crate::error::{Error, Result};
 use crate::float::Float;
-use crate::nn::{Adam, Buf, Module, Param};
-use crate::repr::config::ReprConfig;
+use crate::nn::{Adam, Buf, Module};
+use crate::repr::config::{ReprConfig, ReprDims};
 use crate::repr::decoder::Decoder;
 use crate::repr::embedding::Embedding;
 use crate::repr::encoder::Encoder;
@@ -29,6 +29,9 @@ pub struct ReprBatch<'a, T> {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct ActionRepr<T: Float> {
+    /// The sizes it was built for (from the env).
+    pub dims: ReprDims,
+    /// Its `[repr]` settings.
     pub cfg: ReprConfig,
     pub embedding: Embedding<T>,
     pub encoder: Encoder<T>,
@@ -57,13 +60,15 @@ struct Scratch<T> {
 }
 
 impl<T: Float> ActionRepr<T> {
-    pub fn new(cfg: ReprConfig, rng: &mut Rng) -> Result<Self> {
+    pub fn new(dims: ReprDims, cfg: ReprConfig, rng: &mut Rng) -> Result<Self> {
+        dims.check()?;
         cfg.check()?;
-        let embedding = Embedding::new(cfg.num_actions, cfg.embed_dim, cfg.embedding_tanh, rng);
-        let encoder = Encoder::new(&cfg, rng)?;
-        let decoder = Decoder::new(&cfg, rng)?;
+        let embedding = Embedding::new(dims.num_actions, cfg.embed_dim, cfg.embedding_tanh, rng);
+        let encoder = Encoder::new(&dims, &cfg, rng)?;
+        let decoder = Decoder::new(&dims, &cfg, rng)?;
         let adam = Adam::with(cfg.lr, 0.9, 0.999, 1e-8, cfg.adam_reset)?;
         Ok(ActionRepr {
+            dims,
             cfg,
             embedding,
             encoder,
@@ -82,7 +87,7 @@ impl<T: Float> ActionRepr<T> {
 
     fn check_batch(&self, b: &ReprBatch<T>) -> Result<()> {
         let n = b.s.nrows();
-        let c = &self.cfg;
+        let c = &self.dims;
         if b.s.ncols() != c.state_dim
             || b.x.dim() != (n, c.param_dim)
             || b.delta.dim() != (n, c.state_dim)
@@ -115,7 +120,7 @@ impl<T: Float> ActionRepr<T> {
     pub fn loss_backward(&mut self, batch: ReprBatch<T>, eps: ArrayView2<T>) -> Result<LossParts> {
         self.check_batch(&batch)?;
         let n = batch.s.nrows();
-        let w = self.cfg.loss;
+        let w = self.cfg.loss();
         let sc = &mut self.scratch;
         self.embedding.gather(batch.k, sc.e.rows(n, self.cfg.embed_dim));
         // Eq. 4: z ~ q_phi(. | x_k, s, e_k), then decode with the true e_k.
@@ -329,20 +334,8 @@ impl<T: Float> ActionRepr<T> {
 /// activations in the core's L2 cache.
 const LSC_CHUNK: usize = 256;
 
-impl<T: Float> Module<T> for ActionRepr<T> {
-    fn visit(&self, f: &mut dyn FnMut(&Param<T>)) {
-        self.embedding.visit(f);
-        self.encoder.visit(f);
-        self.decoder.visit(f);
-    }
-    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>)) {
-        self.embedding.visit_mut(f);
-        self.encoder.visit_mut(f);
-        self.decoder.visit_mut(f);
-    }
-    fn visit_pair(&mut self, o: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>)) {
-        self.embedding.visit_pair(&o.embedding, f);
-        self.encoder.visit_pair(&o.encoder, f);
-        self.decoder.visit_pair(&o.decoder, f);
-    }
-}
+crate::impl_module!(ActionRepr {
+    embedding,
+    encoder,
+    decoder
+});

@@ -16,6 +16,7 @@ use crate::nn::Buf;
 use crate::repr::lsc::LatentBounds;
 use crate::repr::model::ActionRepr;
 use crate::rng::Rng;
+use crate::validate::Keys;
 use ndarray::{ArrayView2, Zip};
 use serde::{Deserialize, Serialize};
 
@@ -48,17 +49,11 @@ impl Default for RscConfig {
 }
 
 impl RscConfig {
-    pub fn check(&self) -> Result<()> {
-        for (f, v) in [
-            ("rsc.threshold_mult", self.threshold_mult),
-            ("rsc.disc_noise_std", self.disc_noise_std),
-            ("rsc.disc_noise_clip", self.disc_noise_clip),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(Error::config(f, format!("must be finite and >= 0, got {v}")));
-            }
-        }
-        Ok(())
+    pub fn check(&self, section: &str) -> Result<()> {
+        let k = Keys::new(section);
+        k.non_negative("threshold_mult", self.threshold_mult)?;
+        k.non_negative("disc_noise_std", self.disc_noise_std)?;
+        k.non_negative("disc_noise_clip", self.disc_noise_clip)
     }
 }
 
@@ -131,128 +126,132 @@ impl<T: Float> Relabeler<T> {
 
     /// Relabel a batch; afterwards `e()` and `z()` hold the latents the critic regresses on,
     /// both clamped to [-1, 1].
-    pub fn relabel(&mut self, cfg: &RscConfig, ctx: Rsc<'_, T>, batch: RscBatch<T>, rng: &mut Rng) -> Result<()> {
-        let Rsc {
-            repr,
-            bounds,
-            e_bounds,
-            d_ref,
-        } = ctx;
-        let n = batch.s.nrows();
-        let (d1, d2) = (batch.e.ncols(), batch.z.ncols());
-        if batch.k.len() != n || batch.e.nrows() != n || batch.z.nrows() != n || d2 != bounds.dim() {
-            return Err(Error::shape(
-                "rsc batch",
-                format!("B rows everywhere, z B x {}", bounds.dim()),
-                format!(
-                    "s {:?}, k {}, e {:?}, z {:?}",
-                    batch.s.dim(),
-                    batch.k.len(),
-                    batch.e.dim(),
-                    batch.z.dim()
-                ),
-            ));
-        }
-        let (one, lo) = (T::one(), -T::one());
+    pub fn relabel(&mut self, cfg: &RscConfig, mut ctx: Rsc<'_, T>, batch: RscBatch<T>, rng: &mut Rng) -> Result<()> {
+        check_batch(&ctx, &batch)?;
+        let (n, d1, d2) = (batch.s.nrows(), batch.e.ncols(), batch.z.ncols());
         self.stats = RscStats::default();
         self.e.rows(n, d1).assign(&batch.e);
         self.z.rows(n, d2).assign(&batch.z);
         if cfg.enabled {
-            repr.embedding.gather(batch.k, self.e_tab.rows(n, d1));
-            // Discrete part (steps 1-4).
-            self.k_old.resize(n, 0);
-            // With LSC on e (the PAPER's variant) the stored actor-space e is mapped first.
-            match e_bounds {
-                Some(eb) => {
-                    eb.to_latent(batch.e, self.e_lat.rows(n, d1));
-                    repr.embedding.nearest(self.e_lat.view(), &mut self.k_old);
-                }
-                None => repr.embedding.nearest(batch.e, &mut self.k_old),
-            }
-            let clip = cfg.disc_noise_clip;
-            let squash = repr.embedding.squash;
-            for r in 0..n {
-                // The noise is drawn for every row, as the CODE does, so the stream does not
-                // depend on which rows are relabelled.
-                let mut e_row = self.e.view_mut();
-                let relabel = self.k_old[r] != batch.k[r];
-                for j in 0..d1 {
-                    let noise = (rng.normal() * cfg.disc_noise_std).clamp(-clip, clip);
-                    if relabel {
-                        // Step 9 clamps e to the actor's [-1, 1]. With LSC on e the relabelled e
-                        // lives in the latent space and is mapped back first; tanh rows are
-                        // clamped to their own [-1, 1] before that map, as the CODE clamps them.
-                        let mut v = self.e_tab.view()[[r, j]] + T::from_f64(noise);
-                        if let Some(eb) = e_bounds {
-                            if squash {
-                                v = v.clamp_to(lo, one);
-                            }
-                            v = eb.to_actor_value(j, v);
-                        }
-                        e_row[[r, j]] = v;
-                    }
-                }
-                if relabel {
-                    self.stats.discrete_relabelled += 1;
-                }
-            }
-            // Continuous part (steps 5-8).
-            let z_check = if cfg.lsc_map_in_check {
-                bounds.to_latent(batch.z, self.z_check.rows(n, d2));
-                self.z_check.view()
-            } else {
-                batch.z
-            };
-            let d_hat = repr.decoder.forward_dynamics(z_check, batch.s, self.e_tab.view())?;
-            self.err.clear();
-            for (p, t) in d_hat.rows().into_iter().zip(batch.delta.rows()) {
-                let sq: f64 = p.iter().zip(t.iter()).map(|(&a, &b)| (a - b).to_f64().powi(2)).sum();
-                self.err.push(sq / p.len() as f64);
-            }
-            let threshold = cfg.threshold_mult * d_ref;
-            // The CODE encodes the whole batch and keeps the stale rows. The noise is drawn for
-            // every row (so the stream does not depend on which rows are stale), but only the
-            // stale rows (a few per cent) go through the encoder.
-            self.eps.rows(n, d2).mapv_inplace(|_| T::from_f64(rng.normal()));
-            self.stale.clear();
-            self.stale.extend((0..n).filter(|&r| self.err[r] >= threshold));
-            let m = self.stale.len();
-            if m > 0 {
-                // Sized for the whole batch once, so a varying m never reallocates.
-                self.s_stale.rows(n, batch.s.ncols());
-                self.x_stale.rows(n, batch.x.ncols());
-                self.eps_stale.rows(n, d2);
-                let (mut s_st, mut x_st) = (
-                    self.s_stale.rows(m, batch.s.ncols()),
-                    self.x_stale.rows(m, batch.x.ncols()),
-                );
-                let mut eps_st = self.eps_stale.rows(m, d2);
-                self.k_stale.clear();
-                for (i, &r) in self.stale.iter().enumerate() {
-                    s_st.row_mut(i).assign(&batch.s.row(r));
-                    x_st.row_mut(i).assign(&batch.x.row(r));
-                    eps_st.row_mut(i).assign(&self.eps.view().row(r));
-                    self.k_stale.push(batch.k[r]);
-                }
-                let z_enc = repr.encode_with_noise(
-                    self.s_stale.view(),
-                    &self.k_stale,
-                    self.x_stale.view(),
-                    self.eps_stale.view(),
-                )?;
-                let mut z = self.z.view_mut();
-                for (i, &r) in self.stale.iter().enumerate() {
-                    bounds.to_actor(
-                        z_enc.slice(ndarray::s![i..i + 1, ..]),
-                        z.slice_mut(ndarray::s![r..r + 1, ..]),
-                    );
-                }
-                self.stats.continuous_relabelled += m;
-            }
+            ctx.repr.embedding.gather(batch.k, self.e_tab.rows(n, d1));
+            self.relabel_discrete(cfg, &mut ctx, &batch, rng);
+            self.relabel_continuous(cfg, &mut ctx, &batch, rng)?;
         }
         // Step 9.
+        let (one, lo) = (T::one(), -T::one());
         Zip::from(&mut self.e.view_mut()).for_each(|v| *v = v.clamp_to(lo, one));
         Zip::from(&mut self.z.view_mut()).for_each(|v| *v = v.clamp_to(lo, one));
+        Ok(())
+    }
+
+    /// Steps 1-4: a stored e whose nearest embedding is no longer the executed k is replaced
+    /// by k's current embedding plus clipped noise (`e_tab` holds the batch's embeddings).
+    fn relabel_discrete(&mut self, cfg: &RscConfig, ctx: &mut Rsc<'_, T>, batch: &RscBatch<T>, rng: &mut Rng) {
+        let (repr, e_bounds) = (&mut *ctx.repr, ctx.e_bounds);
+        let (n, d1) = (batch.s.nrows(), batch.e.ncols());
+        let (one, lo) = (T::one(), -T::one());
+        self.k_old.resize(n, 0);
+        // With LSC on e (the PAPER's variant) the stored actor-space e is mapped first.
+        match e_bounds {
+            Some(eb) => {
+                eb.to_latent(batch.e, self.e_lat.rows(n, d1));
+                repr.embedding.nearest(self.e_lat.view(), &mut self.k_old);
+            }
+            None => repr.embedding.nearest(batch.e, &mut self.k_old),
+        }
+        let clip = cfg.disc_noise_clip;
+        let squash = repr.embedding.squash;
+        for r in 0..n {
+            // The noise is drawn for every row, as the CODE does, so the stream does not
+            // depend on which rows are relabelled.
+            let mut e_row = self.e.view_mut();
+            let relabel = self.k_old[r] != batch.k[r];
+            for j in 0..d1 {
+                let noise = (rng.normal() * cfg.disc_noise_std).clamp(-clip, clip);
+                if relabel {
+                    // Step 9 clamps e to the actor's [-1, 1]. With LSC on e the relabelled e
+                    // lives in the latent space and is mapped back first; tanh rows are
+                    // clamped to their own [-1, 1] before that map, as the CODE clamps them.
+                    let mut v = self.e_tab.view()[[r, j]] + T::from_f64(noise);
+                    if let Some(eb) = e_bounds {
+                        if squash {
+                            v = v.clamp_to(lo, one);
+                        }
+                        v = eb.to_actor_value(j, v);
+                    }
+                    e_row[[r, j]] = v;
+                }
+            }
+            if relabel {
+                self.stats.discrete_relabelled += 1;
+            }
+        }
+    }
+
+    /// Steps 5-8: a stored z whose predicted dynamics miss the observed s' - s by at least
+    /// `threshold_mult * d_ref` is replaced by the current encoding of the executed (k, x_k).
+    fn relabel_continuous(
+        &mut self,
+        cfg: &RscConfig,
+        ctx: &mut Rsc<'_, T>,
+        batch: &RscBatch<T>,
+        rng: &mut Rng,
+    ) -> Result<()> {
+        let (repr, bounds) = (&mut *ctx.repr, ctx.bounds);
+        let (n, d2) = (batch.s.nrows(), batch.z.ncols());
+        let z_check = if cfg.lsc_map_in_check {
+            bounds.to_latent(batch.z, self.z_check.rows(n, d2));
+            self.z_check.view()
+        } else {
+            batch.z
+        };
+        let d_hat = repr.decoder.forward_dynamics(z_check, batch.s, self.e_tab.view())?;
+        self.err.clear();
+        for (p, t) in d_hat.rows().into_iter().zip(batch.delta.rows()) {
+            let sq: f64 = p.iter().zip(t.iter()).map(|(&a, &b)| (a - b).to_f64().powi(2)).sum();
+            self.err.push(sq / p.len() as f64);
+        }
+        let threshold = cfg.threshold_mult * ctx.d_ref;
+        // The CODE encodes the whole batch and keeps the stale rows. The noise is drawn for
+        // every row (so the stream does not depend on which rows are stale), but only the
+        // stale rows (a few per cent) go through the encoder.
+        self.eps.rows(n, d2).mapv_inplace(|_| T::from_f64(rng.normal()));
+        self.stale.clear();
+        self.stale.extend((0..n).filter(|&r| self.err[r] >= threshold));
+        let m = self.stale.len();
+        if m == 0 {
+            return Ok(());
+        }
+        // Sized for the whole batch once, so a varying m never reallocates.
+        self.s_stale.rows(n, batch.s.ncols());
+        self.x_stale.rows(n, batch.x.ncols());
+        self.eps_stale.rows(n, d2);
+        let (mut s_st, mut x_st) = (
+            self.s_stale.rows(m, batch.s.ncols()),
+            self.x_stale.rows(m, batch.x.ncols()),
+        );
+        let mut eps_st = self.eps_stale.rows(m, d2);
+        self.k_stale.clear();
+        for (i, &r) in self.stale.iter().enumerate() {
+            s_st.row_mut(i).assign(&batch.s.row(r));
+            x_st.row_mut(i).assign(&batch.x.row(r));
+            eps_st.row_mut(i).assign(&self.eps.view().row(r));
+            self.k_stale.push(batch.k[r]);
+        }
+        let z_enc = repr.encode_with_noise(
+            self.s_stale.view(),
+            &self.k_stale,
+            self.x_stale.view(),
+            self.eps_stale.view(),
+        )?;
+        let mut z = self.z.view_mut();
+        for (i, &r) in self.stale.iter().enumerate() {
+            bounds.to_actor(
+                z_enc.slice(ndarray::s![i..i + 1, ..]),
+                z.slice_mut(ndarray::s![r..r + 1, ..]),
+            );
+        }
+        self.stats.continuous_relabelled += m;
         Ok(())
     }
 
@@ -262,4 +261,24 @@ impl<T: Float> Relabeler<T> {
     pub fn z(&self) -> ArrayView2<'_, T> {
         self.z.view()
     }
+}
+
+/// Every batch tensor has B rows and z the bounds' width.
+fn check_batch<T: Float>(ctx: &Rsc<'_, T>, batch: &RscBatch<T>) -> Result<()> {
+    let n = batch.s.nrows();
+    let b = &batch;
+    if b.k.len() != n || b.e.nrows() != n || b.z.nrows() != n || b.z.ncols() != ctx.bounds.dim() {
+        return Err(Error::shape(
+            "rsc batch",
+            format!("B rows everywhere, z B x {}", ctx.bounds.dim()),
+            format!(
+                "s {:?}, k {}, e {:?}, z {:?}",
+                b.s.dim(),
+                b.k.len(),
+                b.e.dim(),
+                b.z.dim()
+            ),
+        ));
+    }
+    Ok(())
 }

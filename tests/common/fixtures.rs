@@ -6,7 +6,7 @@
 
 use hyar::agents::{LatentBatch, LatentDims, LatentReplay, LatentTransition, Rsc, Td3, Td3Config};
 use hyar::float::Float;
-use hyar::repr::{ActionRepr, LatentBounds, ReprBatch, ReprConfig};
+use hyar::repr::{ActionRepr, LatentBounds, ReprBatch, ReprConfig, ReprDims};
 use hyar::rng::Rng;
 use ndarray::{Array1, Array2};
 
@@ -60,14 +60,16 @@ impl Shape {
         }
     }
 
+    pub fn repr_dims(&self) -> ReprDims {
+        ReprDims {
+            state_dim: self.state_dim,
+            num_actions: self.num_actions,
+            param_dim: self.param_dim,
+        }
+    }
+
     pub fn repr_config(&self) -> ReprConfig {
-        ReprConfig::new(
-            self.state_dim,
-            self.num_actions,
-            self.param_dim,
-            self.embed_dim,
-            self.latent_dim,
-        )
+        ReprConfig::sized(self.embed_dim, self.latent_dim)
     }
 
     pub fn dims(&self) -> LatentDims {
@@ -98,7 +100,7 @@ pub struct UpdateFixture<T: Float> {
 impl<T: Float> UpdateFixture<T> {
     pub fn new(shape: Shape, batch: usize, seed: u64) -> Self {
         let mut rng = Rng::new(seed);
-        let repr = ActionRepr::new(shape.repr_config(), &mut rng).expect("valid shapes");
+        let repr = ActionRepr::new(shape.repr_dims(), shape.repr_config(), &mut rng).expect("valid shapes");
         let agent = Td3::new(
             Td3Config::default(),
             shape.state_dim,
@@ -196,7 +198,7 @@ pub struct DecodeFixture<T: Float> {
 impl<T: Float> DecodeFixture<T> {
     pub fn new(shape: Shape, batch: usize, seed: u64) -> Self {
         let mut rng = Rng::new(seed);
-        let repr = ActionRepr::new(shape.repr_config(), &mut rng).expect("valid shapes");
+        let repr = ActionRepr::new(shape.repr_dims(), shape.repr_config(), &mut rng).expect("valid shapes");
         DecodeFixture {
             repr,
             bounds: LatentBounds::identity(shape.latent_dim),
