@@ -28,17 +28,27 @@ pub trait Float:
 {
     /// The smallest positive normal value; below it lie the subnormals.
     const MIN_POSITIVE: Self;
+    /// The nearest value of the type.
     fn from_f64(v: f64) -> Self;
+    /// The value as f64 (exact).
     fn to_f64(self) -> f64;
+    /// e^self.
     fn exp(self) -> Self;
+    /// The natural logarithm.
     fn ln(self) -> Self;
+    /// The hyperbolic tangent (f32: our own, `crate::tanh`).
     fn tanh(self) -> Self;
     /// `tanh` of every element in place.
     fn tanh_in_place(xs: &mut [Self]);
+    /// The square root.
     fn sqrt(self) -> Self;
+    /// The absolute value.
     fn abs(self) -> Self;
+    /// The larger of the two.
     fn max(self, other: Self) -> Self;
+    /// The smaller of the two.
     fn min(self, other: Self) -> Self;
+    /// Neither NaN nor infinite.
     fn is_finite(self) -> bool;
     /// self * a + b, fused (one rounding). Only fast where FMA instructions are enabled.
     fn mul_add(self, a: Self, b: Self) -> Self;

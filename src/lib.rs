@@ -60,6 +60,8 @@
 //! # Ok::<(), hyar::Error>(())
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod agents;
 pub mod envs;
 pub mod error;

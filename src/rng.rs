@@ -5,6 +5,7 @@
 use rand::{RngCore, SeedableRng};
 use serde::{Deserialize, Serialize};
 
+/// A xoshiro256++ stream: the same seed gives the same numbers on every platform.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Rng {
     s: [u64; 4],

@@ -6,10 +6,15 @@ use crate::error::Result;
 /// One env step as the agent sees it. `x` holds the executed parameters of action `k`.
 #[derive(Clone, Copy, Debug)]
 pub struct Experience<'a> {
+    /// The observation the action was chosen on.
     pub s: &'a [f64],
+    /// The executed discrete action.
     pub k: usize,
+    /// Its executed parameters (P_k values in [-1, 1]).
     pub x: &'a [f64],
+    /// The env's reward.
     pub r: f64,
+    /// The next observation.
     pub s_next: &'a [f64],
     /// No bootstrapping through s' (terminal, or a truncation the CODE treats as terminal).
     pub terminal: bool,
@@ -17,6 +22,7 @@ pub struct Experience<'a> {
     pub done: bool,
 }
 
+/// What every algorithm implements for the one training loop (`experiment::run`).
 pub trait HybridAgent {
     /// The hybrid action for an observation; `explore` adds the training-time noise (and lets
     /// the next `observe` store what the agent needs about this action).
@@ -38,6 +44,7 @@ pub trait HybridAgent {
     fn warmup_episodes(&self) -> u64 {
         0
     }
+    /// Store a transition of the random warm-up (HyAR: into its embedding buffer only).
     fn observe_warmup(&mut self, _e: &Experience) -> Result<()> {
         Ok(())
     }

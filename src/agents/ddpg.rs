@@ -16,18 +16,27 @@ use crate::validate::Keys;
 use ndarray::Zip;
 use serde::{Deserialize, Serialize};
 
+/// HyAR-DDPG's `[ddpg]` section (and PADDPG's `[paddpg]`); defaults the CODE's (algorithms spec 6.2).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DdpgConfig {
+    /// Hidden width of the actor's and critic's two layers (256).
     pub hidden: usize,
+    /// The actor's Adam learning rate.
     pub actor_lr: f64,
+    /// The critic's Adam learning rate.
     pub critic_lr: f64,
+    /// Discount.
     pub gamma: f64,
+    /// Soft-update rate of the actor's target (CODE 5e-3, paper 1e-3).
     pub tau_actor: f64,
+    /// Soft-update rate of the critic's target.
     pub tau_critic: f64,
     /// Global norm limit of the actor gradient (CODE 1).
     pub actor_clip_norm: f64,
+    /// How the actor's gradient is formed (the CODE's or the plain DPG).
     pub actor_update: ActorUpdate,
+    /// Representation Shift Correction of the sampled latents.
     pub rsc: RscConfig,
 }
 
@@ -49,6 +58,7 @@ impl Default for DdpgConfig {
 }
 
 impl DdpgConfig {
+    /// Every value usable, or a typed error naming `<section>.<key>`.
     pub fn check(&self, section: &str) -> Result<()> {
         let k = Keys::new(section);
         k.positive("actor_lr", self.actor_lr)?;
@@ -71,9 +81,11 @@ struct Scratch<T> {
     da: Buf<T>,
 }
 
+/// DDPG on the latent space (HyAR-DDPG) or on a baseline's flat action (PADDPG).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct Ddpg<T: Float> {
+    /// Its settings.
     pub cfg: DdpgConfig,
     /// Actor, critic, targets, optimisers, update count.
     pub nets: ActorCritic<T, Critic<T>>,
@@ -89,6 +101,7 @@ impl<T: Float> Ddpg<T> {
         self.nets.restore_grads();
     }
 
+    /// Actor and critic for `state_dim` observations and actions of `embed_dim + latent_dim`.
     pub fn new(cfg: DdpgConfig, state_dim: usize, embed_dim: usize, latent_dim: usize, rng: &mut Rng) -> Result<Self> {
         cfg.check("ddpg")?;
         let actor = LatentActor::new(state_dim, embed_dim, latent_dim, cfg.hidden, rng)?;

@@ -27,20 +27,31 @@ use crate::validate::Keys;
 use ndarray::{Array2, ArrayView1, ArrayView2, Zip, s};
 use serde::{Deserialize, Serialize};
 
+/// HHQN's and HHQN-TD3's `[hhqn]` section; defaults the CODE's (algorithms spec 8.6-8.7).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct HhqnConfig {
+    /// Hidden width of every network's layers.
     pub hidden: usize,
+    /// Both actor levels' Adam learning rate.
     pub actor_lr: f64,
+    /// The critic's Adam learning rate.
     pub critic_lr: f64,
     /// L2 weight decay of the critic's Adam (PyTorch style: added to the gradient).
     pub critic_weight_decay: f64,
+    /// Discount.
     pub gamma: f64,
+    /// Soft-update rate of the targets.
     pub tau: f64,
+    /// Global norm limit of each actor level's gradient.
     pub actor_clip_norm: f64,
+    /// Std of the Gaussian exploration noise on both levels' outputs.
     pub noise_std: f64,
+    /// Minibatch size.
     pub batch_size: usize,
+    /// Updates start once this many env steps were taken.
     pub learning_starts: u64,
+    /// Replay capacity.
     pub rl_buffer: usize,
     /// The release never soft-updates the low-level target network.
     pub release_bug_frozen_low_target: bool,
@@ -73,6 +84,7 @@ impl Default for HhqnConfig {
 }
 
 impl HhqnConfig {
+    /// Every value usable, or a typed error naming the key.
     pub fn check(&self) -> Result<()> {
         let k = Keys::new("hhqn");
         k.positive("actor_lr", self.actor_lr)?;
@@ -92,7 +104,9 @@ impl HhqnConfig {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct Hierarchy<T: Float> {
+    /// The high level: s -> K discrete scores.
     pub hi: Mlp<T>,
+    /// The low level: [s, a_K] -> all P parameters.
     pub lo: Mlp<T>,
     /// The low level's input rows [s, a_K].
     #[serde(skip)]
@@ -103,6 +117,7 @@ pub struct Hierarchy<T: Float> {
 }
 
 impl<T: Float> Hierarchy<T> {
+    /// Both levels for K actions with P parameters in all.
     pub fn new(state_dim: usize, k: usize, p: usize, hidden: usize, rng: &mut Rng) -> Result<Self> {
         Ok(Hierarchy {
             hi: Mlp::new("hi", &[state_dim, hidden, hidden, k], Activation::Tanh, rng)?,
@@ -175,6 +190,7 @@ struct Critics<T: Float> {
 
 crate::impl_module!(Critics { q1, q2 });
 
+/// HHQN or HHQN-TD3 (a hierarchical DDPG, as the release's code is).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Hhqn {
     cfg: HhqnConfig,

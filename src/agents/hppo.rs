@@ -22,18 +22,27 @@ use serde::{Deserialize, Serialize};
 
 const LOG_2PI: f64 = 1.837_877_066_409_345_3;
 
+/// HPPO's `[hppo]` section; defaults the CODE's (algorithms spec 8.8).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct HppoConfig {
+    /// Hidden width of every network's layers.
     pub hidden: usize,
+    /// The Adam learning rate of both policy heads and the log-std.
     pub actor_lr: f64,
+    /// The value network's Adam learning rate.
     pub critic_lr: f64,
+    /// Discount.
     pub gamma: f64,
+    /// GAE's lambda.
     pub lambda: f64,
+    /// PPO's ratio clip epsilon.
     pub clip: f64,
     /// Env steps per update (the CODE's epoch-steps).
     pub rollout_steps: usize,
+    /// Full-batch value steps per update.
     pub critic_epochs: usize,
+    /// Full-batch policy steps per update.
     pub actor_epochs: usize,
     /// Evaluate with sampled actions, as the CODE does (false: argmax k, mean parameters).
     pub stochastic_eval: bool,
@@ -63,6 +72,7 @@ impl Default for HppoConfig {
 }
 
 impl HppoConfig {
+    /// Every value usable, or a typed error naming the key.
     pub fn check(&self) -> Result<()> {
         let k = Keys::new("hppo");
         k.positive("actor_lr", self.actor_lr)?;
@@ -136,11 +146,15 @@ pub fn gauss_logp(pi: &[f64], mu: &[f64], log_std: &[f64]) -> f64 {
 
 /// One PPO batch for the surrogate.
 pub struct SurrogateBatch<'a> {
+    /// The stored discrete actions.
     pub k: &'a [usize],
+    /// The stored parameters of every action, B x P.
     pub pi: ArrayView2<'a, f64>,
     /// Old log-probabilities of the stored k (the bug variant: the old maximum probability).
     pub old_d: &'a [f64],
+    /// Old log-densities of the stored parameters.
     pub old_c: &'a [f64],
+    /// Normalised advantages.
     pub adv: &'a [f64],
 }
 
@@ -163,8 +177,11 @@ pub fn surrogate(
 #[derive(Clone, Debug, Default)]
 pub struct SurrogateGrads {
     probs: Buf<f64>,
+    /// d loss / d logits, B x K.
     pub dlogits: Buf<f64>,
+    /// d loss / d mu, B x P.
     pub dmu: Buf<f64>,
+    /// d loss / d log_std, P.
     pub dls: Vec<f64>,
 }
 
@@ -240,6 +257,7 @@ pub fn surrogate_into(
 /// log_std as column sums of a 10 x P parameter, minus 0.5.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct LogStd {
+    /// The 10 x P parameter.
     pub p: Param<f32>,
 }
 
@@ -269,6 +287,7 @@ struct Sample {
     v: f64,
 }
 
+/// Hybrid PPO: a discrete and a continuous policy head on one value function.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Hppo {
     cfg: HppoConfig,
@@ -346,6 +365,7 @@ impl BuildAgent for Hppo {
 }
 
 impl Hppo {
+    /// Value network and both heads for K actions with `sizes[k]` parameters each.
     pub fn new(cfg: HppoConfig, state_dim: usize, sizes: Vec<usize>, seed: u64) -> Result<Self> {
         cfg.check()?;
         let (k, p, h) = (sizes.len(), sizes.iter().sum::<usize>().max(1), cfg.hidden);

@@ -28,7 +28,9 @@ use serde::{Deserialize, Serialize};
 /// The latent policy learner.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum LearnerConfig {
+    /// TD3 (HyAR-TD3).
     Td3(Td3Config),
+    /// DDPG (HyAR-DDPG).
     Ddpg(DdpgConfig),
 }
 
@@ -144,6 +146,7 @@ struct Scratch {
     pending_z: Array1<f32>,
 }
 
+/// HyAR-TD3 or HyAR-DDPG: the representation, the latent learner, both buffers and its streams.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct HyarAgent {
     cfg: HyarConfig,

@@ -12,15 +12,20 @@ use crate::rng::Rng;
 use ndarray::{ArrayView2, s};
 use serde::{Deserialize, Serialize};
 
+/// The latent actor mu(s) -> (e, z_a), tanh outputs in [-1, 1].
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct LatentActor<T: Float> {
+    /// Its MLP: state -> 256 -> 256 -> d1 + d2.
     pub net: Mlp<T>,
+    /// d1, the width of its e part.
     pub embed_dim: usize,
+    /// d2, the width of its z part.
     pub latent_dim: usize,
 }
 
 impl<T: Float> LatentActor<T> {
+    /// A new actor (PyTorch-default init).
     pub fn new(state_dim: usize, embed_dim: usize, latent_dim: usize, hidden: usize, rng: &mut Rng) -> Result<Self> {
         Ok(LatentActor {
             net: Mlp::new(
@@ -49,6 +54,7 @@ impl<T: Float> LatentActor<T> {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct Critic<T: Float> {
+    /// Its MLP: [s, a] -> 256 -> 256 -> 1.
     pub net: Mlp<T>,
     state_dim: usize,
     #[serde(skip)]
@@ -58,6 +64,7 @@ pub struct Critic<T: Float> {
 }
 
 impl<T: Float> Critic<T> {
+    /// A new critic named `name` (in error messages) on actions of `action_dim`.
     pub fn new(name: &str, state_dim: usize, action_dim: usize, hidden: usize, rng: &mut Rng) -> Result<Self> {
         Ok(Critic {
             net: Mlp::new(
@@ -110,11 +117,14 @@ crate::impl_module!(Critic { net });
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct TwinCritic<T: Float> {
+    /// The critic that drives the actor.
     pub q1: Critic<T>,
+    /// The second critic (the target takes the minimum of both).
     pub q2: Critic<T>,
 }
 
 impl<T: Float> TwinCritic<T> {
+    /// Two independent critics on actions of `action_dim`.
     pub fn new(state_dim: usize, action_dim: usize, hidden: usize, rng: &mut Rng) -> Result<Self> {
         Ok(TwinCritic {
             q1: Critic::new("q1", state_dim, action_dim, hidden, rng)?,

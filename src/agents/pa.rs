@@ -26,8 +26,11 @@ use serde::{Deserialize, Serialize};
 pub struct PaConfig {
     /// Std of the Gaussian exploration noise on every actor output (0.1).
     pub noise_std: f64,
+    /// Minibatch size.
     pub batch_size: usize,
+    /// Updates start once this many env steps were taken.
     pub learning_starts: u64,
+    /// Replay capacity.
     pub rl_buffer: usize,
 }
 
@@ -43,6 +46,7 @@ impl Default for PaConfig {
 }
 
 impl PaConfig {
+    /// Every value usable, or a typed error naming the key.
     pub fn check(&self) -> Result<()> {
         let k = Keys::new("baseline");
         k.non_negative("noise_std", self.noise_std)?;
@@ -87,6 +91,7 @@ struct Scratch {
     store: StoreRows,
 }
 
+/// PADDPG or PATD3: one actor outputs every action's score and all parameters (algorithms spec 8.1-8.2).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct PaAgent {
     cfg: PaConfig,
@@ -114,6 +119,7 @@ impl BuildAgent for PaAgent {
 }
 
 impl PaAgent {
+    /// PADDPG: the shared loop over a DDPG learner.
     pub fn paddpg(
         cfg: PaConfig,
         ddpg: DdpgConfig,
@@ -127,6 +133,7 @@ impl PaAgent {
         Self::build(cfg, learner, state_dim, param_sizes, seed)
     }
 
+    /// PATD3: the shared loop over a TD3 learner.
     pub fn patd3(cfg: PaConfig, td3: Td3Config, state_dim: usize, param_sizes: Vec<usize>, seed: u64) -> Result<Self> {
         let (k, p) = (param_sizes.len(), param_sizes.iter().sum::<usize>().max(1));
         let mut init = Rng::derive(seed, 3);

@@ -27,11 +27,15 @@ use crate::validate::Keys;
 use ndarray::{Array2, ArrayView1, ArrayView2, ArrayViewMut2, s};
 use serde::{Deserialize, Serialize};
 
+/// Which member of the PDQN family.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum PdqnVariant {
+    /// One Q network (algorithms spec 8.3).
     Pdqn,
+    /// Twin Q networks with TD3's target rules (algorithms spec 8.4).
     PdqnTd3,
+    /// One Q pass per discrete action (algorithms spec 8.5).
     MpDqn,
 }
 
@@ -48,27 +52,39 @@ pub enum XOutputInit {
     Normal,
 }
 
+/// The PDQN family's `[pdqn]` section; defaults the CODE's (algorithms spec 8.3).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PdqnConfig {
+    /// Hidden width of both networks' layers.
     pub hidden: usize,
-    /// Q network and parameter network learning rates.
+    /// The Q network's learning rate.
     pub q_lr: f64,
+    /// The parameter network's learning rate.
     pub x_lr: f64,
+    /// Soft-update rate of the Q target.
     pub tau_q: f64,
+    /// Soft-update rate of the parameter network's target.
     pub tau_x: f64,
+    /// Discount.
     pub gamma: f64,
+    /// Minibatch size.
     pub batch_size: usize,
+    /// Replay capacity.
     pub rl_buffer: usize,
     /// Updates start at max(batch_size, this) env steps.
     pub learning_starts: u64,
     /// Global gradient-norm clip of both networks.
     pub clip_norm: f64,
+    /// Epsilon-greedy: epsilon at episode 0 ...
     pub epsilon_start: f64,
+    /// ... after the decay ...
     pub epsilon_end: f64,
+    /// ... which takes this many episodes.
     pub epsilon_episodes: u64,
     /// OU noise on the chosen parameters (theta 0.15, sigma 1e-4, never reset).
     pub ou_theta: f64,
+    /// The OU noise's sigma (see `ou_theta`).
     pub ou_sigma: f64,
     /// The passthrough's bias: the initial parameters in [-1, 1] (length P; empty: zeros).
     pub initial_params: Vec<f64>,
@@ -117,6 +133,7 @@ impl Default for PdqnConfig {
 }
 
 impl PdqnConfig {
+    /// Every value usable, or a typed error naming the key (the passthrough's sizes too).
     pub fn check(&self, state_dim: usize, total_params: usize) -> Result<()> {
         let k = Keys::new("pdqn");
         k.positive("q_lr", self.q_lr)?;
@@ -166,7 +183,9 @@ impl PdqnConfig {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct QNets<T: Float> {
+    /// The first Q network.
     pub q1: Mlp<T>,
+    /// The second (PDQN-TD3).
     pub q2: Option<Mlp<T>>,
 }
 
@@ -204,7 +223,9 @@ impl<T: Float> Passthrough<T> {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct ParamNet<T: Float> {
+    /// The trained network.
     pub net: Mlp<T>,
+    /// The frozen hand-made part.
     pub passthrough: Passthrough<T>,
     #[serde(skip)]
     out: Buf<T>,
@@ -213,6 +234,7 @@ pub struct ParamNet<T: Float> {
 crate::impl_module!(ParamNet { net });
 
 impl<T: Float> ParamNet<T> {
+    /// The network with its passthrough.
     pub fn new(net: Mlp<T>, passthrough: Passthrough<T>) -> Self {
         ParamNet {
             net,
@@ -234,13 +256,18 @@ impl<T: Float> ParamNet<T> {
 /// The action layout and how the Q network sees x.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Layout {
+    /// Observation width.
     pub state_dim: usize,
+    /// P_k for every discrete action k.
     pub sizes: Vec<usize>,
+    /// Where each action's parameters start in x.
     pub offsets: Vec<usize>,
+    /// MP-DQN: one pass per action, the other actions' parameters zeroed.
     pub multipass: bool,
 }
 
 impl Layout {
+    /// The layout of `sizes`.
     pub fn new(state_dim: usize, sizes: Vec<usize>, multipass: bool) -> Self {
         let offsets = crate::envs::param_offsets(&sizes);
         Layout {
@@ -250,9 +277,11 @@ impl Layout {
             multipass,
         }
     }
+    /// K.
     pub fn k(&self) -> usize {
         self.sizes.len()
     }
+    /// P, all parameters (at least 1).
     pub fn p(&self) -> usize {
         self.sizes.iter().sum::<usize>().max(1)
     }
@@ -421,6 +450,7 @@ pub fn param_objective_with<'a, T: Float>(
     Ok((value, layout.x_grad_into(d_in, b, &mut sc.x_grad)))
 }
 
+/// PDQN, PDQN-TD3 or MP-DQN.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Pdqn {
     cfg: PdqnConfig,
@@ -479,6 +509,7 @@ impl BuildAgent for Pdqn {
 }
 
 impl Pdqn {
+    /// The agent `variant` for K actions with `sizes[k]` parameters each.
     pub fn new(cfg: PdqnConfig, variant: PdqnVariant, state_dim: usize, sizes: Vec<usize>, seed: u64) -> Result<Self> {
         let layout = Layout::new(state_dim, sizes, variant == PdqnVariant::MpDqn);
         cfg.check(state_dim, layout.p())?;

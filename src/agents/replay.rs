@@ -10,9 +10,13 @@ use serde::{Deserialize, Serialize};
 /// Sizes of one stored transition.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct LatentDims {
+    /// Observation width.
     pub state: usize,
+    /// Stored parameter width (HyAR: X, zero-padded; the baselines: their own layout).
     pub param: usize,
+    /// Width of the stored e (HyAR: d1; the baselines: their discrete outputs).
     pub embed: usize,
+    /// Width of the stored z (HyAR: d2; the baselines: their parameter outputs).
     pub latent: usize,
 }
 
@@ -30,8 +34,11 @@ fn fill_f32(dst: &mut Array1<f32>, src: &[f64], len: usize) {
 /// An env step's f64 vectors as f32 rows, kept between steps for storing transitions.
 #[derive(Clone, Debug, Default)]
 pub struct StoreRows {
+    /// s.
     pub s: Array1<f32>,
+    /// s'.
     pub s_next: Array1<f32>,
+    /// The executed parameters, zero-padded.
     pub x: Array1<f32>,
 }
 
@@ -48,13 +55,21 @@ impl StoreRows {
 /// r, s', and whether s' is terminal.
 #[derive(Clone, Copy, Debug)]
 pub struct LatentTransition<'a, T> {
+    /// s.
     pub s: ArrayView1<'a, T>,
+    /// The executed discrete action.
     pub k: usize,
+    /// Its executed parameters (zero-padded).
     pub x: ArrayView1<'a, T>,
+    /// The actor-space embedding part the action came from.
     pub e: ArrayView1<'a, T>,
+    /// The actor-space latent part.
     pub z: ArrayView1<'a, T>,
+    /// The reward.
     pub r: T,
+    /// s'.
     pub s_next: ArrayView1<'a, T>,
+    /// No bootstrapping through s'.
     pub terminal: bool,
 }
 
@@ -62,13 +77,19 @@ pub struct LatentTransition<'a, T> {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct LatentBatch<T: Float> {
+    /// B x state.
     pub s: Array2<T>,
+    /// B discrete actions.
     pub k: Vec<usize>,
+    /// B x param.
     pub x: Array2<T>,
+    /// B x embed.
     pub e: Array2<T>,
+    /// B x latent.
     pub z: Array2<T>,
     /// B x 1
     pub r: Array2<T>,
+    /// B x state.
     pub s_next: Array2<T>,
     /// s' - s
     pub delta: Array2<T>,
@@ -77,6 +98,7 @@ pub struct LatentBatch<T: Float> {
 }
 
 impl<T: Float> LatentBatch<T> {
+    /// `n` zero rows of the given widths.
     pub fn zeros(n: usize, d: LatentDims) -> Self {
         LatentBatch {
             s: Array2::zeros((n, d.state)),
@@ -91,6 +113,7 @@ impl<T: Float> LatentBatch<T> {
         }
     }
 
+    /// B, the number of rows.
     pub fn len(&self) -> usize {
         self.k.len()
     }
@@ -115,6 +138,7 @@ impl<T: Float> LatentBatch<T> {
         copy(&mut self.delta, n, &src.delta, i);
         copy(&mut self.not_done, n, &src.not_done, i);
     }
+    /// No rows.
     pub fn is_empty(&self) -> bool {
         self.k.is_empty()
     }
@@ -175,6 +199,7 @@ impl<T: Float> TryFrom<ReplaySnapshot<T>> for LatentReplay<T> {
 }
 
 impl<T: Float> LatentReplay<T> {
+    /// An empty buffer of `capacity` preallocated rows.
     pub fn new(capacity: usize, dims: LatentDims) -> Result<Self> {
         if capacity == 0 {
             return Err(Error::config("replay.capacity", "must be at least 1"));
@@ -188,16 +213,20 @@ impl<T: Float> LatentReplay<T> {
         })
     }
 
+    /// Transitions stored (at most the capacity).
     pub fn len(&self) -> usize {
         self.len
     }
+    /// Nothing stored yet.
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }
+    /// The widths of a stored transition.
     pub fn dims(&self) -> LatentDims {
         self.dims
     }
 
+    /// Store `t`, overwriting the oldest transition once full; a shape error if a width differs.
     pub fn push(&mut self, t: LatentTransition<T>) -> Result<()> {
         let d = self.dims;
         let lens = [t.s.len(), t.x.len(), t.e.len(), t.z.len(), t.s_next.len()];

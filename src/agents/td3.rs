@@ -24,22 +24,31 @@ pub enum ActorUpdate {
     Dpg,
 }
 
+/// HyAR-TD3's `[td3]` section (and PATD3's `[patd3]`); defaults the CODE's (algorithms spec 6.1).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Td3Config {
+    /// Hidden width of the actor's and critics' two layers (256).
     pub hidden: usize,
+    /// The actor's Adam learning rate.
     pub actor_lr: f64,
+    /// The critics' Adam learning rate.
     pub critic_lr: f64,
+    /// Discount.
     pub gamma: f64,
+    /// Soft-update rate of the targets.
     pub tau: f64,
     /// Std of the target smoothing noise (CODE 0.1, sfujim 0.2).
     pub policy_noise: f64,
+    /// The smoothing noise is clipped to [-noise_clip, noise_clip].
     pub noise_clip: f64,
     /// Actor (and target) update every this many critic updates.
     pub policy_freq: u64,
     /// Global norm limit of the actor gradient (CODE 10).
     pub actor_clip_norm: f64,
+    /// How the actor's gradient is formed (the CODE's or the plain DPG).
     pub actor_update: ActorUpdate,
+    /// Representation Shift Correction of the sampled latents.
     pub rsc: RscConfig,
 }
 
@@ -62,6 +71,7 @@ impl Default for Td3Config {
 }
 
 impl Td3Config {
+    /// Every value usable, or a typed error naming `<section>.<key>`.
     pub fn check(&self, section: &str) -> Result<()> {
         let k = Keys::new(section);
         k.positive("actor_lr", self.actor_lr)?;
@@ -102,9 +112,11 @@ struct Scratch<T> {
     da: Buf<T>,
 }
 
+/// TD3 on the latent space (HyAR-TD3) or on a baseline's flat action (PATD3).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct Td3<T: Float> {
+    /// Its settings.
     pub cfg: Td3Config,
     /// Actor, critics, targets, optimisers, update count.
     pub nets: ActorCritic<T, TwinCritic<T>>,
@@ -120,6 +132,7 @@ impl<T: Float> Td3<T> {
         self.nets.restore_grads();
     }
 
+    /// Actor and twin critics for `state_dim` observations and actions of `embed_dim + latent_dim`.
     pub fn new(cfg: Td3Config, state_dim: usize, embed_dim: usize, latent_dim: usize, rng: &mut Rng) -> Result<Self> {
         cfg.check("td3")?;
         let actor = LatentActor::new(state_dim, embed_dim, latent_dim, cfg.hidden, rng)?;

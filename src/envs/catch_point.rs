@@ -13,12 +13,14 @@ use std::f64::consts::PI;
 const NAME: &str = "catch-point";
 const CATCH_RADIUS2: f64 = 0.04;
 
+/// Catch Point's options (environments spec).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CatchPointConfig {
     /// Step cap, a non-terminal truncation (CODE 25; PAPER 20).
     pub max_steps: u32,
     /// Failed catches allowed before rewards drop to 0 (CODE 11, i.e. counter <= 10; PAPER 10).
     pub catch_chances: u32,
+    /// No random draws (a deterministic env, for tests).
     pub noise_free: bool,
     /// Fixed (agent, target) positions after every reset.
     pub init: Option<Placement>,
@@ -35,6 +37,7 @@ impl Default for CatchPointConfig {
     }
 }
 
+/// Catch Point: move to a target point and catch it, with a limited number of catch attempts.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CatchPoint {
     cfg: CatchPointConfig,
@@ -48,6 +51,7 @@ pub struct CatchPoint {
 }
 
 impl CatchPoint {
+    /// A Catch Point env, its noise seeded by `seed`, reset.
     pub fn new(cfg: CatchPointConfig, seed: u64) -> Result<Self, EnvError> {
         if cfg.max_steps == 0 {
             return Err(EnvError::BadOption("catch-point max_steps must be at least 1".into()));

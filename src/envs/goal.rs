@@ -107,6 +107,7 @@ pub enum HardGoalSegments {
 
 const CODE_SEGMENTS: [(f64, f64); 5] = [(-1.0, -0.6), (-0.6, -0.2), (0.2, 0.2), (0.2, 0.6), (0.6, 1.0)];
 
+/// Goal or Hard Goal.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum GoalVariant {
     /// K = 3: KICK-TO(x, y), SHOOT-GOAL-LEFT(h), SHOOT-GOAL-RIGHT(h).
@@ -115,9 +116,12 @@ pub enum GoalVariant {
     HardGoal(HardGoalSegments),
 }
 
+/// Goal's and Hard Goal's options (environments spec).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GoalConfig {
+    /// Goal or Hard Goal.
     pub variant: GoalVariant,
+    /// No random draws (a deterministic env, for tests).
     pub noise_free: bool,
     /// The player's initial y (else U(-15, 15); 0 in noise-free mode).
     pub init_y0: Option<f64>,
@@ -148,6 +152,7 @@ enum Behaviour {
     Shoot(f64),
 }
 
+/// Goal and Hard Goal: score past a keeper (the robot soccer goal task).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Goal {
     cfg: GoalConfig,
@@ -248,6 +253,7 @@ fn keeper_target(ball: [f64; 2]) -> [f64; 2] {
 }
 
 impl Goal {
+    /// A Goal env, its noise seeded by `seed`, reset.
     pub fn new(cfg: GoalConfig, seed: u64) -> Result<Self, EnvError> {
         if let Some(y0) = cfg.init_y0
             && !(y0.is_finite() && (-HALF_WIDTH..=HALF_WIDTH).contains(&y0))

@@ -13,20 +13,24 @@ use std::f64::consts::PI;
 
 const NAME: &str = "hard-move";
 const TARGET_RADIUS2: f64 = 0.04;
+/// The most actuators an env takes (K = 4096).
 pub const MAX_ACTUATORS: u32 = 12;
 
+/// Hard Move's options (environments spec 7).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct HardMoveConfig {
     /// Number of actuators, 1..=12 (K = 2^n).
     pub n: u32,
     /// Step cap, a non-terminal truncation (CODE 30; PAPER 25).
     pub max_steps: u32,
+    /// No random draws (a deterministic env, for tests).
     pub noise_free: bool,
     /// Fixed (agent, target) positions after every reset.
     pub init: Option<Placement>,
 }
 
 impl HardMoveConfig {
+    /// The CODE's options for n actuators.
     pub fn new(n: u32) -> Self {
         HardMoveConfig {
             n,
@@ -37,6 +41,7 @@ impl HardMoveConfig {
     }
 }
 
+/// Hard Move n: steer an agent to a target with n on/off actuators.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct HardMove {
     cfg: HardMoveConfig,
@@ -88,6 +93,7 @@ pub fn motion_table(n: u32) -> Vec<[f64; 2]> {
 }
 
 impl HardMove {
+    /// A Hard Move env, its noise seeded by `seed`, reset.
     pub fn new(cfg: HardMoveConfig, seed: u64) -> Result<Self, EnvError> {
         if !(1..=MAX_ACTUATORS).contains(&cfg.n) {
             return Err(EnvError::BadOption(format!(
@@ -116,6 +122,7 @@ impl HardMove {
         Ok(env)
     }
 
+    /// n, the number of actuators.
     pub fn n(&self) -> u32 {
         self.cfg.n
     }
@@ -125,6 +132,7 @@ impl HardMove {
         (self.world.agent, self.world.target)
     }
 
+    /// The unit motion of every discrete action (environments spec 7.1).
     pub fn motions(&self) -> &[[f64; 2]] {
         &self.motions
     }

@@ -35,6 +35,7 @@ pub enum Metric {
 }
 
 impl Metric {
+    /// The metric's name in logs and final.json.
     pub fn name(self) -> &'static str {
         match self {
             Metric::MeanReturn => "mean return",
@@ -47,10 +48,12 @@ impl Metric {
 /// each in [-1, 1] on the agent's side.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ActionSpace {
+    /// P_k for every discrete action k.
     pub param_sizes: Vec<usize>,
 }
 
 impl ActionSpace {
+    /// K, the number of discrete actions.
     pub fn num_actions(&self) -> usize {
         self.param_sizes.len()
     }
@@ -84,6 +87,7 @@ pub fn param_offsets(param_sizes: &[usize]) -> Vec<usize> {
 /// What one agent step returns besides the observation (read it with [`HybridEnv::obs`]).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Step {
+    /// The env's reward for the step.
     pub reward: f64,
     /// The episode ended in a terminal state (no bootstrapping through it).
     pub terminated: bool,
@@ -97,6 +101,7 @@ pub struct Step {
 }
 
 impl Step {
+    /// The episode ended here (terminated or truncated).
     pub fn done(&self) -> bool {
         self.terminated || self.truncated
     }
@@ -105,39 +110,68 @@ impl Step {
 /// A rejected action or initial state. The env's state is unchanged when this is returned.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum EnvError {
+    /// k >= K.
     #[error("{env}: discrete action {k} out of range (K = {num_actions})")]
     ActionOutOfRange {
+        /// The env's name.
         env: &'static str,
+        /// The discrete action given.
         k: usize,
+        /// K.
         num_actions: usize,
     },
+    /// x does not hold P_k values.
     #[error("{env}: action {k} takes {expected} parameter(s), got {got}")]
     ParamCount {
+        /// The env's name.
         env: &'static str,
+        /// The discrete action given.
         k: usize,
+        /// P_k.
         expected: usize,
+        /// The number of parameters given.
         got: usize,
     },
+    /// A parameter that is not finite or not in [-1, 1].
     #[error("{env}: parameter {index} of action {k} is {value}; parameters must be finite and in [-1, 1]")]
     BadParam {
+        /// The env's name.
         env: &'static str,
+        /// The discrete action given.
         k: usize,
+        /// Which of its parameters.
         index: usize,
+        /// The value given.
         value: f64,
     },
+    /// A step after the episode ended, before `reset`.
     #[error("{env}: the episode is over; call reset before stepping again")]
-    EpisodeOver { env: &'static str },
+    EpisodeOver {
+        /// The env's name.
+        env: &'static str,
+    },
+    /// An initial state (`hyar env replay --init`) the env cannot start from.
     #[error("{env}: invalid initial state: {reason}")]
-    BadInit { env: &'static str, reason: String },
+    BadInit {
+        /// The env's name.
+        env: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// An env option outside its range, naming the option and the value given.
     #[error("invalid environment option: {0}")]
     BadOption(String),
 }
 
 /// A discrete-continuous ("parameterized action") environment.
 pub trait HybridEnv {
+    /// The env's name, as errors and logs give it.
     fn name(&self) -> &'static str;
+    /// The observation's width.
     fn obs_dim(&self) -> usize;
+    /// Its discrete actions and their parameter counts.
     fn action_space(&self) -> &ActionSpace;
+    /// The paper's metric on this env.
     fn metric(&self) -> Metric;
     /// The CODE fed `truncated` to the learner as terminal on this env (Platform's gym
     /// TimeLimit, environments spec 2.3); the training loop uses it to reproduce that.

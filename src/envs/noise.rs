@@ -4,6 +4,7 @@
 use crate::rng::Rng;
 use serde::{Deserialize, Serialize};
 
+/// An env's random stream, or none in noise-free mode.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Noise {
     rng: Rng,
@@ -11,6 +12,7 @@ pub struct Noise {
 }
 
 impl Noise {
+    /// A stream seeded by `seed` (unused when `noise_free`).
     pub fn new(seed: u64, noise_free: bool) -> Self {
         Noise {
             rng: Rng::new(seed),
@@ -18,6 +20,7 @@ impl Noise {
         }
     }
 
+    /// Whether the env draws nothing.
     pub fn noise_free(&self) -> bool {
         self.noise_free
     }

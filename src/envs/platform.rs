@@ -47,10 +47,12 @@ const SCALE: [f64; 9] = [
     1.0,
 ];
 
+/// Platform's options (environments spec).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PlatformConfig {
     /// Agent steps before truncation (CODE: gym TimeLimit 200; PAPER: 20).
     pub max_steps: u32,
+    /// No random draws (a deterministic env, for tests).
     pub noise_free: bool,
 }
 
@@ -76,6 +78,7 @@ struct Enemy {
     dx: f64,
 }
 
+/// Platform: run and jump across two gaps and past enemies to the far end.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Platform {
     cfg: PlatformConfig,
@@ -92,6 +95,7 @@ pub struct Platform {
 }
 
 impl Platform {
+    /// A Platform env, its noise seeded by `seed`, reset.
     pub fn new(cfg: PlatformConfig, seed: u64) -> Result<Self, EnvError> {
         if cfg.max_steps == 0 {
             return Err(EnvError::BadOption("platform max_steps must be at least 1".into()));

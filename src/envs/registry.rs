@@ -11,13 +11,19 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 
+/// The benchmarks, by their CLI names (`platform`, `goal`, `hard-goal`, `catch-point`, `hard-move-N`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(try_from = "String", into = "String")]
 pub enum EnvId {
+    /// Platform (3 actions, one parameter each).
     Platform,
+    /// Goal (3 actions: kick-to, shoot-goal-left, shoot-goal-right).
     Goal,
+    /// Hard Goal (the goal line in 10 segments: 11 actions).
     HardGoal,
+    /// Catch Point (2 actions).
     CatchPoint,
+    /// Hard Move with n actuators (K = 2^n actions, one parameter each).
     HardMove(u32),
 }
 
@@ -142,6 +148,7 @@ pub struct EnvOptions {
     pub paper_ten_segments: bool,
     /// Catch Point: failed catches allowed (CODE 11; PAPER 10).
     pub catch_chances: u32,
+    /// A fixed initial state (`hyar env replay --init`); None: random resets.
     pub init: Option<EnvInit>,
 }
 
@@ -160,9 +167,13 @@ impl Default for EnvOptions {
 /// Any of the benchmark envs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Env {
+    /// Platform.
     Platform(Platform),
+    /// Goal and Hard Goal.
     Goal(Goal),
+    /// Catch Point.
     CatchPoint(CatchPoint),
+    /// Hard Move n.
     HardMove(HardMove),
 }
 
@@ -193,6 +204,7 @@ fn agent_target(id: EnvId, init: &EnvInit) -> Result<Option<Placement>, EnvError
 }
 
 impl Env {
+    /// The env `id` with `opts`, its noise stream seeded by `seed`.
     pub fn new(id: EnvId, opts: &EnvOptions, seed: u64) -> Result<Env, EnvError> {
         let cap = |default: u32| if opts.max_steps == 0 { default } else { opts.max_steps };
         let init = opts.init.clone().unwrap_or_default();

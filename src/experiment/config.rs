@@ -89,30 +89,41 @@ impl Default for TrainSettings {
     }
 }
 
+/// A run's whole configuration: the env, the algorithm, the seed and every section.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunConfig {
+    /// The env.
     pub env: EnvId,
+    /// The algorithm.
     pub algo: Algo,
+    /// The run seed (every stream of the run derives from it).
     pub seed: u64,
+    /// The env's options (noise, caps, variants; environments spec).
     #[serde(default)]
     pub env_options: EnvOptions,
+    /// The training loop's settings.
     #[serde(default)]
     pub train: TrainSettings,
     /// HyAR's loop settings (warm-up, buffers, batch, exploration schedule).
     #[serde(default)]
     pub hyar: HyarConfig,
+    /// HyAR's representation.
     #[serde(default)]
     pub repr: ReprConfig,
+    /// HyAR-TD3's latent TD3.
     #[serde(default)]
     pub td3: Td3Config,
+    /// HyAR-DDPG's latent DDPG.
     #[serde(default)]
     pub ddpg: DdpgConfig,
     /// The off-policy baselines' loop settings (exploration noise, batch, buffer).
     #[serde(default)]
     pub baseline: PaConfig,
+    /// PADDPG's DDPG (its own defaults: the CODE's PADDPG script).
     #[serde(default = "paddpg_default")]
     pub paddpg: DdpgConfig,
+    /// PATD3's TD3 (its own defaults: the CODE's PATD3 script).
     #[serde(default = "patd3_default")]
     pub patd3: Td3Config,
     /// PDQN, PDQN-TD3 and MP-DQN.
@@ -121,6 +132,7 @@ pub struct RunConfig {
     /// HHQN and HHQN-TD3.
     #[serde(default)]
     pub hhqn: HhqnConfig,
+    /// HPPO.
     #[serde(default)]
     pub hppo: HppoConfig,
 }
@@ -172,6 +184,7 @@ impl RunConfig {
         Self::from_table(table)
     }
 
+    /// A config.toml as written by [`RunConfig::to_toml`] (older layouts migrate), checked.
     pub fn from_toml(text: &str) -> Result<Self> {
         let table = text
             .parse::<toml::Table>()
@@ -279,6 +292,7 @@ impl RunConfig {
         out
     }
 
+    /// The config as TOML (a run directory's config.toml).
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a run config always serialises")
     }
@@ -305,6 +319,7 @@ impl RunConfig {
         }
     }
 
+    /// The capacity of the algorithm's replay buffer (HPPO: its rollout length).
     pub fn rl_buffer(&self) -> usize {
         match self.algo {
             Algo::HyarTd3 => self.hyar.rl_buffer,

@@ -84,10 +84,15 @@ fn random_episodes(
 /// One evaluation (algorithms spec 7): greedy policy, `eval_episodes` episodes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EvalRecord {
+    /// RL env steps when it ran.
     pub total_steps: u64,
+    /// Training episodes finished when it ran.
     pub episode: u64,
+    /// Mean undiscounted return of its episodes.
     pub mean_return: f64,
+    /// Fraction of its episodes flagged successful.
     pub success_rate: f64,
+    /// Mean episode length in agent steps.
     pub mean_length: f64,
     /// Mean return of the last 100 training episodes (the paper's curve quantity).
     pub train_return_last100: f64,
@@ -102,8 +107,10 @@ pub struct EvalEpisode {
     pub init: crate::envs::EnvInit,
     /// Each step's discrete action and its parameters in [-1, 1].
     pub actions: Vec<(usize, Vec<f64>)>,
+    /// The episode's undiscounted return.
     #[serde(rename = "return")]
     pub ret: f64,
+    /// The env's success flag at its end.
     pub success: bool,
     /// The observation the episode ended on.
     pub final_obs: Vec<f64>,
@@ -112,18 +119,29 @@ pub struct EvalEpisode {
 /// What one training episode did.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct EpisodeRecord {
+    /// Its number (1-based).
     pub episode: u64,
+    /// RL env steps after it.
     pub total_steps: u64,
+    /// Its length in agent steps.
     pub length: u64,
+    /// Its undiscounted return.
     pub ret: f64,
+    /// The env's success flag at its end.
     pub success: bool,
+    /// Training calls made during it.
     pub updates: u64,
+    /// Mean critic loss over them.
     pub critic_loss: f64,
+    /// Mean actor loss over them (a call that did not step the actor counts 0).
     pub actor_loss: f64,
     /// Fraction of relabelled discrete / continuous latents over this episode's updates.
     pub rsc_discrete: f64,
+    /// The continuous part's fraction (see `rsc_discrete`).
     pub rsc_continuous: f64,
+    /// The representation loss, when the episode-end hook trained it.
     pub repr_loss: Option<f64>,
+    /// The evaluations that fell due during it.
     pub evals: Vec<EvalRecord>,
 }
 
@@ -139,6 +157,7 @@ impl EpisodeRecord {
     }
 }
 
+/// One run in memory: its config, envs and agent, advanced an episode at a time.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Run {
     /// Not in the binary state: a checkpoint stores the config as TOML beside it, so adding
@@ -148,8 +167,11 @@ pub struct Run {
     env: Env,
     eval_env: Env,
     agent: AnyAgent,
+    /// RL env steps so far.
     pub total_steps: u64,
+    /// Training episodes so far.
     pub episodes: u64,
+    /// Every evaluation so far.
     pub evals: Vec<EvalRecord>,
     recent: VecDeque<f64>,
     /// Warm-up and preparation done.
@@ -162,6 +184,7 @@ impl Run {
         self.agent.get().eval_policy()
     }
 
+    /// A new run (envs and agent built from `cfg`, nothing played yet).
     pub fn new(cfg: RunConfig) -> Result<Self> {
         cfg.check()?;
         let env = Env::new(cfg.env, &cfg.env_options, Rng::derive(cfg.seed, 1).next_u64())?;
@@ -186,14 +209,17 @@ impl Run {
         self.agent.inner().restore();
     }
 
+    /// The paper's metric on its env.
     pub fn metric(&self) -> Metric {
         self.env.metric()
     }
 
+    /// Whether the RL budget (`train.total_steps`) is spent.
     pub fn finished(&self) -> bool {
         self.total_steps >= self.cfg.train.total_steps
     }
 
+    /// The agent, for inspection.
     pub fn agent(&self) -> &AnyAgent {
         &self.agent
     }

@@ -53,28 +53,43 @@ struct Checkpoint {
 /// The end-of-training score (final.json).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FinalScore {
+    /// The env.
     pub env: String,
+    /// The algorithm.
     pub algo: String,
+    /// The run seed.
     pub seed: u64,
+    /// The paper's metric ("mean return" or "success rate").
     pub metric: String,
+    /// The table's score: the metric over the last evaluations.
     pub score: f64,
+    /// How the score was measured, in words.
     pub how: String,
+    /// Evaluations made.
     pub evaluations: usize,
+    /// RL env steps taken.
     pub total_steps: u64,
+    /// Training episodes played.
     pub episodes: u64,
+    /// Wall-clock seconds over every session of the run.
     pub wall_s: f64,
 }
 
 /// What a driver reports while a run goes on.
 pub trait Observer {
+    /// A stage of preparation (warm-up, pre-training) advanced to `done` of `total`.
     fn stage(&mut self, _what: &str, _done: u64, _total: u64) {}
+    /// A training episode finished (with the recent env steps per second).
     fn episode(&mut self, _run: &Run, _rec: &EpisodeRecord, _steps_per_s: f64) {}
 }
 
+/// An observer that reports nothing.
 pub struct Quiet;
 impl Observer for Quiet {}
 
+/// A run directory: config.toml, progress.csv, eval.csv, checkpoint.bin, final.json.
 pub struct RunDir {
+    /// The directory.
     pub dir: PathBuf,
 }
 
@@ -87,6 +102,7 @@ fn f(v: f64) -> String {
 }
 
 impl RunDir {
+    /// The run directory at `dir` (nothing is read or written yet).
     pub fn new(dir: impl Into<PathBuf>) -> Self {
         RunDir { dir: dir.into() }
     }
@@ -95,14 +111,17 @@ impl RunDir {
         self.dir.join(name)
     }
 
+    /// Where final.json goes.
     pub fn final_path(&self) -> PathBuf {
         self.path("final.json")
     }
 
+    /// Where the checkpoint goes.
     pub fn checkpoint_path(&self) -> PathBuf {
         self.path("checkpoint.bin")
     }
 
+    /// The finished run's final.json, if there is one that parses.
     pub fn read_final(&self) -> Option<FinalScore> {
         let text = fs::read_to_string(self.final_path()).ok()?;
         serde_json::from_str(&text).ok()

@@ -3,20 +3,27 @@
 use crate::float::Float;
 use serde::{Deserialize, Serialize};
 
+/// A layer's output nonlinearity.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Activation {
+    /// y = x.
     Identity,
+    /// y = max(x, 0).
     Relu,
+    /// y = tanh(x).
     Tanh,
     /// clamp(x, lo, hi); gradient 1 strictly inside, 0 on or beyond the bounds (a value
     /// clamped exactly onto a bound is indistinguishable from one beyond it).
     Clamp {
+        /// The lower bound.
         lo: f64,
+        /// The upper bound.
         hi: f64,
     },
 }
 
 impl Activation {
+    /// The activation of one value.
     #[inline(always)]
     pub fn apply<T: Float>(self, x: T) -> T {
         match self {

@@ -29,13 +29,19 @@ use crate::nn::param::Module;
 use ndarray::Array2;
 use serde::{Deserialize, Serialize};
 
+/// Adam (PyTorch's form), with the CODE's option of a state reset before every step.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct Adam<T: Float> {
+    /// Learning rate.
     pub lr: f64,
+    /// First-moment decay.
     pub beta1: f64,
+    /// Second-moment decay.
     pub beta2: f64,
+    /// Denominator epsilon.
     pub eps: f64,
+    /// Reset the moments and step count before every step (the CODE's representation optimiser).
     pub reset_every_step: bool,
     t: u64,
     m: Vec<Array2<T>>,
@@ -43,10 +49,12 @@ pub struct Adam<T: Float> {
 }
 
 impl<T: Float> Adam<T> {
+    /// PyTorch's defaults (0.9, 0.999, 1e-8) at learning rate `lr`.
     pub fn new(lr: f64) -> Result<Self> {
         Self::with(lr, 0.9, 0.999, 1e-8, false)
     }
 
+    /// Every hyperparameter given; a typed error for one that cannot be used.
     pub fn with(lr: f64, beta1: f64, beta2: f64, eps: f64, reset_every_step: bool) -> Result<Self> {
         if !(lr.is_finite() && lr > 0.0) {
             return Err(Error::config(

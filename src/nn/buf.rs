@@ -5,6 +5,7 @@
 use crate::float::Float;
 use ndarray::{Array2, ArrayView2, ArrayViewMut2, s};
 
+/// A 2-D buffer kept between calls: grows to the largest batch seen, then never reallocates.
 #[derive(Clone, Debug, Default)]
 pub struct Buf<T> {
     data: Array2<T>,
@@ -12,6 +13,7 @@ pub struct Buf<T> {
 }
 
 impl<T: Float> Buf<T> {
+    /// An empty buffer.
     pub fn new() -> Self {
         Buf {
             data: Array2::zeros((0, 0)),
@@ -19,6 +21,7 @@ impl<T: Float> Buf<T> {
         }
     }
 
+    /// Its width.
     pub fn cols(&self) -> usize {
         self.data.ncols()
     }
@@ -28,6 +31,7 @@ impl<T: Float> Buf<T> {
         self.rows
     }
 
+    /// No rows in use.
     pub fn is_empty(&self) -> bool {
         self.rows == 0
     }
@@ -48,6 +52,7 @@ impl<T: Float> Buf<T> {
         self.data.slice(s![..self.rows, ..])
     }
 
+    /// The rows set by the last `rows` call, writable.
     pub fn view_mut(&mut self) -> ArrayViewMut2<'_, T> {
         self.data.slice_mut(s![..self.rows, ..])
     }

@@ -11,10 +11,12 @@
 use crate::nn::param::Module;
 use ndarray::Array2;
 
+/// The relative error an f64 backward must stay under (centred differences).
 pub const REL_TOL: f64 = 1e-6;
 /// Default central-difference step.
 pub const STEP: f64 = 1e-5;
 
+/// |a - n| / max(|a| + |n|, 1e-8): the error measure of every audit.
 pub fn rel_err(analytic: f64, numeric: f64) -> f64 {
     (analytic - numeric).abs() / (analytic.abs() + numeric.abs()).max(1e-8)
 }
@@ -22,8 +24,11 @@ pub fn rel_err(analytic: f64, numeric: f64) -> f64 {
 /// The audit of one tensor.
 #[derive(Clone, Debug)]
 pub struct GradReport {
+    /// The tensor's name.
     pub name: String,
+    /// Elements checked.
     pub elements: usize,
+    /// The largest relative error over them.
     pub max_rel_err: f64,
     /// Flat index of the worst element with its analytic and numeric values.
     pub worst: (usize, f64, f64),
@@ -32,6 +37,7 @@ pub struct GradReport {
 }
 
 impl GradReport {
+    /// Whether the tensor's largest relative error is within [`REL_TOL`].
     pub fn passes(&self) -> bool {
         self.max_rel_err <= REL_TOL
     }

@@ -30,7 +30,9 @@ pub const NARROW_ROWS: usize = 4;
 /// (matrixmultiply), which the tests compare against.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Path {
+    /// By shape: the narrow kernels where they apply, else the general GEMM.
     Auto,
+    /// Always the general GEMM.
     General,
 }
 

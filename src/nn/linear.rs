@@ -16,6 +16,7 @@ use ndarray_rand::RandomExt;
 use rand_distr::Uniform;
 use serde::{Deserialize, Serialize};
 
+/// A dense layer y = act(x W + b) with its forward cache and gradients.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct Linear<T: Float> {
@@ -24,6 +25,7 @@ pub struct Linear<T: Float> {
     pub w: Param<T>,
     /// 1 x out
     pub b: Param<T>,
+    /// Its activation.
     pub act: Activation,
     #[serde(skip)]
     x: Buf<T>,
@@ -65,6 +67,7 @@ impl<T: Float> Linear<T> {
         Ok(Self::from_weights(name, w, b, act))
     }
 
+    /// A layer with the given weights (in x out) and bias (1 x out).
     pub fn from_weights(name: &str, w: Array2<T>, b: Array2<T>, act: Activation) -> Self {
         assert_eq!(b.dim(), (1, w.ncols()), "{name}: bias must be 1 x out");
         Linear {
@@ -80,12 +83,15 @@ impl<T: Float> Linear<T> {
         }
     }
 
+    /// Its name (the prefix of its tensors' names).
     pub fn name(&self) -> &str {
         &self.name
     }
+    /// Input width.
     pub fn inputs(&self) -> usize {
         self.w.value.nrows()
     }
+    /// Output width.
     pub fn outputs(&self) -> usize {
         self.w.value.ncols()
     }

@@ -9,9 +9,11 @@ use crate::rng::Rng;
 use ndarray::ArrayView2;
 use serde::{Deserialize, Serialize};
 
+/// A stack of dense layers.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct Mlp<T: Float> {
+    /// The layers, input first.
     pub layers: Vec<Linear<T>>,
 }
 
@@ -31,13 +33,16 @@ impl<T: Float> Mlp<T> {
         Ok(Mlp { layers })
     }
 
+    /// Input width.
     pub fn inputs(&self) -> usize {
         self.layers[0].inputs()
     }
+    /// Output width.
     pub fn outputs(&self) -> usize {
         self.layers[self.layers.len() - 1].outputs()
     }
 
+    /// The forward pass of a batch (rows), cached for the backward.
     pub fn forward(&mut self, x: ArrayView2<T>) -> Result<ArrayView2<'_, T>> {
         self.layers[0].forward(x)?;
         // Deeper layers read their input from the previous layer's output buffer.
@@ -48,6 +53,7 @@ impl<T: Float> Mlp<T> {
         Ok(self.output())
     }
 
+    /// The output of the last forward.
     pub fn output(&self) -> ArrayView2<'_, T> {
         self.layers[self.layers.len() - 1].output()
     }

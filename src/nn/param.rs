@@ -5,17 +5,21 @@ use crate::float::Float;
 use ndarray::Array2;
 use serde::{Deserialize, Serialize};
 
+/// A trainable tensor with its gradient.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct Param<T: Float> {
     /// Dotted path naming the tensor, e.g. `encoder.l1.w`.
     pub name: String,
+    /// The value.
     pub value: Array2<T>,
+    /// The accumulated gradient (not in checkpoints).
     #[serde(skip)]
     pub grad: Array2<T>,
 }
 
 impl<T: Float> Param<T> {
+    /// A tensor `value` named `name`, gradient zero.
     pub fn new(name: impl Into<String>, value: Array2<T>) -> Self {
         let grad = Array2::zeros(value.raw_dim());
         Param {
@@ -112,11 +116,14 @@ macro_rules! impl_module {
 /// Anything holding parameters. The visiting order is fixed, so two modules of the same
 /// structure (online and target networks) visit corresponding tensors in step.
 pub trait Module<T: Float> {
+    /// Every tensor, in the module's fixed order.
     fn visit(&self, f: &mut dyn FnMut(&Param<T>));
+    /// Every tensor, writable, in the same order.
     fn visit_mut(&mut self, f: &mut dyn FnMut(&mut Param<T>));
     /// Visit this module's tensors beside the matching tensors of `other`.
     fn visit_pair(&mut self, other: &Self, f: &mut dyn FnMut(&mut Param<T>, &Param<T>));
 
+    /// Zero every gradient.
     fn zero_grad(&mut self) {
         self.visit_mut(&mut |p| p.grad.fill(T::zero()));
     }

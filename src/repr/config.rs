@@ -39,9 +39,13 @@ pub enum Reduction {
 /// The weights and reduction of L_HyAR's three terms (Eq. 12).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LossWeights {
+    /// Weight of the dynamics term.
     pub dynamics: f64,
+    /// Weight of the reconstruction term.
     pub reconstruction: f64,
+    /// Weight of the KL term.
     pub kl: f64,
+    /// How each term is reduced over the batch.
     pub reduction: Reduction,
 }
 

@@ -15,15 +15,21 @@ use crate::rng::Rng;
 use ndarray::{ArrayView2, s};
 use serde::{Deserialize, Serialize};
 
+/// The conditional decoder p_psi(x_k, delta | z, s, e_k) (paper Sec. 4.2).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct Decoder<T: Float> {
+    /// The condition layer on [s, e_k].
     pub cond: Linear<T>,
+    /// The input layer on z.
     pub latent: Linear<T>,
+    /// The body after the fusion.
     pub body: Mlp<T>,
+    /// The reconstruction head: x_k, tanh.
     pub recon: Linear<T>,
     /// M_3 of the cascaded head; absent for the parallel head.
     pub dyn_hidden: Option<Linear<T>>,
+    /// The dynamics head: delta, tanh.
     pub dyn_out: Linear<T>,
     fusion: Fusion,
     state_dim: usize,
@@ -40,6 +46,7 @@ pub struct Decoder<T: Float> {
 }
 
 impl<T: Float> Decoder<T> {
+    /// A decoder for the given sizes and settings.
     pub fn new(dims: &ReprDims, cfg: &ReprConfig, rng: &mut Rng) -> Result<Self> {
         let h = cfg.hidden;
         let dyn_hidden = match cfg.dynamics_head {
@@ -126,9 +133,11 @@ impl<T: Float> Decoder<T> {
         Ok(())
     }
 
+    /// The reconstruction of the last forward, B x X.
     pub fn recon(&self) -> ArrayView2<'_, T> {
         self.recon.output()
     }
+    /// The predicted s' - s of the last forward, B x state.
     pub fn dynamics(&self) -> ArrayView2<'_, T> {
         self.dyn_out.output()
     }

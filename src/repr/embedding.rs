@@ -15,6 +15,7 @@ use ndarray_rand::RandomExt;
 use rand_distr::Uniform;
 use serde::{Deserialize, Serialize};
 
+/// The embedding table E_zeta of the discrete actions, with the nearest-embedding decoding.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct Embedding<T: Float> {
@@ -34,12 +35,14 @@ pub struct Embedding<T: Float> {
 }
 
 impl<T: Float> Embedding<T> {
+    /// K rows of width d1, drawn U(-1, 1).
     pub fn new(k: usize, d1: usize, squash: bool, rng: &mut Rng) -> Self {
         let one = T::one();
         let table = Array2::random_using((k, d1), Uniform::new_inclusive(-one, one).unwrap(), rng);
         Self::from_table(table, squash)
     }
 
+    /// A table given row by row.
     pub fn from_table(table: Array2<T>, squash: bool) -> Self {
         let mut e = Embedding {
             table: Param::new("embedding", table),
@@ -53,9 +56,11 @@ impl<T: Float> Embedding<T> {
         e
     }
 
+    /// K.
     pub fn num_actions(&self) -> usize {
         self.table.value.nrows()
     }
+    /// d1.
     pub fn dim(&self) -> usize {
         self.table.value.ncols()
     }

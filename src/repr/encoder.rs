@@ -12,13 +12,19 @@ use crate::rng::Rng;
 use ndarray::{ArrayView2, Zip, s};
 use serde::{Deserialize, Serialize};
 
+/// The conditional encoder q_phi(z | x_k, s, e_k) (paper Sec. 4.2).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct Encoder<T: Float> {
+    /// The condition layer on [s, e_k].
     pub cond: Linear<T>,
+    /// The input layer on x_k.
     pub input: Linear<T>,
+    /// The body after the fusion.
     pub body: Mlp<T>,
+    /// The mean head.
     pub mu: Linear<T>,
+    /// The log-std head (clamped).
     pub log_std: Linear<T>,
     fusion: Fusion,
     state_dim: usize,
@@ -39,6 +45,7 @@ pub struct Encoder<T: Float> {
 }
 
 impl<T: Float> Encoder<T> {
+    /// An encoder for the given sizes and settings.
     pub fn new(dims: &ReprDims, cfg: &ReprConfig, rng: &mut Rng) -> Result<Self> {
         let h = cfg.hidden;
         let fused = fusion::width(cfg.fusion, h);
@@ -106,6 +113,7 @@ impl<T: Float> Encoder<T> {
         Ok(())
     }
 
+    /// The mean of the last forward, B x d2.
     pub fn mu(&self) -> ArrayView2<'_, T> {
         self.mu.output()
     }
@@ -113,9 +121,11 @@ impl<T: Float> Encoder<T> {
     pub fn log_std(&self) -> ArrayView2<'_, T> {
         self.log_std.output()
     }
+    /// The standard deviation of the last forward.
     pub fn std(&self) -> ArrayView2<'_, T> {
         self.std.view()
     }
+    /// The sampled z = mu + std * eps of the last forward.
     pub fn z(&self) -> ArrayView2<'_, T> {
         self.z.view()
     }

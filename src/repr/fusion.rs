@@ -14,6 +14,7 @@ pub fn width(f: Fusion, h: usize) -> usize {
     }
 }
 
+/// u = fuse(c, h) into `out` (product or concatenation).
 pub fn forward<T: Float>(f: Fusion, c: ArrayView2<T>, h: ArrayView2<T>, out: &mut Buf<T>) {
     let (b, n) = c.dim();
     let mut o = out.rows(b, width(f, n));

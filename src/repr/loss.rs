@@ -14,9 +14,13 @@ use serde::{Deserialize, Serialize};
 /// The loss of one batch, term by term (unweighted terms, weighted total).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct LossParts {
+    /// The weighted total (what is minimised).
     pub total: f64,
+    /// The dynamics term, unweighted.
     pub dynamics: f64,
+    /// The reconstruction term, unweighted.
     pub reconstruction: f64,
+    /// The KL term, unweighted.
     pub kl: f64,
 }
 
@@ -78,6 +82,7 @@ pub fn kl_divergence<T: Float>(
 }
 
 impl LossParts {
+    /// The parts with their weighted total.
     pub fn weighted(w: &LossWeights, dynamics: f64, reconstruction: f64, kl: f64) -> Self {
         LossParts {
             total: w.dynamics * dynamics + w.reconstruction * reconstruction + w.kl * kl,

@@ -10,16 +10,20 @@ use crate::float::Float;
 use ndarray::{ArrayView2, ArrayViewMut2, Zip};
 use serde::{Deserialize, Serialize};
 
+/// LSC's per-dimension bounds of a latent: the central c % of encoded samples.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct LatentBounds<T: Float> {
+    /// Per-dimension lower bounds.
     pub lower: Vec<T>,
+    /// Per-dimension upper bounds.
     pub upper: Vec<T>,
     mid: Vec<T>,
     half: Vec<T>,
 }
 
 impl<T: Float> LatentBounds<T> {
+    /// Bounds from their ends (as many lower as upper, at least one).
     pub fn new(lower: Vec<T>, upper: Vec<T>) -> Result<Self> {
         if lower.len() != upper.len() || lower.is_empty() {
             return Err(Error::config(
@@ -43,6 +47,7 @@ impl<T: Float> LatentBounds<T> {
         Self::new(vec![-T::one(); dim], vec![T::one(); dim]).expect("dim > 0")
     }
 
+    /// The latent's width.
     pub fn dim(&self) -> usize {
         self.lower.len()
     }

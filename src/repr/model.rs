@@ -20,22 +20,33 @@ use serde::{Deserialize, Serialize};
 /// and delta = s' - s.
 #[derive(Clone, Copy, Debug)]
 pub struct ReprBatch<'a, T> {
+    /// B x state.
     pub s: ArrayView2<'a, T>,
+    /// The executed discrete actions.
     pub k: &'a [usize],
+    /// Their parameters, B x X.
     pub x: ArrayView2<'a, T>,
+    /// s' - s, B x state.
     pub delta: ArrayView2<'a, T>,
 }
 
+/// HyAR's representation: the embedding table, the conditional VAE and its optimiser.
+/// E_zeta, one row per discrete action.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct ActionRepr<T: Float> {
     /// The sizes it was built for (from the env).
     pub dims: ReprDims,
+    /// One Adam over every tensor.
     /// Its `[repr]` settings.
     pub cfg: ReprConfig,
+    /// E_zeta, one row per discrete action.
     pub embedding: Embedding<T>,
+    /// q_phi.
     pub encoder: Encoder<T>,
+    /// p_psi with the dynamics head.
     pub decoder: Decoder<T>,
+    /// One Adam over every tensor.
     pub adam: Adam<T>,
     /// Optimiser steps taken.
     pub steps: u64,
@@ -60,6 +71,7 @@ struct Scratch<T> {
 }
 
 impl<T: Float> ActionRepr<T> {
+    /// A new model (PyTorch-default init) for `dims` and `cfg`.
     pub fn new(dims: ReprDims, cfg: ReprConfig, rng: &mut Rng) -> Result<Self> {
         dims.check()?;
         cfg.check()?;

@@ -20,6 +20,7 @@ use crate::validate::Keys;
 use ndarray::{ArrayView2, Zip};
 use serde::{Deserialize, Serialize};
 
+/// RSC's settings, inside the learner's section (`[td3.rsc]`, `[ddpg.rsc]`; algorithms spec 5).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RscConfig {
@@ -49,6 +50,7 @@ impl Default for RscConfig {
 }
 
 impl RscConfig {
+    /// Every value usable, or a typed error naming `<section>.<key>`.
     pub fn check(&self, section: &str) -> Result<()> {
         let k = Keys::new(section);
         k.non_negative("threshold_mult", self.threshold_mult)?;
@@ -60,27 +62,39 @@ impl RscConfig {
 /// What RSC needs besides the batch: the current representation, the LSC bounds of z (and of
 /// e when the PAPER's variant constrains e too) and the dynamics reference loss D_ref.
 pub struct Rsc<'a, T: Float> {
+    /// The representation as it is now.
     pub repr: &'a mut ActionRepr<T>,
+    /// LSC bounds of z.
     pub bounds: &'a LatentBounds<T>,
+    /// LSC bounds of e, when the PAPER's variant constrains e.
     pub e_bounds: Option<&'a LatentBounds<T>>,
+    /// D_ref, the dynamics loss the threshold multiplies.
     pub d_ref: f64,
 }
 
 /// A stored minibatch as RSC sees it (actor-space e and z_a as they were stored).
 #[derive(Clone, Copy, Debug)]
 pub struct RscBatch<'a, T> {
+    /// B x state.
     pub s: ArrayView2<'a, T>,
+    /// The executed discrete actions.
     pub k: &'a [usize],
+    /// Their executed parameters, B x X.
     pub x: ArrayView2<'a, T>,
+    /// The stored actor-space e, B x d1.
     pub e: ArrayView2<'a, T>,
+    /// The stored actor-space z_a, B x d2.
     pub z: ArrayView2<'a, T>,
+    /// s' - s, B x state.
     pub delta: ArrayView2<'a, T>,
 }
 
 /// Counts from the last relabelling.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RscStats {
+    /// Rows whose e was replaced (steps 1-4).
     pub discrete_relabelled: usize,
+    /// Rows whose z was replaced (steps 5-8).
     pub continuous_relabelled: usize,
 }
 
@@ -101,10 +115,12 @@ pub struct Relabeler<T> {
     s_stale: Buf<T>,
     x_stale: Buf<T>,
     eps_stale: Buf<T>,
+    /// Counts of the last call.
     pub stats: RscStats,
 }
 
 impl<T: Float> Relabeler<T> {
+    /// Empty buffers, sized at the first call.
     pub fn new() -> Self {
         Relabeler {
             e: Buf::new(),
@@ -255,9 +271,11 @@ impl<T: Float> Relabeler<T> {
         Ok(())
     }
 
+    /// The relabelled (and clamped) e of the last call.
     pub fn e(&self) -> ArrayView2<'_, T> {
         self.e.view()
     }
+    /// The relabelled (and clamped) z of the last call.
     pub fn z(&self) -> ArrayView2<'_, T> {
         self.z.view()
     }

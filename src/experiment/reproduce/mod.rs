@@ -22,16 +22,23 @@ use std::sync::Mutex;
 /// What to run and where.
 #[derive(Clone, Debug)]
 pub struct Grid {
+    /// The envs (Table 2's rows) ...
     pub envs: Vec<EnvId>,
+    /// ... the algorithms (its columns) ...
     pub algos: Vec<Algo>,
+    /// ... and the seeds of every cell.
     pub seeds: Vec<u64>,
     /// Extra `--set` overrides for every run (the quick grid's reduced budgets).
     pub overrides: Vec<String>,
     /// Per-env step budget override (quick grid).
     pub steps: Option<fn(EnvId) -> u64>,
+    /// Where the per-env configs are.
     pub config_dir: PathBuf,
+    /// Where the runs go (`<env>/<algo>/seed<k>`).
     pub runs_dir: PathBuf,
+    /// Where the table and figures go.
     pub results_dir: PathBuf,
+    /// Runs at a time.
     pub jobs: usize,
     /// Also run MP-DQN where it is impractical ([`Grid::left_out`]); the CLI sets it when both
     /// `--algos` and `--envs` are named.
@@ -70,14 +77,19 @@ impl Observer for Progressing<'_> {
 /// run on one core, a week at K = 256. A default grid leaves MP-DQN out above this K.
 pub const MPDQN_MAX_K: usize = 16;
 
+/// One run of the grid.
 #[derive(Clone, Debug)]
 pub struct Job {
+    /// Its env.
     pub env: EnvId,
+    /// Its algorithm.
     pub algo: Algo,
+    /// Its seed.
     pub seed: u64,
 }
 
 impl Grid {
+    /// The job's run directory.
     pub fn run_dir(&self, j: &Job) -> PathBuf {
         self.runs_dir
             .join(j.env.to_string())
@@ -85,6 +97,7 @@ impl Grid {
             .join(format!("seed{}", j.seed))
     }
 
+    /// The job's config: the env's file, the grid's overrides and budget.
     pub fn config(&self, j: &Job) -> Result<RunConfig> {
         let mut set = self.overrides.clone();
         if let Some(steps) = self.steps {
@@ -98,6 +111,7 @@ impl Grid {
         !self.every_cell && algo == Algo::Mpdqn && env.discrete_actions() > MPDQN_MAX_K
     }
 
+    /// Every job of the grid, cell by cell (MP-DQN left out where [`Grid::left_out`] says).
     pub fn jobs(&self) -> Vec<Job> {
         let mut jobs = Vec::new();
         for &env in &self.envs {

@@ -11,23 +11,29 @@ use std::path::Path;
 /// How far a job of the grid has got ([`Grid::status`]).
 #[derive(Clone, Debug, PartialEq)]
 pub enum Progress {
-    /// `differs`: the keys at which the run's `config.toml` is another run than the grid's
-    /// config (empty when it is the grid's run).
+    /// It has its final score.
     Finished {
+        /// Its final score.
         score: f64,
+        /// The keys at which the run's `config.toml` is another run than the grid's config
+        /// (empty when it is the grid's run).
         differs: Vec<String>,
     },
-    /// Env steps at its last evaluation (0 when it has a checkpoint but no evaluation yet);
-    /// `running`: the pid of the process training it now (0 if not written yet), None when
-    /// it waits to be resumed; `steps_per_s`: its speed over its last ten minutes of training,
-    /// if known.
+    /// It has a checkpoint.
     Started {
+        /// Env steps at its last evaluation (0 when it has no evaluation yet).
         steps: u64,
+        /// Its budget.
         total: u64,
+        /// The pid of the process training it now (0 if not written yet); None when it waits
+        /// to be resumed.
         running: Option<u32>,
+        /// Its speed over its last ten minutes of training, if known.
         steps_per_s: Option<f64>,
     },
+    /// No run directory with a checkpoint or final score yet.
     NotStarted {
+        /// Its budget.
         total: u64,
     },
 }
