@@ -499,9 +499,10 @@ impl BuildAgent for Pdqn {
     /// `[pdqn]`; the variant from the algorithm.
     fn from_context(ctx: &AgentContext) -> Result<Self> {
         let variant = match ctx.algo {
+            Algo::Pdqn => PdqnVariant::Pdqn,
             Algo::PdqnTd3 => PdqnVariant::PdqnTd3,
             Algo::Mpdqn => PdqnVariant::MpDqn,
-            _ => PdqnVariant::Pdqn,
+            other => return Err(Error::config("algo", format!("{other} is not in the PDQN family"))),
         };
         let sizes = ctx.param_sizes.to_vec();
         Pdqn::new(ctx.sections.pdqn.clone(), variant, ctx.state_dim, sizes, ctx.seed)
@@ -607,22 +608,26 @@ impl Pdqn {
         let mut batch = self.batch.take().unwrap_or_else(|| LatentBatch::zeros(b, dims));
         self.replay.sample(&mut self.rng_train, &mut batch)?;
         sync_shared_head(bug, &mut self.q, &mut self.q_target);
-        let stats = self.target_values(&batch).and_then(|()| {
-            let q_loss = self.q_update(&batch)?;
-            let value = self.param_update(&batch)?;
-            Ok(TrainStats {
-                critic_loss: q_loss,
-                actor_loss: Some(-value),
-                discrete_relabelled: 0,
-                continuous_relabelled: 0,
-            })
-        });
+        let stats = self.update_on(&batch);
         self.batch = Some(batch);
         let stats = stats?;
         soft_update(&mut self.q_target, &self.q, self.cfg.tau_q);
         soft_update(&mut self.x_target, &self.x, self.cfg.tau_x);
         sync_shared_head(bug, &mut self.q, &mut self.q_target);
         Ok(stats)
+    }
+
+    /// The Q step towards the targets, then the parameter step, on one sampled batch.
+    fn update_on(&mut self, batch: &LatentBatch<f32>) -> Result<TrainStats> {
+        self.target_values(batch)?;
+        let q_loss = self.q_update(batch)?;
+        let value = self.param_update(batch)?;
+        Ok(TrainStats {
+            critic_loss: q_loss,
+            actor_loss: Some(-value),
+            discrete_relabelled: 0,
+            continuous_relabelled: 0,
+        })
     }
 
     /// y = r + gamma (1 - done) max_k Q'(s', x'(s'))_k (twin: the min of the two maxima),

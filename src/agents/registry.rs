@@ -337,6 +337,57 @@ impl AnyAgent {
 mod tests {
     use super::*;
 
+    /// Every algorithm builds through its family's one constructor from default sections, and
+    /// the PDQN family refuses an algorithm that is not its own instead of building a PDQN.
+    #[test]
+    fn every_algorithm_builds_from_a_context_and_a_family_refuses_a_stranger() {
+        let (hyar, repr, td3, ddpg) = (
+            HyarConfig::default(),
+            ReprConfig::default(),
+            Td3Config::default(),
+            DdpgConfig::default(),
+        );
+        let (baseline, paddpg, patd3) = (
+            PaConfig::default(),
+            crate::agents::pa::paddpg_default(),
+            crate::agents::pa::patd3_default(),
+        );
+        let (pdqn, hhqn, hppo) = (PdqnConfig::default(), HhqnConfig::default(), HppoConfig::default());
+        let sections = Sections {
+            hyar: &hyar,
+            repr: &repr,
+            td3: &td3,
+            ddpg: &ddpg,
+            baseline: &baseline,
+            paddpg: &paddpg,
+            patd3: &patd3,
+            pdqn: &pdqn,
+            hhqn: &hhqn,
+            hppo: &hppo,
+        };
+        let sizes = [1, 1, 1];
+        let ctx = |algo| AgentContext {
+            algo,
+            state_dim: 9,
+            param_sizes: &sizes,
+            seed: 0,
+            sections,
+        };
+        for algo in Algo::ALL {
+            let agent = AnyAgent::new(&ctx(algo)).unwrap_or_else(|e| panic!("{algo}: {e}"));
+            let family = match agent {
+                AnyAgent::Hyar(_) => Family::Hyar,
+                AnyAgent::Pa(_) => Family::Pa,
+                AnyAgent::Pdqn(_) => Family::Pdqn,
+                AnyAgent::Hhqn(_) => Family::Hhqn,
+                AnyAgent::Hppo(_) => Family::Hppo,
+            };
+            assert_eq!(family, algo.family(), "{algo}");
+        }
+        let e = Pdqn::from_context(&ctx(Algo::Hppo)).unwrap_err().to_string();
+        assert!(e.contains("hppo is not in the PDQN family"), "{e}");
+    }
+
     #[test]
     fn every_algorithm_has_a_name_that_parses_back_and_reads_the_loop() {
         for a in Algo::ALL {

@@ -227,7 +227,7 @@ impl ReprConfig {
 impl ReprDims {
     /// Every size at least 1, or a typed error naming it.
     pub fn check(&self) -> Result<()> {
-        let k = Keys::new("repr dims");
+        let k = Keys::new("repr");
         k.size("state_dim", self.state_dim)?;
         k.size("num_actions", self.num_actions)?;
         k.size("param_dim", self.param_dim)
