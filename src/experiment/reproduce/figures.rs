@@ -7,6 +7,7 @@ use crate::envs::EnvId;
 use crate::error::{Error, Result};
 use crate::experiment::config::{Algo, RunConfig, TrainSettings};
 use crate::experiment::paper;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -127,12 +128,20 @@ struct ScalingLine {
 /// Width in pixels of the scaling figure's legend column.
 const SCALING_LEGEND_W: u32 = 190;
 
+/// The error of a failed drawing call in figure `what`.
+fn plot_err<E: std::fmt::Display>(what: &'static str) -> impl Fn(E) -> Error {
+    move |e| Error::config(what, e.to_string())
+}
+
+/// A chart with both axes in f64, as every figure here draws.
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
 fn draw_scaling<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>, lines: &[ScalingLine]) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
-    let err = |e: &dyn std::fmt::Display| Error::config("scaling", e.to_string());
-    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let err = plot_err("scaling");
+    root.fill(&WHITE).map_err(&err)?;
     let (w, _) = root.dim_in_pixel();
     let (plots, legend) = root.split_horizontally(w.saturating_sub(SCALING_LEGEND_W));
     let (left, right) = plots.split_horizontally(plots.dim_in_pixel().0 / 2);
@@ -140,33 +149,7 @@ where
     let hyar: Vec<&ScalingLine> = lines.iter().filter(|l| l.algo.is_hyar()).collect();
     let others: Vec<&ScalingLine> = lines.iter().filter(|l| !l.algo.is_hyar()).collect();
     for (area, title, lines) in [(left, "HyAR", hyar), (right, "baselines", others)] {
-        let mut chart = ChartBuilder::on(&area)
-            .caption(format!("Hard Move n, {title}"), ("sans-serif", 18))
-            .margin(10)
-            .margin_right(16)
-            .x_label_area_size(48)
-            .y_label_area_size(52)
-            .build_cartesian_2d(3.0..11.0, 0.0..1.0)
-            .map_err(|e| err(&e))?;
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .light_line_style(WHITE)
-            .x_labels(9)
-            .y_labels(6)
-            .x_label_formatter(&|v: &f64| {
-                let n = v.round() as u32;
-                if (v - n as f64).abs() < 1e-6 && SCALING_N.contains(&n) {
-                    format!("{n} (K = {})", 1u32 << n)
-                } else {
-                    String::new()
-                }
-            })
-            .x_desc("n (K = 2^n discrete actions)")
-            .y_desc("success rate at the end of training")
-            .label_style(("sans-serif", 12))
-            .draw()
-            .map_err(|e| err(&e))?;
+        let mut chart = scaling_axes(&area, title)?;
         if lines.is_empty() {
             chart
                 .draw_series(std::iter::once(Text::new(
@@ -174,73 +157,131 @@ where
                     (4.5, 0.5),
                     ("sans-serif", 14).into_font().color(&BLACK),
                 )))
-                .map_err(|e| err(&e))?;
+                .map_err(&err)?;
         }
         // Lines at a shared n are shifted a little apart, so their bars stay readable.
         let shift = |i: usize| 0.07 * (i as f64 - (lines.len() as f64 - 1.0) / 2.0);
         for (i, l) in lines.iter().enumerate() {
-            let c = color(l.algo);
-            let dx = shift(i);
-            chart
-                .draw_series(DashedLineSeries::new(
-                    l.theirs.iter().map(|&(n, m)| (n as f64 + dx, m)),
-                    6,
-                    4,
-                    c.mix(0.7).stroke_width(1),
-                ))
-                .map_err(|e| err(&e))?;
-            chart
-                .draw_series(
-                    l.theirs
-                        .iter()
-                        .map(|&(n, m)| Circle::new((n as f64 + dx, m), 6, c.stroke_width(2))),
-                )
-                .map_err(|e| err(&e))?;
-            chart
-                .draw_series(LineSeries::new(
-                    l.ours.iter().map(|&(n, m, _, _)| (n as f64 + dx, m)),
-                    c.stroke_width(2),
-                ))
-                .map_err(|e| err(&e))?;
-            chart
-                .draw_series(l.ours.iter().map(|&(n, m, s, _)| {
-                    ErrorBar::new_vertical(
-                        n as f64 + dx,
-                        (m - s).max(0.0),
-                        m,
-                        (m + s).min(1.0),
-                        c.stroke_width(2),
-                        10,
-                    )
-                }))
-                .map_err(|e| err(&e))?;
-            chart
-                .draw_series(
-                    l.ours
-                        .iter()
-                        .map(|&(n, m, _, _)| Circle::new((n as f64 + dx, m), 5, c.filled())),
-                )
-                .map_err(|e| err(&e))?;
-            chart
-                .draw_series(l.ours.iter().map(|&(n, m, _, seeds)| {
-                    Text::new(
-                        format!("({seeds})"),
-                        (n as f64 + dx + 0.1, m + 0.035),
-                        ("sans-serif", 12).into_font().color(&c),
-                    )
-                }))
-                .map_err(|e| err(&e))?;
+            scaling_line(&mut chart, l, shift(i))?;
         }
     }
-    // The legend column: one entry per algorithm, then the key to the two marker kinds.
+    scaling_legend(&legend, lines)?;
+    root.present().map_err(&err)?;
+    Ok(())
+}
+
+/// One panel of the scaling figure: n from 3 to 11 (labelled at the paper's sizes with their
+/// K), the success rate from 0 to 1.
+fn scaling_axes<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+) -> Result<Chart<'a, DB>>
+where
+    DB::ErrorType: 'static,
+{
+    let err = plot_err("scaling");
+    let mut chart = ChartBuilder::on(area)
+        .caption(format!("Hard Move n, {title}"), ("sans-serif", 18))
+        .margin(10)
+        .margin_right(16)
+        .x_label_area_size(48)
+        .y_label_area_size(52)
+        .build_cartesian_2d(3.0..11.0, 0.0..1.0)
+        .map_err(&err)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .light_line_style(WHITE)
+        .x_labels(9)
+        .y_labels(6)
+        .x_label_formatter(&|v: &f64| {
+            let n = v.round() as u32;
+            if (v - n as f64).abs() < 1e-6 && SCALING_N.contains(&n) {
+                format!("{n} (K = {})", 1u32 << n)
+            } else {
+                String::new()
+            }
+        })
+        .x_desc("n (K = 2^n discrete actions)")
+        .y_desc("success rate at the end of training")
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(&err)?;
+    Ok(chart)
+}
+
+/// One algorithm in a scaling panel, shifted by `dx` along n: the paper's values as hollow
+/// markers on a dashed line, ours as filled markers with +-1 std bars and the seed count.
+fn scaling_line<DB: DrawingBackend>(chart: &mut Chart<'_, DB>, l: &ScalingLine, dx: f64) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = plot_err("scaling");
+    let c = color(l.algo);
+    let at = |n: u32| n as f64 + dx;
+    chart
+        .draw_series(DashedLineSeries::new(
+            l.theirs.iter().map(|&(n, m)| (at(n), m)),
+            6,
+            4,
+            c.mix(0.7).stroke_width(1),
+        ))
+        .map_err(&err)?;
+    chart
+        .draw_series(
+            l.theirs
+                .iter()
+                .map(|&(n, m)| Circle::new((at(n), m), 6, c.stroke_width(2))),
+        )
+        .map_err(&err)?;
+    chart
+        .draw_series(LineSeries::new(
+            l.ours.iter().map(|&(n, m, _, _)| (at(n), m)),
+            c.stroke_width(2),
+        ))
+        .map_err(&err)?;
+    chart
+        .draw_series(l.ours.iter().map(|&(n, m, s, _)| {
+            ErrorBar::new_vertical(at(n), (m - s).max(0.0), m, (m + s).min(1.0), c.stroke_width(2), 10)
+        }))
+        .map_err(&err)?;
+    chart
+        .draw_series(
+            l.ours
+                .iter()
+                .map(|&(n, m, _, _)| Circle::new((at(n), m), 5, c.filled())),
+        )
+        .map_err(&err)?;
+    chart
+        .draw_series(l.ours.iter().map(|&(n, m, _, seeds)| {
+            Text::new(
+                format!("({seeds})"),
+                (at(n) + 0.1, m + 0.035),
+                ("sans-serif", 12).into_font().color(&c),
+            )
+        }))
+        .map_err(&err)?;
+    Ok(())
+}
+
+/// The scaling figure's legend column: one entry per algorithm, then the key to the two
+/// marker kinds.
+fn scaling_legend<DB: DrawingBackend>(
+    legend: &DrawingArea<DB, plotters::coord::Shift>,
+    lines: &[ScalingLine],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = plot_err("scaling");
     let text = |s: &str, x: i32, y: i32| Text::new(s.to_string(), (x, y), ("sans-serif", 13).into_font().color(&BLACK));
     let mut y = 50;
     for l in lines {
         let c = color(l.algo);
         legend
             .draw(&PathElement::new(vec![(4, y + 7), (28, y + 7)], c.stroke_width(3)))
-            .map_err(|e| err(&e))?;
-        legend.draw(&text(&l.algo.to_string(), 34, y)).map_err(|e| err(&e))?;
+            .map_err(&err)?;
+        legend.draw(&text(&l.algo.to_string(), 34, y)).map_err(&err)?;
         y += 24;
     }
     y += 16;
@@ -253,14 +294,13 @@ where
     ];
     legend
         .draw(&Circle::new((12, y + 7), 5, BLACK.filled()))
-        .map_err(|e| err(&e))?;
+        .map_err(&err)?;
     legend
         .draw(&Circle::new((12, y + 7 + 60), 6, BLACK.stroke_width(2)))
-        .map_err(|e| err(&e))?;
+        .map_err(&err)?;
     for (i, k) in key.iter().enumerate() {
-        legend.draw(&text(k, 26, y + 20 * i as i32)).map_err(|e| err(&e))?;
+        legend.draw(&text(k, 26, y + 20 * i as i32)).map_err(&err)?;
     }
-    root.present().map_err(|e| err(&e))?;
     Ok(())
 }
 
@@ -336,91 +376,110 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>, panel
 where
     DB::ErrorType: 'static,
 {
-    let err = |e: &dyn std::fmt::Display| Error::config("curves", e.to_string());
-    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let err = plot_err("curves");
+    root.fill(&WHITE).map_err(&err)?;
     // One legend strip under the panels: a colour names the same algorithm in every panel, and
     // a legend inside a panel would hide its curves.
-    let (w, h) = root.dim_in_pixel();
+    let (_, h) = root.dim_in_pixel();
     let (grid, strip) = root.split_vertically(h.saturating_sub(LEGEND_H));
     let cols = 4.min(panels.len().max(1));
     let rows = panels.len().div_ceil(cols).max(1);
     let areas = grid.split_evenly((rows, cols));
-    for (
-        Panel {
-            title,
-            env,
-            budget,
-            lines,
-        },
-        area,
-    ) in panels.iter().zip(areas)
-    {
-        let x_max = lines
-            .iter()
-            .flat_map(|l| l.1.iter().map(|p| p.0))
-            .fold(budget.max(1.0), f64::max);
-        // Both metrics (Platform's return, the others' success rate) lie in [0, 1].
-        let (y_lo, y_hi) = (0.0, 1.0);
-        let mut chart = ChartBuilder::on(&area)
-            .caption(title, ("sans-serif", 18))
-            .margin(8)
-            // Room for the last x label, which is centred on the panel's right edge.
-            .margin_right(20)
-            .x_label_area_size(36)
-            .y_label_area_size(44)
-            .build_cartesian_2d(0.0..x_max, y_lo..y_hi)
-            .map_err(|e| err(&e))?;
-        chart
-            .configure_mesh()
-            .x_labels(4)
-            .y_labels(5)
-            .x_desc("env steps")
-            .y_desc(if *env == EnvId::Platform {
-                "eval return, trailing mean"
-            } else {
-                "eval success rate, trailing mean"
-            })
-            .x_label_formatter(&|v| format!("{:.0}k", v / 1000.0))
-            .label_style(("sans-serif", 11))
-            .draw()
-            .map_err(|e| err(&e))?;
-        for (algo, pts) in lines {
-            let c = color(*algo);
-            let upper: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, (p.1 + p.2).min(y_hi))).collect();
-            let lower: Vec<(f64, f64)> = pts.iter().rev().map(|p| (p.0, (p.1 - p.2).max(y_lo))).collect();
-            let poly: Vec<(f64, f64)> = upper.into_iter().chain(lower).collect();
-            chart
-                .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.2).filled())))
-                .map_err(|e| err(&e))?;
-            // One pixel wide: plotters joins wider polylines with miters, which shoot far out of
-            // the panel at the sharp turns of a noisy evaluation curve.
-            chart
-                .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), c.stroke_width(1)))
-                .map_err(|e| err(&e))?;
-        }
+    for (panel, area) in panels.iter().zip(areas) {
+        draw_panel(&area, panel)?;
     }
-    // Every algorithm with a curve in some panel, in Table 2's column order.
+    legend_strip(&strip, panels)?;
+    root.present().map_err(&err)?;
+    Ok(())
+}
+
+/// One env's panel of the curves: each algorithm's mean over seeds with its +-1 std band.
+fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, plotters::coord::Shift>, panel: &Panel) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = plot_err("curves");
+    let Panel {
+        title,
+        env,
+        budget,
+        lines,
+    } = panel;
+    let x_max = lines
+        .iter()
+        .flat_map(|l| l.1.iter().map(|p| p.0))
+        .fold(budget.max(1.0), f64::max);
+    // Both metrics (Platform's return, the others' success rate) lie in [0, 1].
+    let (y_lo, y_hi) = (0.0, 1.0);
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 18))
+        .margin(8)
+        // Room for the last x label, which is centred on the panel's right edge.
+        .margin_right(20)
+        .x_label_area_size(36)
+        .y_label_area_size(44)
+        .build_cartesian_2d(0.0..x_max, y_lo..y_hi)
+        .map_err(&err)?;
+    chart
+        .configure_mesh()
+        .x_labels(4)
+        .y_labels(5)
+        .x_desc("env steps")
+        .y_desc(if *env == EnvId::Platform {
+            "eval return, trailing mean"
+        } else {
+            "eval success rate, trailing mean"
+        })
+        .x_label_formatter(&|v| format!("{:.0}k", v / 1000.0))
+        .label_style(("sans-serif", 11))
+        .draw()
+        .map_err(&err)?;
+    for (algo, pts) in lines {
+        let c = color(*algo);
+        let upper: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, (p.1 + p.2).min(y_hi))).collect();
+        let lower: Vec<(f64, f64)> = pts.iter().rev().map(|p| (p.0, (p.1 - p.2).max(y_lo))).collect();
+        let poly: Vec<(f64, f64)> = upper.into_iter().chain(lower).collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.2).filled())))
+            .map_err(&err)?;
+        // One pixel wide: plotters joins wider polylines with miters, which shoot far out of
+        // the panel at the sharp turns of a noisy evaluation curve.
+        chart
+            .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), c.stroke_width(1)))
+            .map_err(&err)?;
+    }
+    Ok(())
+}
+
+/// The legend strip under the panels: every algorithm with a curve in some panel, in Table 2's
+/// column order.
+fn legend_strip<DB: DrawingBackend>(strip: &DrawingArea<DB, plotters::coord::Shift>, panels: &[Panel]) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = plot_err("curves");
     let mut shown: Vec<Algo> = panels.iter().flat_map(|p| p.lines.iter().map(|l| l.0)).collect();
     shown.sort_by_key(|&a| table2_column(a));
     shown.dedup();
-    if !shown.is_empty() {
-        let slot = (w as i32 / (shown.len() as i32 + 1)).min(130);
-        let x0 = (w as i32 - slot * shown.len() as i32) / 2;
-        let y = LEGEND_H as i32 / 2;
-        for (i, algo) in shown.into_iter().enumerate() {
-            let (x, c) = (x0 + slot * i as i32, color(algo));
-            strip
-                .draw(&PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)))
-                .map_err(|e| err(&e))?;
-            strip
-                .draw(&Text::new(
-                    algo.to_string(),
-                    (x + 30, y - 7),
-                    ("sans-serif", 14).into_font().color(&BLACK),
-                ))
-                .map_err(|e| err(&e))?;
-        }
+    if shown.is_empty() {
+        return Ok(());
     }
-    root.present().map_err(|e| err(&e))?;
+    let (w, _) = strip.dim_in_pixel();
+    let slot = (w as i32 / (shown.len() as i32 + 1)).min(130);
+    let x0 = (w as i32 - slot * shown.len() as i32) / 2;
+    let y = LEGEND_H as i32 / 2;
+    for (i, algo) in shown.into_iter().enumerate() {
+        let (x, c) = (x0 + slot * i as i32, color(algo));
+        strip
+            .draw(&PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)))
+            .map_err(&err)?;
+        strip
+            .draw(&Text::new(
+                algo.to_string(),
+                (x + 30, y - 7),
+                ("sans-serif", 14).into_font().color(&BLACK),
+            ))
+            .map_err(&err)?;
+    }
     Ok(())
 }
