@@ -6,10 +6,10 @@
 use crate::agents::TrainStats;
 use crate::agents::networks::{ActorCritic, Critic, LatentActor};
 use crate::agents::replay::LatentBatch;
-use crate::agents::td3::{ActorUpdate, critic_actions, latent_actor_step, mse_grad};
+use crate::agents::td3::{ActorUpdate, critic_actions, latent_actor_step};
 use crate::error::{Error, Result};
 use crate::float::Float;
-use crate::nn::{Buf, Module, soft_update};
+use crate::nn::{Buf, Module, mse, soft_update};
 use crate::repr::{Relabeler, Rsc, RscConfig};
 use crate::rng::Rng;
 use crate::validate::Keys;
@@ -143,8 +143,7 @@ impl<T: Float> Ddpg<T> {
 
         // Critic step: MSE(Q, y).
         let qv = self.nets.critic.forward(batch.s.view(), sc.a_used.view())?;
-        let mut critic_loss = 0.0;
-        mse_grad(qv, sc.y.view(), &mut sc.dq, &mut critic_loss);
+        let critic_loss = mse(qv, sc.y.view(), &mut sc.dq);
         Error::check_finite("critic loss", critic_loss, self.nets.iterations)?;
         self.nets.critic.net.zero_grad();
         self.nets.critic.backward(sc.dq.view())?;

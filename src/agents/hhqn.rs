@@ -19,6 +19,7 @@ use crate::agents::replay::StoreRows;
 use crate::agents::{LatentBatch, LatentDims, LatentReplay, LatentTransition};
 use crate::error::{Error, Result};
 use crate::float::Float;
+use crate::nn::loss::squared_error;
 use crate::nn::{
     Activation, Adam, Buf, Mlp, Module, clip_grad_norm, invert_gradients, soft_update, soft_update_with_floor,
 };
@@ -425,17 +426,10 @@ fn critic_step(
     weight: f32,
     dq: &mut Buf<f32>,
 ) -> Result<f64> {
-    let b = s.nrows();
     let qv = q.forward(s, a)?;
-    let mut g = dq.rows(b, 1);
-    let mut loss = 0.0;
-    for n in 0..b {
-        let d = qv[[n, 0]] - y[[n, 0]];
-        loss += weight as f64 * (d as f64) * (d as f64) / b as f64;
-        g[[n, 0]] = weight * 2.0 * d / b as f32;
-    }
+    let loss = squared_error(qv, y, weight as f64, s.nrows() as f64, dq);
     q.backward(dq.view())?;
-    Ok(loss)
+    Ok(weight as f64 * loss)
 }
 
 /// Training-call buffers.

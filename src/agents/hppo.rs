@@ -14,10 +14,10 @@ use crate::agents::TrainStats;
 use crate::agents::agent::{Experience, HybridAgent};
 use crate::agents::registry::{AgentContext, BuildAgent};
 use crate::error::{Error, Result};
-use crate::nn::{Activation, Adam, Buf, Mlp, Module, Param};
+use crate::nn::{Activation, Adam, Buf, Mlp, Module, Param, mse};
 use crate::rng::Rng;
 use crate::validate::Keys;
-use ndarray::{Array2, ArrayView2};
+use ndarray::{Array2, ArrayView2, Axis, aview1};
 use serde::{Deserialize, Serialize};
 
 const LOG_2PI: f64 = 1.837_877_066_409_345_3;
@@ -130,6 +130,19 @@ pub fn softmax_in_place(row: &mut [f64]) {
     row.iter_mut().for_each(|v| *v = (*v - m).exp());
     let s: f64 = row.iter().sum();
     row.iter_mut().for_each(|v| *v /= s);
+}
+
+/// The index the inverse CDF of `probs` gives `u` in [0, 1): the first k with
+/// u < p_0 + ... + p_k (the last index when rounding leaves the sum below u).
+fn categorical(probs: &[f64], u: f64) -> usize {
+    let mut acc = 0.0;
+    for (j, &p) in probs.iter().enumerate() {
+        acc += p;
+        if u < acc {
+            return j;
+        }
+    }
+    probs.len() - 1
 }
 
 /// Gaussian log-density of `pi` under N(mu, exp(log_std)^2), summed over the row.
@@ -330,6 +343,9 @@ struct UpdateScratch {
     g_value: Buf<f32>,
     g_disc: Buf<f32>,
     g_cont: Buf<f32>,
+    /// The value's outputs in f64 and the MSE's gradient with respect to them.
+    v64: Buf<f64>,
+    g_v64: Buf<f64>,
     v: Vec<f64>,
     adv: Vec<f64>,
     k: Vec<usize>,
@@ -397,6 +413,31 @@ impl Hppo {
             offsets,
             cfg,
         })
+    }
+
+    /// Holds the explored action's sample until `observe` gives its reward: the state, the
+    /// drawn parameters and the old log-probabilities the PPO ratios (Eq. 16) divide by. The
+    /// action scratch still holds the policy act computed it from.
+    fn hold_sample(&mut self, obs: &[f64], k: usize) -> Result<()> {
+        let sc = &mut self.act;
+        let old_d = if self.cfg.release_bug_discrete_ratio {
+            sc.probs.iter().copied().fold(0.0, f64::max)
+        } else {
+            sc.probs[k].ln()
+        };
+        // An unobserved pending sample (greedy interruptions) or a spare one is refilled.
+        let mut smp = self.pending.take().or_else(|| sc.spare.pop()).unwrap_or_default();
+        smp.s.clear();
+        smp.s.extend(obs.iter().map(|&v| v as f32));
+        smp.pi.clear();
+        smp.pi.extend_from_slice(&sc.pi);
+        smp.k = k;
+        smp.old_c = gauss_logp(&sc.pi, &sc.mu, &sc.ls);
+        smp.old_d = old_d;
+        smp.r = 0.0;
+        smp.v = self.v_of(obs)?;
+        self.pending = Some(smp);
+        Ok(())
     }
 
     fn v_of(&mut self, s: &[f64]) -> Result<f64> {
@@ -478,14 +519,14 @@ impl Hppo {
         let sc = &mut self.upd;
         let mut v_loss = 0.0;
         for _ in 0..self.cfg.critic_epochs {
+            // The MSE in f64, against the f64 returns.
             let v = self.value.forward(sc.s.view())?;
-            let mut g = sc.g_value.rows(n, 1);
-            v_loss = 0.0;
-            for i in 0..n {
-                let d = v[[i, 0]] as f64 - self.ret[i];
-                v_loss += d * d / n as f64;
-                g[[i, 0]] = (2.0 * d / n as f64) as f32;
-            }
+            sc.v64.rows(n, 1).zip_mut_with(&v, |d, &x| *d = x as f64);
+            let ret = aview1(&self.ret).insert_axis(Axis(1));
+            v_loss = mse(sc.v64.view(), ret, &mut sc.g_v64);
+            sc.g_value
+                .rows(n, 1)
+                .zip_mut_with(&sc.g_v64.view(), |d, &x| *d = x as f32);
             Error::check_finite("value loss", v_loss, self.opt_value.steps())?;
             self.value.zero_grad();
             self.value.backward_params(sc.g_value.view())?;
@@ -581,21 +622,10 @@ impl HybridAgent for Hppo {
         } else {
             &mut self.rng_eval
         };
-        let nk = probs.len();
         let k = if sample {
-            let u = rng.uniform();
-            let mut acc = 0.0;
-            let mut k = nk - 1;
-            for (j, &p) in probs.iter().enumerate() {
-                acc += p;
-                if u < acc {
-                    k = j;
-                    break;
-                }
-            }
-            k
+            categorical(probs, rng.uniform())
         } else {
-            (0..nk).fold(0, |b, j| if probs[j] > probs[b] { j } else { b })
+            (0..probs.len()).fold(0, |b, j| if probs[j] > probs[b] { j } else { b })
         };
         sc.pi.clear();
         if sample {
@@ -611,23 +641,7 @@ impl HybridAgent for Hppo {
         self.act_x.clear();
         self.act_x.extend_from_slice(&sc.pi[o..o + w]);
         if explore {
-            let old_d = if self.cfg.release_bug_discrete_ratio {
-                probs.iter().copied().fold(0.0, f64::max)
-            } else {
-                probs[k].ln()
-            };
-            // An unobserved pending sample (greedy interruptions) or a spare one is refilled.
-            let mut smp = self.pending.take().or_else(|| sc.spare.pop()).unwrap_or_default();
-            smp.s.clear();
-            smp.s.extend(obs.iter().map(|&v| v as f32));
-            smp.pi.clear();
-            smp.pi.extend_from_slice(&sc.pi);
-            smp.k = k;
-            smp.old_c = gauss_logp(&sc.pi, mu, ls);
-            smp.old_d = old_d;
-            smp.r = 0.0;
-            smp.v = self.v_of(obs)?;
-            self.pending = Some(smp);
+            self.hold_sample(obs, k)?;
         }
         Ok((k, &self.act_x))
     }
@@ -674,5 +688,22 @@ impl HybridAgent for Hppo {
         self.cont.restore_grads();
         self.log_std.restore_grads();
         self.value.restore_grads();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::categorical;
+
+    #[test]
+    fn categorical_inverts_the_cdf() {
+        let p = [0.2, 0.5, 0.3];
+        assert_eq!(categorical(&p, 0.0), 0);
+        assert_eq!(categorical(&p, 0.199), 0);
+        assert_eq!(categorical(&p, 0.2), 1);
+        assert_eq!(categorical(&p, 0.69), 1);
+        assert_eq!(categorical(&p, 0.71), 2);
+        // Rounding can leave the sum below u: the last action, never out of range.
+        assert_eq!(categorical(&[0.3, 0.3], 0.9), 1);
     }
 }

@@ -21,10 +21,10 @@ use crate::agents::schedule::LinearDecay;
 use crate::agents::{LatentBatch, LatentDims, LatentReplay, LatentTransition};
 use crate::error::{Error, Result};
 use crate::float::Float;
-use crate::nn::{Activation, Adam, Buf, Mlp, Module, clip_grad_norm, invert_gradients, soft_update};
+use crate::nn::{Activation, Adam, Buf, Mlp, Module, clip_grad_norm, invert_gradients, mse, soft_update};
 use crate::rng::Rng;
 use crate::validate::Keys;
-use ndarray::{Array2, ArrayView1, ArrayView2, ArrayViewMut2, s};
+use ndarray::{Array2, ArrayView1, ArrayView2, ArrayViewMut2, Axis, aview1, s};
 use serde::{Deserialize, Serialize};
 
 /// Which member of the PDQN family.
@@ -491,6 +491,9 @@ struct TrainScratch {
     q: QScratch<f32>,
     next: Vec<f32>,
     y: Vec<f32>,
+    /// Q(s, x_stored)[k] of each row, and the MSE's gradient with respect to it.
+    q_picked: Buf<f32>,
+    d_picked: Buf<f32>,
     dq: Buf<f32>,
     g: Buf<f32>,
 }
@@ -507,6 +510,38 @@ impl BuildAgent for Pdqn {
         let sizes = ctx.param_sizes.to_vec();
         Pdqn::new(ctx.sections.pdqn.clone(), variant, ctx.state_dim, sizes, ctx.seed)
     }
+}
+
+/// The parameter network x(s) = net(s) + W s + b: the hidden layers drawn from `init` after
+/// the Q networks, the output layer as `x_output_init` says, the passthrough from the config's
+/// initial parameters and weights.
+fn param_net(cfg: &PdqnConfig, state_dim: usize, p: usize, init: &mut Rng) -> Result<ParamNet<f32>> {
+    let h = cfg.hidden;
+    let passthrough = Passthrough {
+        bias: if cfg.initial_params.is_empty() {
+            vec![0.0; p]
+        } else {
+            cfg.initial_params.iter().map(|&v| v as f32).collect()
+        },
+        weights: cfg.initial_weights.iter().flatten().map(|&v| v as f32).collect(),
+    };
+    // The default draw comes first whatever the option, so the Q networks and hidden layers
+    // are the same networks under every output init.
+    let mut x_net = Mlp::new("x", &[state_dim, h, h, p], Activation::Identity, init)?;
+    let out = x_net.layers.last_mut().expect("three layers");
+    match cfg.x_output_init {
+        XOutputInit::Default => {}
+        XOutputInit::Zeros => {
+            out.w.value.fill(0.0);
+            out.b.value.fill(0.0);
+        }
+        XOutputInit::Normal => {
+            let std = cfg.x_output_std;
+            out.w.value.mapv_inplace(|_| (std * init.normal()) as f32);
+            out.b.value.fill(0.0);
+        }
+    }
+    Ok(ParamNet::new(x_net, passthrough))
 }
 
 impl Pdqn {
@@ -527,31 +562,7 @@ impl Pdqn {
             _ => None,
         };
         let q = QNets { q1, q2 };
-        let passthrough = Passthrough {
-            bias: if cfg.initial_params.is_empty() {
-                vec![0.0; p]
-            } else {
-                cfg.initial_params.iter().map(|&v| v as f32).collect()
-            },
-            weights: cfg.initial_weights.iter().flatten().map(|&v| v as f32).collect(),
-        };
-        // The default draw comes first whatever the option, so the Q networks and hidden layers
-        // are the same networks under every output init.
-        let mut x_net = Mlp::new("x", &[state_dim, h, h, p], Activation::Identity, &mut init)?;
-        let out = x_net.layers.last_mut().expect("three layers");
-        match cfg.x_output_init {
-            XOutputInit::Default => {}
-            XOutputInit::Zeros => {
-                out.w.value.fill(0.0);
-                out.b.value.fill(0.0);
-            }
-            XOutputInit::Normal => {
-                let std = cfg.x_output_std;
-                out.w.value.mapv_inplace(|_| (std * init.normal()) as f32);
-                out.b.value.fill(0.0);
-            }
-        }
-        let x = ParamNet::new(x_net, passthrough);
+        let x = param_net(&cfg, state_dim, p, &mut init)?;
         let dims = LatentDims {
             state: state_dim,
             param: p,
@@ -663,12 +674,17 @@ impl Pdqn {
         for net in std::iter::once(q1).chain(q2) {
             let qv = q_forward_with(net, lay, batch.s.view(), batch.x.view(), &mut sc.q)?;
             let k = qv.ncols();
+            // The MSE on each row's stored action's Q; every other output gets no gradient.
+            let mut picked = sc.q_picked.rows(b, 1);
+            for n in 0..b {
+                picked[[n, 0]] = qv[[n, batch.k[n]]];
+            }
+            let y = aview1(&sc.y).insert_axis(Axis(1));
+            q_loss += mse(sc.q_picked.view(), y, &mut sc.d_picked);
             let mut dq = sc.dq.rows(b, k);
             dq.fill(0.0);
-            for n in 0..b {
-                let d = qv[[n, batch.k[n]]] - sc.y[n];
-                q_loss += (d as f64) * (d as f64) / b as f64;
-                dq[[n, batch.k[n]]] = 2.0 * d / b as f32;
+            for (n, d) in sc.d_picked.view().iter().enumerate() {
+                dq[[n, batch.k[n]]] = *d;
             }
             q_backward_params(net, lay, sc.dq.view(), &mut sc.q)?;
         }

@@ -7,7 +7,7 @@ use crate::agents::networks::{ActorCritic, Critic, LatentActor, TwinCritic};
 use crate::agents::replay::LatentBatch;
 use crate::error::{Error, Result};
 use crate::float::Float;
-use crate::nn::{Adam, Buf, Module, clip_grad_norm, invert_gradients, soft_update};
+use crate::nn::{Adam, Buf, Module, clip_grad_norm, invert_gradients, mse, soft_update};
 use crate::repr::{Relabeler, Rsc, RscBatch, RscConfig};
 use crate::rng::Rng;
 use crate::validate::Keys;
@@ -87,19 +87,6 @@ impl Td3Config {
     }
 }
 
-/// MSE(q, y) over a batch column, added row by row to `loss` (TD3's twins sum into one
-/// running total, as the critic update logs it); writes dMSE/dq = 2 (q - y) / n into `grad`.
-pub(crate) fn mse_grad<T: Float>(q: ArrayView2<T>, y: ArrayView2<T>, grad: &mut Buf<T>, loss: &mut f64) {
-    let n = q.nrows();
-    let scale = T::from_f64(2.0 / n as f64);
-    let mut g = grad.rows(n, 1);
-    Zip::from(&mut g).and(&q).and(&y).for_each(|g, &q, &y| {
-        let d = q - y;
-        *loss += d.to_f64() * d.to_f64() / n as f64;
-        *g = scale * d;
-    });
-}
-
 #[derive(Clone, Debug, Default)]
 struct Scratch<T> {
     a_used: Buf<T>,
@@ -150,8 +137,6 @@ impl<T: Float> Td3<T> {
     pub fn train(&mut self, batch: &LatentBatch<T>, rsc: Option<Rsc<'_, T>>, rng: &mut Rng) -> Result<TrainStats> {
         let n = batch.len();
         let (d1, d2) = (self.nets.actor.embed_dim, self.nets.actor.latent_dim);
-        let one = T::one();
-        let sc = &mut self.scratch;
 
         // Representation Shift Correction of the stored latents (App. A).
         critic_actions(
@@ -159,11 +144,45 @@ impl<T: Float> Td3<T> {
             &self.cfg.rsc,
             rsc,
             batch,
-            sc.a_used.rows(n, d1 + d2),
+            self.scratch.a_used.rows(n, d1 + d2),
             rng,
         )?;
+        self.target_q(batch, rng)?;
+        let critic_loss = self.critic_step(batch)?;
 
-        // Compute the target Q value: smoothed target action, clipped double Q (Eq. 7).
+        let mut stats = TrainStats {
+            critic_loss,
+            actor_loss: None,
+            discrete_relabelled: self.relabeler.stats.discrete_relabelled,
+            continuous_relabelled: self.relabeler.stats.continuous_relabelled,
+        };
+
+        // Delayed policy updates.
+        if self.nets.iterations.is_multiple_of(self.cfg.policy_freq) {
+            stats.actor_loss = Some(latent_actor_step(
+                &mut self.nets.actor,
+                &mut self.nets.critic.q1,
+                &mut self.nets.actor_opt,
+                batch.s.view(),
+                &mut self.scratch.a_pi,
+                &mut self.scratch.da,
+                self.cfg.actor_update,
+                self.cfg.actor_clip_norm,
+                self.nets.iterations,
+            )?);
+            soft_update(&mut self.nets.critic_target, &self.nets.critic, self.cfg.tau);
+            soft_update(&mut self.nets.actor_target, &self.nets.actor, self.cfg.tau);
+        }
+        Ok(stats)
+    }
+
+    /// The regression target y = r + gamma (1 - done) min(Q1', Q2')(s', actor'(s') + clipped
+    /// noise) (Eq. 7: target policy smoothing and clipped double Q), written to the scratch.
+    fn target_q(&mut self, batch: &LatentBatch<T>, rng: &mut Rng) -> Result<()> {
+        let n = batch.len();
+        let (d1, d2) = (self.nets.actor.embed_dim, self.nets.actor.latent_dim);
+        let one = T::one();
+        let sc = &mut self.scratch;
         let a_next = self.nets.actor_target.forward(batch.s_next.view())?;
         let mut an = sc.a_next.rows(n, d1 + d2);
         let (sigma, clip) = (self.cfg.policy_noise, self.cfg.noise_clip);
@@ -191,14 +210,19 @@ impl<T: Float> Td3<T> {
             .and(&q2n)
             .for_each(|y, &r, &nd, &q1, &q2| *y = r + nd * gamma * q1.min(q2));
 
-        // Critic step: MSE(Q1, y) + MSE(Q2, y).
+        Ok(())
+    }
+
+    /// The critics' step on the relabelled actions: MSE(Q1, y) + MSE(Q2, y); returns the loss.
+    fn critic_step(&mut self, batch: &LatentBatch<T>) -> Result<f64> {
+        let sc = &mut self.scratch;
         let mut critic_loss = 0.0;
         for (q, dq) in [
             (&mut self.nets.critic.q1, &mut sc.dq1),
             (&mut self.nets.critic.q2, &mut sc.dq2),
         ] {
             let qv = q.forward(batch.s.view(), sc.a_used.view())?;
-            mse_grad(qv, sc.y.view(), dq, &mut critic_loss);
+            critic_loss += mse(qv, sc.y.view(), dq);
             // Backward right away: the second forward would overwrite this critic's caches
             // only for itself, so each net is finished before moving on.
             q.net.zero_grad();
@@ -208,30 +232,7 @@ impl<T: Float> Td3<T> {
         self.nets.critic_opt.step(&mut self.nets.critic);
         self.nets.iterations += 1;
 
-        let mut stats = TrainStats {
-            critic_loss,
-            actor_loss: None,
-            discrete_relabelled: self.relabeler.stats.discrete_relabelled,
-            continuous_relabelled: self.relabeler.stats.continuous_relabelled,
-        };
-
-        // Delayed policy updates.
-        if self.nets.iterations.is_multiple_of(self.cfg.policy_freq) {
-            stats.actor_loss = Some(latent_actor_step(
-                &mut self.nets.actor,
-                &mut self.nets.critic.q1,
-                &mut self.nets.actor_opt,
-                batch.s.view(),
-                &mut self.scratch.a_pi,
-                &mut self.scratch.da,
-                self.cfg.actor_update,
-                self.cfg.actor_clip_norm,
-                self.nets.iterations,
-            )?);
-            soft_update(&mut self.nets.critic_target, &self.nets.critic, self.cfg.tau);
-            soft_update(&mut self.nets.actor_target, &self.nets.actor, self.cfg.tau);
-        }
-        Ok(stats)
+        Ok(critic_loss)
     }
 }
 

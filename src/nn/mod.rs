@@ -9,6 +9,7 @@ pub mod grad_ops;
 pub mod gradcheck;
 pub mod kernels;
 pub mod linear;
+pub mod loss;
 pub mod mlp;
 pub mod param;
 
@@ -18,5 +19,6 @@ pub use buf::Buf;
 pub use error::NnError;
 pub use grad_ops::{clip_grad_norm, grad_norm, hard_update, invert_gradients, soft_update, soft_update_with_floor};
 pub use linear::Linear;
+pub use loss::mse;
 pub use mlp::Mlp;
 pub use param::{Module, Param};

@@ -6,7 +6,7 @@
 //! 0.5); PAPER sums over dimensions and means over the batch (weights 10, 1, 0.5).
 
 use crate::float::Float;
-use crate::nn::Buf;
+use crate::nn::{self, Buf};
 use crate::repr::config::{LossWeights, Reduction};
 use ndarray::{ArrayView2, Zip};
 use serde::{Deserialize, Serialize};
@@ -31,7 +31,8 @@ fn denom(r: Reduction, rows: usize, cols: usize) -> f64 {
     }
 }
 
-/// Squared error term: returns the reduced loss and writes weight * d(term)/d(pred) into `grad`.
+/// Squared error term reduced by `r`: returns the unweighted loss and writes
+/// weight * d(term)/d(pred) into `grad` (the project's one squared error, [`nn::loss`]).
 pub fn squared_error<T: Float>(
     pred: ArrayView2<T>,
     target: ArrayView2<T>,
@@ -40,16 +41,7 @@ pub fn squared_error<T: Float>(
     grad: &mut Buf<T>,
 ) -> f64 {
     let (b, n) = pred.dim();
-    let d = denom(r, b, n);
-    let scale = T::from_f64(2.0 * weight / d);
-    let mut g = grad.rows(b, n);
-    let mut sum = 0.0;
-    Zip::from(&mut g).and(&pred).and(&target).for_each(|g, &p, &t| {
-        let diff = p - t;
-        sum += diff.to_f64() * diff.to_f64();
-        *g = scale * diff;
-    });
-    sum / d
+    nn::loss::squared_error(pred, target, weight, denom(r, b, n), grad)
 }
 
 /// KL term: returns the reduced KL and writes weight * dKL/dmu and weight * dKL/dlog_std.
