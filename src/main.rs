@@ -569,6 +569,28 @@ fn seed_set(text: &str) -> Result<Vec<u64>, hyar::Error> {
 }
 
 fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
+    let grid = reproduce_grid(a)?;
+    if a.status {
+        print_status(&grid)?;
+        return Ok(true);
+    }
+    let failed = if a.summarise_only { 0 } else { run_grid(&grid)? };
+    // The table covers every finished run on disk, not only this grid's: running a subset
+    // (ALGOS=, ENVS=) updates its cells and keeps the others.
+    let table = grid.widened_to_runs_on_disk().summarise()?;
+    println!(
+        "wrote {} and, beside it, curves.{{png,svg}}, curves/<env>.{{png,svg}} and scaling.{{png,svg}}",
+        table.display()
+    );
+    if failed > 0 {
+        eprintln!("error: {failed} run(s) failed; their directories keep the last good checkpoint");
+    }
+    Ok(failed == 0)
+}
+
+/// The grid `reproduce` was asked for: the selected envs, algorithms and seeds (Table 2's by
+/// default, a reduced one with `--quick`), under the profile's own runs and results.
+fn reproduce_grid(a: &ReproduceArgs) -> Result<Grid, hyar::Error> {
     let algos: Vec<Algo> = match &a.algos {
         Some(text) => list(text)?,
         None if a.quick => Algo::HYAR.to_vec(),
@@ -617,38 +639,24 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
         grid.runs_dir = grid.runs_dir.join("quick");
         grid.results_dir = grid.results_dir.join("quick");
     }
-    if a.status {
-        print_status(&grid)?;
-        return Ok(true);
-    }
-    let failed = if a.summarise_only {
-        0
-    } else {
-        for &env in &grid.envs {
-            if grid.left_out(env, Algo::Mpdqn) && grid.algos.contains(&Algo::Mpdqn) {
-                eprintln!(
-                    "leaving out mpdqn on {env}: K = {} Q passes per state take days per run; name both \
-                     --algos mpdqn and --envs {env} to run it",
-                    env.discrete_actions()
-                );
-            }
+    Ok(grid)
+}
+
+/// Runs the grid's unfinished jobs; returns how many failed.
+fn run_grid(grid: &Grid) -> Result<usize, hyar::Error> {
+    for &env in &grid.envs {
+        if grid.left_out(env, Algo::Mpdqn) && grid.algos.contains(&Algo::Mpdqn) {
+            eprintln!(
+                "leaving out mpdqn on {env}: K = {} Q passes per state take days per run; name both \
+                 --algos mpdqn and --envs {env} to run it",
+                env.discrete_actions()
+            );
         }
-        let n = grid.jobs().len();
-        eprintln!("{} runs ({} parallel) under {}", n, grid.jobs, grid.runs_dir.display());
-        let t0 = std::time::Instant::now();
-        grid.run(&|line| eprintln!("[{:>6.0} s] {line}", t0.elapsed().as_secs_f64()))?
-    };
-    // The table covers every finished run on disk, not only this grid's: running a subset
-    // (ALGOS=, ENVS=) updates its cells and keeps the others.
-    let table = grid.widened_to_runs_on_disk().summarise()?;
-    println!(
-        "wrote {} and, beside it, curves.{{png,svg}}, curves/<env>.{{png,svg}} and scaling.{{png,svg}}",
-        table.display()
-    );
-    if failed > 0 {
-        eprintln!("error: {failed} run(s) failed; their directories keep the last good checkpoint");
     }
-    Ok(failed == 0)
+    let n = grid.jobs().len();
+    eprintln!("{} runs ({} parallel) under {}", n, grid.jobs, grid.runs_dir.display());
+    let t0 = std::time::Instant::now();
+    grid.run(&|line| eprintln!("[{:>6.0} s] {line}", t0.elapsed().as_secs_f64()))
 }
 
 /// "42 s", "17 min", "3.4 h".

@@ -185,6 +185,52 @@ fn placed((agent, target): Placement) -> EnvInit {
         y0: None,
     }
 }
+/// Platform under `opts`: its reset is deterministic, so it takes no initial state.
+fn platform(opts: &EnvOptions, init: &EnvInit, seed: u64) -> Result<Platform, EnvError> {
+    if *init != EnvInit::default() {
+        return Err(EnvError::BadInit {
+            env: "platform",
+            reason: "platform's reset is deterministic; it takes no initial state".into(),
+        });
+    }
+    let max_steps = if opts.max_steps == 0 { 200 } else { opts.max_steps };
+    Platform::new(
+        PlatformConfig {
+            max_steps,
+            noise_free: opts.noise_free,
+        },
+        seed,
+    )
+}
+
+/// Goal or Hard Goal under `opts`: y0 is their only random initial value, and the episode end
+/// is built into the env.
+fn goal(id: EnvId, opts: &EnvOptions, init: &EnvInit, seed: u64) -> Result<Goal, EnvError> {
+    if init.agent.is_some() || init.target.is_some() {
+        return Err(EnvError::BadInit {
+            env: "goal",
+            reason: "goal's only random initial value is y0".into(),
+        });
+    }
+    if opts.max_steps != 0 {
+        return Err(EnvError::BadOption(
+            "goal's episode end is built into the env (the 100th step call); max_steps does not apply".into(),
+        ));
+    }
+    let variant = match (id, opts.paper_ten_segments) {
+        (EnvId::Goal, _) => GoalVariant::Goal,
+        (_, false) => GoalVariant::HardGoal(HardGoalSegments::Code),
+        (_, true) => GoalVariant::HardGoal(HardGoalSegments::PaperTen),
+    };
+    Goal::new(
+        GoalConfig {
+            variant,
+            noise_free: opts.noise_free,
+            init_y0: init.y0,
+        },
+        seed,
+    )
+}
 
 fn agent_target(id: EnvId, init: &EnvInit) -> Result<Option<Placement>, EnvError> {
     if init.y0.is_some() {
@@ -214,48 +260,8 @@ impl Env {
             )));
         }
         Ok(match id {
-            EnvId::Platform => {
-                if init != EnvInit::default() {
-                    return Err(EnvError::BadInit {
-                        env: "platform",
-                        reason: "platform's reset is deterministic; it takes no initial state".into(),
-                    });
-                }
-                Env::Platform(Platform::new(
-                    PlatformConfig {
-                        max_steps: cap(200),
-                        noise_free: opts.noise_free,
-                    },
-                    seed,
-                )?)
-            }
-            EnvId::Goal | EnvId::HardGoal => {
-                if init.agent.is_some() || init.target.is_some() {
-                    return Err(EnvError::BadInit {
-                        env: "goal",
-                        reason: "goal's only random initial value is y0".into(),
-                    });
-                }
-                if opts.max_steps != 0 {
-                    return Err(EnvError::BadOption(
-                        "goal's episode end is built into the env (the 100th step call); max_steps does not apply"
-                            .into(),
-                    ));
-                }
-                let variant = match (id, opts.paper_ten_segments) {
-                    (EnvId::Goal, _) => GoalVariant::Goal,
-                    (_, false) => GoalVariant::HardGoal(HardGoalSegments::Code),
-                    (_, true) => GoalVariant::HardGoal(HardGoalSegments::PaperTen),
-                };
-                Env::Goal(Goal::new(
-                    GoalConfig {
-                        variant,
-                        noise_free: opts.noise_free,
-                        init_y0: init.y0,
-                    },
-                    seed,
-                )?)
-            }
+            EnvId::Platform => Env::Platform(platform(opts, &init, seed)?),
+            EnvId::Goal | EnvId::HardGoal => Env::Goal(goal(id, opts, &init, seed)?),
             EnvId::CatchPoint => {
                 if opts.catch_chances == 0 {
                     return Err(EnvError::BadOption("catch_chances must be at least 1".into()));

@@ -246,7 +246,6 @@ impl Run {
         if !self.prepared {
             return Err(Error::config("run", "prepare() must run before training"));
         }
-        let t = self.cfg.train.clone();
         // RSC's relabel counts are per HyAR batch (the other agents report none).
         let relabel_batch = self.cfg.hyar.batch_size;
         let mut rec = EpisodeRecord {
@@ -285,21 +284,34 @@ impl Run {
                 x.extend_from_slice(x2);
             }
             rec.add(agent.update(self.total_steps)?, relabel_batch);
-            if self.total_steps.is_multiple_of(t.eval_every) {
-                let shared = t.eval_env == EvalEnv::Shared;
-                if shared && !step.done() {
-                    self.finish_greedily(&mut rec)?;
-                }
-                let ev = self.evaluate(shared)?;
-                rec.evals.push(ev);
-                if shared {
-                    break;
-                }
-            }
-            if step.done() || self.finished() {
+            let shared_eval = self.evaluate_if_due(&mut rec, step.done())?;
+            if shared_eval || step.done() || self.finished() {
                 break;
             }
         }
+        self.end_episode(rec)
+    }
+
+    /// Evaluates when the step count reaches a multiple of `eval_every`. Returns whether the
+    /// training episode ends here: the CODE's shared-env evaluation takes over the env, so the
+    /// interrupted episode is first played out greedily and not continued.
+    fn evaluate_if_due(&mut self, rec: &mut EpisodeRecord, done: bool) -> Result<bool> {
+        let t = &self.cfg.train;
+        if !self.total_steps.is_multiple_of(t.eval_every) {
+            return Ok(false);
+        }
+        let shared = t.eval_env == EvalEnv::Shared;
+        if shared && !done {
+            self.finish_greedily(rec)?;
+        }
+        let ev = self.evaluate(shared)?;
+        rec.evals.push(ev);
+        Ok(shared)
+    }
+
+    /// The episode's bookkeeping: counts, the recent-return window, per-update means of the
+    /// agent's statistics, and the agent's end-of-episode work (HyAR's representation refresh).
+    fn end_episode(&mut self, mut rec: EpisodeRecord) -> Result<EpisodeRecord> {
         self.episodes += 1;
         rec.total_steps = self.total_steps;
         if self.recent.len() == 100 {

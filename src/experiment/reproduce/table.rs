@@ -75,56 +75,9 @@ impl Grid {
             let steps = self.budget(env)?;
             let mut row = format!("| {env} | {steps} |");
             for &algo in &self.algos {
-                let mut finals: Vec<FinalScore> = Vec::new();
-                let mut runs = Vec::new();
-                let mut partial = Vec::new();
-                let mut stale = false;
-                // The algorithm's own budget: a profile may give it another one than the
-                // env's (the release's 2e5-step Goal runs of PDQN and HPPO).
-                let budget = self.config(&Job { env, algo, seed: 0 })?.train.total_steps;
-                for &seed in &self.seeds {
-                    let j = Job { env, algo, seed };
-                    let dir = RunDir::new(self.run_dir(&j));
-                    match finished(&dir, &self.config(&j)?) {
-                        Some((f, differs)) => {
-                            let note = another_config(&differs).map_or_else(String::new, |n| format!(", {n}"));
-                            stale |= !differs.is_empty();
-                            writeln!(
-                                details,
-                                "- {env} {algo} seed {}: {:.4} ({} steps, {} episodes, {:.0} s{note})",
-                                f.seed, f.score, f.total_steps, f.episodes, f.wall_s
-                            )
-                            .unwrap();
-                            let tail = tail_mean(&read_curve(&dir.dir), f.total_steps).unwrap_or(f64::NAN);
-                            runs.push((seed, f.score, tail));
-                            finals.push(f);
-                        }
-                        None => {
-                            if let Some(last) = read_curve(&self.run_dir(&j)).last() {
-                                partial.push(format!("seed {seed} at {} steps: {:.3}", last.0, last.1));
-                            }
-                        }
-                    }
-                }
-                let ours = if finals.is_empty() {
-                    "-".to_string()
-                } else {
-                    let v: Vec<f64> = finals.iter().map(|f| f.score).collect();
-                    let (m, s) = mean_std(&v);
-                    let at = if budget != steps {
-                        format!(" at {budget} steps")
-                    } else {
-                        String::new()
-                    };
-                    let mark = if stale { " (another config, see Runs)" } else { "" };
-                    format!("{m:.3} +- {s:.3} ({}){at}{mark}", v.len())
-                };
-                let theirs = paper::reference(env, algo).unwrap_or_else(|| "paper -".into());
-                write!(row, " {ours}<br>{theirs} |").unwrap();
-                for p in partial {
-                    writeln!(details, "- {env} {algo} unfinished, {p}").unwrap();
-                }
-                cells.push(Cell { env, algo, runs });
+                let (text, cell) = self.cell(env, algo, steps, &mut details)?;
+                write!(row, " {text} |").unwrap();
+                cells.push(cell);
             }
             writeln!(md, "{row}").unwrap();
         }
@@ -136,6 +89,60 @@ impl Grid {
         self.plot_curves()?;
         self.plot_scaling(&cells)?;
         Ok(path)
+    }
+
+    /// One cell of the table: its text (ours over the paper's), the finished runs' scores, and
+    /// a line per run (finished or not) appended to `details`.
+    fn cell(&self, env: EnvId, algo: Algo, steps: u64, details: &mut String) -> Result<(String, Cell)> {
+        let mut finals: Vec<FinalScore> = Vec::new();
+        let mut runs = Vec::new();
+        let mut partial = Vec::new();
+        let mut stale = false;
+        // The algorithm's own budget: a profile may give it another one than the
+        // env's (the release's 2e5-step Goal runs of PDQN and HPPO).
+        let budget = self.config(&Job { env, algo, seed: 0 })?.train.total_steps;
+        for &seed in &self.seeds {
+            let j = Job { env, algo, seed };
+            let dir = RunDir::new(self.run_dir(&j));
+            match finished(&dir, &self.config(&j)?) {
+                Some((f, differs)) => {
+                    let note = another_config(&differs).map_or_else(String::new, |n| format!(", {n}"));
+                    stale |= !differs.is_empty();
+                    writeln!(
+                        details,
+                        "- {env} {algo} seed {}: {:.4} ({} steps, {} episodes, {:.0} s{note})",
+                        f.seed, f.score, f.total_steps, f.episodes, f.wall_s
+                    )
+                    .unwrap();
+                    let tail = tail_mean(&read_curve(&dir.dir), f.total_steps).unwrap_or(f64::NAN);
+                    runs.push((seed, f.score, tail));
+                    finals.push(f);
+                }
+                None => {
+                    if let Some(last) = read_curve(&self.run_dir(&j)).last() {
+                        partial.push(format!("seed {seed} at {} steps: {:.3}", last.0, last.1));
+                    }
+                }
+            }
+        }
+        let ours = if finals.is_empty() {
+            "-".to_string()
+        } else {
+            let v: Vec<f64> = finals.iter().map(|f| f.score).collect();
+            let (m, s) = mean_std(&v);
+            let at = if budget != steps {
+                format!(" at {budget} steps")
+            } else {
+                String::new()
+            };
+            let mark = if stale { " (another config, see Runs)" } else { "" };
+            format!("{m:.3} +- {s:.3} ({}){at}{mark}", v.len())
+        };
+        let theirs = paper::reference(env, algo).unwrap_or_else(|| "paper -".into());
+        for p in partial {
+            writeln!(details, "- {env} {algo} unfinished, {p}").unwrap();
+        }
+        Ok((format!("{ours}<br>{theirs}"), Cell { env, algo, runs }))
     }
 
     /// HyAR's random warm-up episodes are not in the step budget (nor on the curves' x axis);
