@@ -58,8 +58,8 @@ struct ReproduceArgs {
     /// 1,3), so a grid can be split across machines or sessions (default: 5, with --quick 1).
     #[arg(long)]
     seeds: Option<String>,
-    /// Parallel runs (default: the number of cores).
-    #[arg(long)]
+    /// Parallel runs, at least 1 (default: the number of cores).
+    #[arg(long, value_parser = at_least_one)]
     jobs: Option<usize>,
     /// Seconds between a running job's progress lines (steps, last evaluation, speed).
     #[arg(long, default_value_t = 600)]
@@ -311,14 +311,33 @@ struct ReplayAction {
 }
 
 fn replay_step(env: &mut Env, line: &str) -> Result<Step, String> {
-    let a: ReplayAction = serde_json::from_str(line).map_err(|e| format!("bad action line: {e}"))?;
+    // An object only: serde would also take the fields as an array, `[1, [0.1]]`.
+    let value: serde_json::Value = serde_json::from_str(line).map_err(|e| format!("bad action line: {e}"))?;
+    if !value.is_object() {
+        return Err(format!(
+            "bad action line: {line:?} is not a JSON object like {{\"k\": 0, \"x\": [0.5]}}"
+        ));
+    }
+    let a: ReplayAction = serde_json::from_value(value).map_err(|e| format!("bad action line: {e}"))?;
+    let k_count = env.action_space().num_actions();
+    if a.k >= k_count {
+        return Err(format!(
+            "k = {} is out of range: {} has {k_count} discrete actions (0..={})",
+            a.k,
+            env.name(),
+            k_count - 1
+        ));
+    }
     let step = match (&a.x, &a.raw, &mut *env) {
         (Some(x), None, env) => env.step(a.k, x),
-        (None, Some(raw), Env::Platform(p)) if raw.len() == 1 => p.step_raw(a.k, raw[0]),
-        (None, Some(raw), Env::Goal(g)) if raw.len() == 1 && a.k > 0 => g.shoot_raw(raw[0]),
-        (None, Some(raw), Env::Goal(g)) if !raw.is_empty() && a.k == 0 => g.kick_to_raw(raw[0]),
+        (None, Some(raw), _) if raw.len() != 1 => {
+            return Err(format!("\"raw\" takes exactly one value, got {}", raw.len()));
+        }
+        (None, Some(raw), Env::Platform(p)) => p.step_raw(a.k, raw[0]),
+        (None, Some(raw), Env::Goal(g)) if a.k > 0 => g.shoot_raw(raw[0]),
+        (None, Some(raw), Env::Goal(g)) => g.kick_to_raw(raw[0]),
         (None, Some(_), _) => {
-            return Err("\"raw\" takes one value (Platform; Goal shoot) or the kick-to target (Goal k = 0)".into());
+            return Err("\"raw\" applies to Platform and Goal / Hard Goal only; give \"x\" in [-1, 1]".into());
         }
         (None, None, env) if env.action_space().param_sizes.get(a.k) == Some(&0) => env.step(a.k, &[]),
         _ => return Err("give exactly one of \"x\" (in [-1, 1]) or \"raw\"".into()),
@@ -545,17 +564,39 @@ where
         .collect()
 }
 
+/// A count that must be at least 1 (`--jobs`).
+fn at_least_one(text: &str) -> Result<usize, String> {
+    match text.parse::<usize>() {
+        Ok(0) => Err("must be at least 1".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// The most seeds `--seeds` takes: far beyond any grid one machine or cluster runs, and small
+/// enough that listing them never exhausts memory.
+const MAX_SEEDS: u64 = 10_000;
+
 /// `--seeds`: "N" (0..N), "A..B" (A..B) or "a,b,c".
 fn seed_set(text: &str) -> Result<Vec<u64>, hyar::Error> {
     let bad = |why: &str| hyar::Error::config("--seeds", format!("{text:?}: {why} (N, A..B or a,b,c)"));
     let num = |t: &str| t.trim().parse::<u64>().map_err(|_| bad("not a seed number"));
+    let range = |a: u64, b: u64| {
+        if b.saturating_sub(a) > MAX_SEEDS {
+            return Err(bad(&format!("{} seeds; a grid takes at most {MAX_SEEDS}", b - a)));
+        }
+        Ok((a..b).collect::<Vec<u64>>())
+    };
     let seeds: Vec<u64> = if let Some((a, b)) = text.split_once("..") {
-        (num(a)?..num(b)?).collect()
+        range(num(a)?, num(b)?)?
     } else if text.contains(',') {
         text.split(',').map(num).collect::<Result<_, _>>()?
     } else {
-        (0..num(text)?).collect()
+        range(0, num(text)?)?
     };
+    if seeds.len() as u64 > MAX_SEEDS {
+        return Err(bad(&format!("{} seeds; a grid takes at most {MAX_SEEDS}", seeds.len())));
+    }
     if seeds.is_empty() {
         return Err(bad("no seeds"));
     }

@@ -197,3 +197,113 @@ fn an_evaluation_trace_replays_to_the_same_episodes() {
     assert_eq!(std::fs::read_to_string(&trace).unwrap(), text);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The replay inputs that used to be accepted and played as something else (issue of
+/// silently wrong inputs): each is now refused, naming what was wrong, and nothing is played.
+#[test]
+fn replay_refuses_actions_it_used_to_misread() {
+    let cases: [(&[&str], &str, &str); 6] = [
+        (
+            &["--env", "goal"],
+            "{\"k\":999999,\"raw\":[0.0]}",
+            "k = 999999 is out of range",
+        ),
+        (
+            &["--env", "hard-goal"],
+            "{\"k\":50,\"raw\":[0.0]}",
+            "k = 50 is out of range",
+        ),
+        (
+            &["--env", "goal"],
+            "{\"k\":0,\"raw\":[10.0, 1.0, 2.0, 3.0]}",
+            "exactly one value, got 4",
+        ),
+        (&["--env", "goal"], "[1,[0.1]]", "not a JSON object"),
+        (&["--env", "catch-point"], "{\"k\":2}", "k = 2 is out of range"),
+        (
+            &["--env", "hard-move", "--n", "4"],
+            "{\"k\":0,\"raw\":[0.1]}",
+            "Platform and Goal",
+        ),
+    ];
+    for (args, line, want) in cases {
+        let mut all = vec!["env", "replay"];
+        all.extend_from_slice(args);
+        let (code, out, err) = hyar(&all, &format!("{line}\n"));
+        assert_ne!(code, 0, "{line}");
+        assert!(err.contains(want), "{line}: {err}");
+        assert_eq!(out.lines().count(), 1, "{line}: only the reset line, got {out}");
+    }
+    // A position so far out that the reward overflows is refused up front.
+    let (code, _, err) = hyar(
+        &[
+            "env",
+            "replay",
+            "--env",
+            "hard-move",
+            "--n",
+            "4",
+            "--init",
+            "{\"agent\":[1e300,0],\"target\":[0,0]}",
+        ],
+        "",
+    );
+    assert_ne!(code, 0);
+    assert!(err.contains("must lie in [-1000, 1000]"), "{err}");
+}
+
+/// Command lines that used to panic, abort, or be taken silently are refused with exit 2 and
+/// a message naming the argument; none of them writes anything.
+#[test]
+fn bad_command_lines_are_refused_before_anything_runs() {
+    let dir = std::env::temp_dir().join(format!("hyar-cli-bad-{}", std::process::id()));
+    let out = dir.to_string_lossy().to_string();
+    let cases: [(Vec<&str>, &str); 6] = [
+        (
+            vec![
+                "reproduce",
+                "--envs",
+                "platform",
+                "--algos",
+                "hppo",
+                "--seeds",
+                "0..18446744073709551615",
+                "--status",
+            ],
+            "at most 10000",
+        ),
+        (
+            vec![
+                "reproduce",
+                "--envs",
+                "platform",
+                "--seeds",
+                "1000000000000",
+                "--status",
+            ],
+            "at most 10000",
+        ),
+        (vec!["reproduce", "--jobs", "0", "--status"], "must be at least 1"),
+        (
+            vec!["train", "--env", "platform", "--set", "env=goal", "--out", &out],
+            "given by --env",
+        ),
+        (
+            vec!["train", "--env", "platform", "--profile", "../../..", "--out", &out],
+            "not a profile name",
+        ),
+        (
+            vec![
+                "train", "--env", "platform", "--algo", "hppo", "--steps", "400", "--out", &out,
+            ],
+            "train.eval_every",
+        ),
+    ];
+    for (args, want) in cases {
+        let (code, _, err) = hyar(&args, "");
+        assert!(code == 2 || code == 1, "{args:?}: exit {code}\n{err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+        assert!(!dir.exists(), "{args:?} wrote {}", dir.display());
+    }
+}

@@ -2,6 +2,7 @@
 //! resumes to exactly the uninterrupted curve, and bad configs and checkpoints are clear errors.
 
 use hyar::envs::{EnvId, HybridEnv};
+use hyar::experiment::files;
 use hyar::experiment::run_dir::{Quiet, RunDir};
 use hyar::experiment::{Algo, RunConfig};
 use std::path::{Path, PathBuf};
@@ -9,7 +10,8 @@ use std::process::Command;
 
 const CONFIGS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/configs");
 
-fn small(env: EnvId, algo: Algo, seed: u64, extra: &[&str]) -> RunConfig {
+/// The overrides of a small, fast run, then `extra`.
+fn small_set(extra: &[&str]) -> Vec<String> {
     let mut set: Vec<String> = [
         "hyar.warmup_episodes=60",
         "repr.pretrain_steps=60",
@@ -31,7 +33,11 @@ fn small(env: EnvId, algo: Algo, seed: u64, extra: &[&str]) -> RunConfig {
     .map(|s| s.to_string())
     .collect();
     set.extend(extra.iter().map(|s| s.to_string()));
-    RunConfig::load(Path::new(CONFIGS), env, algo, seed, &set).unwrap()
+    set
+}
+
+fn small(env: EnvId, algo: Algo, seed: u64, extra: &[&str]) -> RunConfig {
+    RunConfig::load(Path::new(CONFIGS), env, algo, seed, &small_set(extra)).unwrap()
 }
 
 fn tmp(name: &str) -> PathBuf {
@@ -345,8 +351,14 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
     // Older formats load where only another family's state changed since: formats 6 and 7
     // changed HyAR's, 4 and 5 the PDQN family's, so HyAR's format-6 checkpoints are refused,
     // PDQN's load from 5 only, and the others' from 3 on.
+    // The older formats were written before checkpoints were sealed: the payload alone.
     let as_format = |path: &Path, from: u8, to: u8| {
-        let mut b = std::fs::read(path).unwrap();
+        let file = std::fs::read(path).unwrap();
+        let mut b = if files::is_sealed(&file) {
+            files::unseal(&file).unwrap().to_vec()
+        } else {
+            file
+        };
         let at = b
             .windows(17)
             .position(|w| &w[..16] == b"hyar-checkpoint-" && w[16] == from)
@@ -381,11 +393,65 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
         }
         let _ = std::fs::remove_dir_all(&other_dir);
     }
-    let mut bytes = std::fs::read(&ck).unwrap();
-    bytes.truncate(bytes.len() / 2);
-    std::fs::write(&ck, &bytes).unwrap();
-    let e = RunDir::new(&dir).load_checkpoint(Some(&cfg)).unwrap_err().to_string();
-    assert!(e.contains("corrupt"), "{e}");
+    // An unsealed (older) checkpoint must parse to its last byte: cut or extended, refused.
+    let legacy = std::fs::read(&ck).unwrap();
+    for bad in [legacy[..legacy.len() / 2].to_vec(), [&legacy[..], &[0u8; 100]].concat()] {
+        std::fs::write(&ck, &bad).unwrap();
+        let e = RunDir::new(&dir).load_checkpoint(Some(&cfg)).unwrap_err().to_string();
+        assert!(e.contains("is damaged or not a hyar checkpoint"), "{e}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A checkpoint is sealed (header, length, checksum): damage anywhere in it, a cut or bytes
+/// appended are refused by resume and by `eval` alike, naming the file, and resume writes
+/// nothing; the intact file still resumes. (Every single-byte damage of a small sealed file:
+/// the unit tests of `experiment::files`.)
+#[test]
+fn a_damaged_checkpoint_is_refused_and_never_trained_on() {
+    let dir = tmp("damaged");
+    let cfg = small(EnvId::Platform, Algo::Hhqn, 0, &["train.total_steps=300"]);
+    RunDir::new(&dir).train(cfg.clone(), &mut Quiet).unwrap();
+    let ck = dir.join("checkpoint.bin");
+    let good = std::fs::read(&ck).unwrap();
+    assert!(files::is_sealed(&good));
+    let logs =
+        |d: &Path| ["progress.csv", "eval.csv", "final.json", "config.toml"].map(|f| std::fs::read(d.join(f)).unwrap());
+    let before = logs(&dir);
+    // Header bytes, then positions spread over the payload (the replay buffer, the networks).
+    let mut at: Vec<usize> = (0..files::HEADER_LEN + 8).collect();
+    at.extend((0..64).map(|i| files::HEADER_LEN + 8 + i * (good.len() - files::HEADER_LEN - 9) / 63));
+    let mut damaged: Vec<Vec<u8>> = at
+        .iter()
+        .map(|&i| {
+            let mut b = good.clone();
+            b[i] ^= 0x10;
+            b
+        })
+        .collect();
+    damaged.push(good[..good.len() - 1].to_vec());
+    damaged.push([&good[..], b"trailing bytes"].concat());
+    for (n, bad) in damaged.iter().enumerate() {
+        std::fs::write(&ck, bad).unwrap();
+        let e = RunDir::new(&dir).load_checkpoint(None).unwrap_err().to_string();
+        assert!(
+            e.contains("is damaged") && e.contains("checkpoint.bin"),
+            "case {n}: {e}"
+        );
+        // Resuming from it is refused before anything is written.
+        let e = RunDir::new(&dir)
+            .train(cfg.clone(), &mut Quiet)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("is damaged"), "case {n}: {e}");
+        assert!(
+            logs(&dir) == before,
+            "case {n}: a refused resume changed the run's files"
+        );
+    }
+    std::fs::write(&ck, &good).unwrap();
+    let fin = RunDir::new(&dir).train(cfg, &mut Quiet).unwrap();
+    assert_eq!(fin.total_steps, 300);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -957,4 +1023,144 @@ fn a_run_directory_another_process_trains_in_is_left_alone() {
     assert!(matches!(grid.status().unwrap()[0].1, Progress::Finished { .. }));
     assert_eq!(RunLock::holder(&dir), None, "released at the end of training");
     std::fs::remove_dir_all(&root).ok();
+}
+
+/// A configuration that cannot run is refused before the run directory exists: the corrected
+/// command then starts cleanly instead of meeting "holds a different run".
+#[test]
+fn a_rejected_config_writes_nothing_and_the_corrected_one_runs() {
+    let cases: [(EnvId, Algo, &str, &str); 8] = [
+        (EnvId::Platform, Algo::HyarTd3, "repr.lr=-1", "lr"),
+        (EnvId::Platform, Algo::HyarTd3, "repr.hidden=0", "hidden"),
+        (
+            EnvId::Platform,
+            Algo::HyarTd3,
+            "hyar.learning_starts=0",
+            "hyar.learning_starts",
+        ),
+        (EnvId::Platform, Algo::Pdqn, "pdqn.hidden=0", "hidden"),
+        (EnvId::Platform, Algo::Pdqn, "pdqn.q_lr=-1", "lr"),
+        (
+            EnvId::CatchPoint,
+            Algo::Hhqn,
+            "env_options.catch_chances=0",
+            "catch_chances",
+        ),
+        (EnvId::Goal, Algo::Hppo, "env_options.max_steps=7", "max_steps"),
+        (EnvId::Platform, Algo::Hppo, "train.eval_every=500", "train.eval_every"),
+    ];
+    for (env, algo, bad, want) in cases {
+        let dir = tmp(&format!("rejected-{algo}"));
+        let err = RunConfig::load(Path::new(CONFIGS), env, algo, 0, &small_set(&[bad]))
+            .and_then(|cfg| RunDir::new(&dir).train(cfg, &mut Quiet))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(want), "{bad}: {err}");
+        assert!(!dir.exists(), "{bad}: the rejected command wrote {}", dir.display());
+    }
+    let dir = tmp("rejected-then-fixed");
+    let bad = RunConfig::load(
+        Path::new(CONFIGS),
+        EnvId::Platform,
+        Algo::Hhqn,
+        0,
+        &small_set(&["hhqn.hidden=0"]),
+    );
+    assert!(bad.and_then(|c| RunDir::new(&dir).train(c, &mut Quiet)).is_err());
+    let fixed = small(EnvId::Platform, Algo::Hhqn, 0, &["train.total_steps=200"]);
+    assert_eq!(RunDir::new(&dir).train(fixed, &mut Quiet).unwrap().total_steps, 200);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A log cut or replaced after the last checkpoint is refused on resume, naming it, and left
+/// as it was; the old build padded it with NUL bytes and carried on.
+#[test]
+fn a_resume_refuses_logs_that_do_not_match_the_checkpoint() {
+    let dir = tmp("logs");
+    let cfg = small(EnvId::Platform, Algo::Hhqn, 0, &["train.total_steps=300"]);
+    RunDir::new(&dir).train(cfg.clone(), &mut Quiet).unwrap();
+    for (name, damage) in [
+        ("eval.csv", "delete"),
+        ("eval.csv", "cut"),
+        ("progress.csv", "cut"),
+        ("progress.csv", "rows of another run"),
+        ("eval.csv", "header"),
+    ] {
+        let path = dir.join(name);
+        let good = std::fs::read(&path).unwrap();
+        match damage {
+            "delete" => std::fs::remove_file(&path).unwrap(),
+            "cut" => std::fs::write(&path, &good[..good.len() / 2]).unwrap(),
+            "header" => std::fs::write(&path, [b"steps,score\n", &good[..]].concat()).unwrap(),
+            _ => {
+                let text = String::from_utf8(good.clone()).unwrap();
+                let mut lines: Vec<&str> = text.lines().collect();
+                lines.remove(1);
+                std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+            }
+        }
+        let before = std::fs::read(&path).ok();
+        let err = RunDir::new(&dir)
+            .train(cfg.clone(), &mut Quiet)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains(name) && err.contains("checkpoint expects"),
+            "{name} {damage}: {err}"
+        );
+        assert_eq!(
+            std::fs::read(&path).ok(),
+            before,
+            "{name} {damage}: the refused resume changed it"
+        );
+        std::fs::write(&path, &good).unwrap();
+    }
+    // Intact, it resumes (here: finishes at once) and rewrites nothing it should keep.
+    let eval = std::fs::read(dir.join("eval.csv")).unwrap();
+    RunDir::new(&dir).train(cfg, &mut Quiet).unwrap();
+    assert_eq!(std::fs::read(dir.join("eval.csv")).unwrap(), eval);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A value of the wrong type names its dotted key and where it came from (`--set` or the file
+/// that set it), not only serde's message.
+#[test]
+fn a_type_error_names_the_key_and_its_source() {
+    let load = |dir: &Path, set: &[&str]| {
+        let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+        RunConfig::load(dir, EnvId::Platform, Algo::Pdqn, 0, &set)
+            .unwrap_err()
+            .to_string()
+    };
+    let configs = Path::new(CONFIGS);
+    let e = load(configs, &["train.eval_episodes=abc"]);
+    assert!(
+        e.contains("train.eval_episodes") && e.contains("(from --set train.eval_episodes=abc)"),
+        "{e}"
+    );
+    let e = load(configs, &["td3.rsc.enabled=7"]);
+    assert!(e.contains("td3.rsc.enabled") && e.contains("expected a boolean"), "{e}");
+    let e = load(configs, &["td3.nokey=7"]);
+    assert!(e.contains("td3.nokey") && e.contains("unknown field"), "{e}");
+    let dir = tmp("typed-configs");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(configs.join("platform.toml")).unwrap();
+    let mut in_pdqn = false;
+    let edited: Vec<String> = text
+        .lines()
+        .map(|l| {
+            if l.starts_with('[') {
+                in_pdqn = l == "[pdqn]";
+            }
+            if in_pdqn && l.starts_with("gamma =") {
+                "gamma = \"high\"".to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect();
+    std::fs::write(dir.join("platform.toml"), edited.join("\n")).unwrap();
+    let e = load(&dir, &[]);
+    assert!(e.contains("pdqn.gamma") && e.contains("platform.toml"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -93,6 +93,14 @@ impl HyarConfig {
         k.size("rl_buffer_ddpg", self.rl_buffer_ddpg)?;
         k.size("embed_buffer", self.embed_buffer)?;
         k.size("batch_size", self.batch_size)?;
+        k.require(
+            "learning_starts",
+            self.learning_starts >= self.batch_size as u64,
+            format_args!(
+                "must be at least hyar.batch_size ({}): an update samples that many stored transitions, got {}",
+                self.batch_size, self.learning_starts
+            ),
+        )?;
         k.non_negative("sigma_start", self.sigma_start)?;
         k.non_negative("sigma_end", self.sigma_end)
     }

@@ -7,6 +7,9 @@ use serde::{Deserialize, Serialize};
 
 const DT: f64 = 0.1;
 const DAMPING: f64 = 0.25;
+/// The largest |coordinate| a fixed initial position may have: the world has no walls, but
+/// the reward's squared distance must stay finite.
+pub const MAX_POSITION: f64 = 1000.0;
 
 /// Fixed (agent, target) positions.
 pub type Placement = ([f64; 2], [f64; 2]);
@@ -23,11 +26,14 @@ pub(crate) struct World {
 impl World {
     pub fn new(init: Option<Placement>, env: &'static str) -> Result<Self, EnvError> {
         if let Some((a, t)) = init
-            && !a.iter().chain(&t).all(|v| v.is_finite())
+            && !a.iter().chain(&t).all(|v| v.abs() <= MAX_POSITION)
         {
             return Err(EnvError::BadInit {
                 env,
-                reason: "agent and target positions must be finite".into(),
+                reason: format!(
+                    "agent {a:?} and target {t:?} must lie in [-{MAX_POSITION}, {MAX_POSITION}] (resets \
+                     draw them in [-1, 1]; further out the squared distance overflows)"
+                ),
             });
         }
         Ok(World {

@@ -70,6 +70,14 @@ impl TrainSettings {
         let k = Keys::new("train");
         k.at_least_one("total_steps", self.total_steps)?;
         k.at_least_one("eval_every", self.eval_every)?;
+        k.require(
+            "eval_every",
+            self.eval_every <= self.total_steps,
+            format_args!(
+                "{} exceeds train.total_steps ({}): the run would end without an evaluation to score",
+                self.eval_every, self.total_steps
+            ),
+        )?;
         k.size("eval_episodes", self.eval_episodes)?;
         k.size("final_evals", self.final_evals)
     }
@@ -150,6 +158,8 @@ impl RunConfig {
         let mut table: toml::Table = text
             .parse()
             .map_err(|e| Error::config("config", format!("{}: {e}", path.display())))?;
+        // Where each value came from, for errors: the env's file, then the profile's files.
+        let mut sources: Vec<(std::path::PathBuf, toml::Table)> = vec![(path.clone(), table.clone())];
         table.insert("env".into(), toml::Value::String(env.to_string()));
         table.insert("algo".into(), toml::Value::String(algo.to_string()));
         table.insert("seed".into(), toml::Value::Integer(seed as i64));
@@ -157,8 +167,15 @@ impl RunConfig {
             overrides.iter().partition(|o| o.trim_start().starts_with("profile="));
         for p in profiles {
             let name = p.trim_start()["profile=".len()..].trim();
+            let plain = name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+            if name.is_empty() || !plain {
+                return Err(Error::config(
+                    "profile",
+                    format!("{name:?} is not a profile name (letters, digits, - and _ only)"),
+                ));
+            }
             let dir = config_dir.join("profiles").join(name);
-            if name.is_empty() || !dir.is_dir() {
+            if !dir.is_dir() {
                 return Err(Error::config(
                     "profile",
                     format!("no profile {name:?} under {}", dir.display()),
@@ -174,14 +191,44 @@ impl RunConfig {
                     let extra: toml::Table = text
                         .parse()
                         .map_err(|e| Error::config("profile", format!("{}: {e}", file.display())))?;
+                    sources.push((file.clone(), extra.clone()));
                     merge(&mut table, extra);
                 }
             }
         }
-        for o in overrides {
+        for o in &overrides {
+            let key = o.split_once('=').map_or(o.as_str(), |(k, _)| k).trim();
+            if let Some(flag) = [("env", "--env"), ("algo", "--algo"), ("seed", "--seed")]
+                .iter()
+                .find_map(|&(k, flag)| (key == k).then_some(flag))
+            {
+                return Err(Error::config(
+                    "--set",
+                    format!("{o:?}: the run's {key} is given by {flag}, not by --set"),
+                ));
+            }
             apply_override(&mut table, o)?;
         }
-        Self::from_table(table)
+        Self::from_table(table).map_err(|e| match e {
+            Error::Config { field, reason } => {
+                let set = overrides
+                    .iter()
+                    .rev()
+                    .find(|o| o.split_once('=').is_some_and(|(k, _)| k.trim() == field));
+                let from = match set {
+                    Some(o) => format!("--set {o}"),
+                    None => match sources.iter().rev().find(|(_, t)| sets(t, &field)) {
+                        Some((file, _)) => file.display().to_string(),
+                        None => return Error::Config { field, reason },
+                    },
+                };
+                Error::Config {
+                    reason: format!("{reason} (from {from})"),
+                    field,
+                }
+            }
+            other => other,
+        })
     }
 
     /// A config.toml as written by [`RunConfig::to_toml`] (older layouts migrate), checked.
@@ -224,9 +271,10 @@ impl RunConfig {
                 table.insert(key.into(), toml::Value::Table(full));
             }
         }
-        let cfg: RunConfig = toml::Value::Table(table)
-            .try_into()
-            .map_err(|e: toml::de::Error| Error::config("config", e.message().to_string()))?;
+        let cfg: RunConfig = match toml::Value::Table(table.clone()).try_into() {
+            Ok(cfg) => cfg,
+            Err(e) => return Err(type_error(&table, &e)),
+        };
         cfg.check()?;
         Ok(cfg)
     }
@@ -344,6 +392,53 @@ impl RunConfig {
         self.hhqn.check()?;
         self.hppo.check()
     }
+}
+
+/// A value of the wrong type (or an unknown key) as an error naming its dotted key: the merged
+/// table is written out and parsed again as text, whose error carries the offending span.
+fn type_error(table: &toml::Table, e: &toml::de::Error) -> Error {
+    let text = toml::to_string(table).unwrap_or_default();
+    let located = toml::from_str::<RunConfig>(&text).err().and_then(|e2| {
+        let at = e2.span()?.start;
+        Some((key_at(&text, at)?, e2.message().to_string()))
+    });
+    match located {
+        Some((key, message)) => Error::config(key, message),
+        None => Error::config("config", e.message().to_string()),
+    }
+}
+
+/// The dotted key of the TOML line holding byte `at` of `text` (the key of `key = value`
+/// under the last `[section]` header before it, or that header).
+fn key_at(text: &str, at: usize) -> Option<String> {
+    let upto = text.get(..at)?;
+    let line_start = upto.rfind('\n').map_or(0, |i| i + 1);
+    let line = text[line_start..].lines().next().unwrap_or("");
+    let section = upto[..line_start]
+        .lines()
+        .rev()
+        .find_map(|l| l.trim().strip_prefix('[').and_then(|l| l.strip_suffix(']')));
+    let key = line.split_once('=').map(|(k, _)| k.trim().trim_matches('"'));
+    match (line.trim().strip_prefix('['), section, key) {
+        (Some(header), _, _) => Some(header.trim_end_matches(']').to_string()),
+        (None, Some(sec), Some(k)) => Some(format!("{sec}.{k}")),
+        (None, None, Some(k)) => Some(k.to_string()),
+        _ => None,
+    }
+}
+
+/// Whether the dotted `key` is set in `table`.
+fn sets(table: &toml::Table, key: &str) -> bool {
+    let mut node = table;
+    let parts: Vec<&str> = key.split('.').collect();
+    for (i, p) in parts.iter().enumerate() {
+        match node.get(*p) {
+            Some(toml::Value::Table(t)) if i + 1 < parts.len() => node = t,
+            Some(_) => return i + 1 == parts.len(),
+            None => return false,
+        }
+    }
+    true
 }
 
 /// Deep merge: tables merge key by key, anything else is replaced.

@@ -2,6 +2,7 @@
 //! directories, checkpoints and resume; and the reproduction of the paper's Table 2.
 
 pub mod config;
+pub mod files;
 pub mod paper;
 pub mod reproduce;
 pub mod run;

@@ -5,6 +5,7 @@
 //! in a directory only while it holds the directory's [`RunLock`].
 
 use super::config::{Algo, RunConfig};
+use super::files;
 use super::run::{EpisodeRecord, EvalRecord, Run};
 use super::run_lock::{RunLock, io};
 use crate::error::{Error, Result};
@@ -15,6 +16,9 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 const FORMAT: &str = "hyar-checkpoint-7";
+/// How every unsealed checkpoint (written before the envelope) begins: postcard's length byte
+/// of its format name (17 bytes, "hyar-checkpoint-N"), then the name's stem.
+const LEGACY_PREFIX: &[u8] = b"\x11hyar-checkpoint-";
 
 /// Whether this build reads a checkpoint of `format` written for `algo`. Each format after 3
 /// changed one family's state: 4 and 5 the PDQN family's (the passthrough's weights, the
@@ -127,20 +131,31 @@ impl RunDir {
         serde_json::from_str(&text).ok()
     }
 
-    /// Load the checkpoint, checking it belongs to `cfg`.
+    /// Load the checkpoint, checking it belongs to `cfg`. A sealed checkpoint's header,
+    /// length and checksum are checked before anything is parsed; one written before sealing
+    /// (format 7 and older) must parse to its last byte. A damaged file is refused, naming it.
     pub fn load_checkpoint(&self, cfg: Option<&RunConfig>) -> Result<(Run, u64, u64, f64)> {
         let path = self.checkpoint_path();
         let bytes = fs::read(&path).map_err(|e| io(&path, e))?;
-        let corrupt = |e: postcard::Error| {
+        let damaged = |why: String| {
             Error::config(
                 "checkpoint",
                 format!(
-                    "{} is corrupt, not a hyar checkpoint, or written by an incompatible version ({e})",
+                    "{} is damaged or not a hyar checkpoint ({why}); nothing was resumed from it. Restore \
+                     it from a copy, or start the run again under another --out",
                     path.display()
                 ),
             )
         };
-        let (head, _) = postcard::take_from_bytes::<Header>(&bytes).map_err(corrupt)?;
+        let payload = if files::is_sealed(&bytes) {
+            files::unseal(&bytes).map_err(|e| damaged(e.to_string()))?
+        } else if bytes.starts_with(LEGACY_PREFIX) {
+            &bytes[..]
+        } else {
+            return Err(damaged(files::SealError::NotSealed.to_string()));
+        };
+        let corrupt = |e: postcard::Error| damaged(format!("its contents do not parse: {e}"));
+        let (head, _) = postcard::take_from_bytes::<Header>(payload).map_err(corrupt)?;
         let ck_cfg = RunConfig::from_toml(&head.config_toml)?;
         if !readable(&head.format, ck_cfg.algo) {
             return Err(Error::config(
@@ -168,7 +183,10 @@ impl RunDir {
                 ));
             }
         }
-        let ck: Checkpoint = postcard::from_bytes(&bytes).map_err(corrupt)?;
+        let (ck, rest): (Checkpoint, _) = postcard::take_from_bytes(payload).map_err(corrupt)?;
+        if !rest.is_empty() {
+            return Err(damaged(format!("{} bytes after its end", rest.len())));
+        }
         let mut run = ck.run;
         // Same identity: the requested config differs at most in what this run never reads.
         run.cfg = cfg.cloned().unwrap_or(ck_cfg);
@@ -188,13 +206,63 @@ impl RunDir {
             run: run.clone(),
         };
         let bytes = postcard::to_allocvec(&ck).map_err(|e| Error::config("checkpoint", e.to_string()))?;
-        // Write then rename, so a kill mid-write leaves the previous checkpoint intact.
-        let tmp = self.path("checkpoint.bin.tmp");
-        fs::write(&tmp, &bytes).map_err(|e| io(&tmp, e))?;
-        fs::rename(&tmp, self.checkpoint_path()).map_err(|e| io(&tmp, e))
+        // Sealed, and written atomically: a kill mid-write leaves the previous checkpoint intact.
+        let path = self.checkpoint_path();
+        files::write_atomic(&path, &files::seal(&bytes)).map_err(|e| io(&path, e))
     }
 
-    fn truncate(&self, name: &str, len: u64, header: &str) -> Result<File> {
+    /// Checks a log against the checkpoint before a resume appends to it: it must hold at
+    /// least the `len` bytes the checkpoint recorded, and those must be the header and `rows`
+    /// whole rows of its columns (for eval.csv, at the checkpoint's evaluation steps). A log
+    /// that was cut, replaced or damaged after the checkpoint is refused, naming it, instead
+    /// of being padded or appended to.
+    fn check_log(&self, name: &str, len: u64, header: &str, rows: usize, steps: Option<&[u64]>) -> Result<()> {
+        let path = self.path(name);
+        let refuse = |why: String| {
+            Error::config(
+                "run directory",
+                format!(
+                    "{}: {why}; the checkpoint expects its first {rows} rows ({len} bytes). It was cut, \
+                     replaced or damaged after the checkpoint: restore it, or start the run again under \
+                     another --out",
+                    path.display()
+                ),
+            )
+        };
+        let bytes = match fs::read(&path) {
+            Ok(b) => b,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(refuse("missing".into())),
+            Err(e) => return Err(io(&path, e)),
+        };
+        if (bytes.len() as u64) < len {
+            return Err(refuse(format!("{} bytes", bytes.len())));
+        }
+        let kept = std::str::from_utf8(&bytes[..len as usize]).map_err(|_| refuse("not text".into()))?;
+        let Some(body) = kept.strip_prefix(header) else {
+            return Err(refuse("its header is not this build's".into()));
+        };
+        if !body.is_empty() && !body.ends_with('\n') {
+            return Err(refuse("a row is cut short".into()));
+        }
+        let columns = header.trim_end().split(',').count();
+        let mut n = 0;
+        for (i, line) in body.lines().enumerate() {
+            let fields: Vec<&str> = line.split(',').collect();
+            let at_step = |want: u64| fields[0].parse::<u64>().ok() == Some(want);
+            if fields.len() != columns || steps.is_some_and(|s| s.get(i).is_none_or(|&w| !at_step(w))) {
+                return Err(refuse(format!("row {} does not belong to this run: {line:?}", i + 1)));
+            }
+            n += 1;
+        }
+        if n != rows {
+            return Err(refuse(format!("{n} rows")));
+        }
+        Ok(())
+    }
+
+    /// A log opened for appending: created with its header for a new run, cut back to the
+    /// checkpoint's `len` (a [`check_log`](Self::check_log)ed prefix) on resume.
+    fn open_log(&self, name: &str, len: u64, header: &str) -> Result<File> {
         let path = self.path(name);
         let mut file = OpenOptions::new()
             .create(true)
@@ -210,12 +278,29 @@ impl RunDir {
 
     /// Train to the end (or resume), writing every file. Returns the final score, or
     /// [`Error::Busy`] before touching any file if another process trains in this directory.
+    /// The whole configuration is checked first (the env and the agent are built from it), so
+    /// a rejected command writes nothing; a resume checks the checkpoint and both logs before
+    /// it changes any file.
     pub fn train(&self, cfg: RunConfig, obs: &mut dyn Observer) -> Result<FinalScore> {
+        let fresh = Run::new(cfg.clone())?;
         fs::create_dir_all(&self.dir).map_err(|e| io(&self.dir, e))?;
         let _lock = RunLock::acquire(&self.dir)?;
-        let (mut run, progress_bytes, eval_bytes, wall0) = self.open(cfg)?;
-        let mut progress = self.truncate("progress.csv", progress_bytes, PROGRESS_HEADER)?;
-        let mut evals = self.truncate("eval.csv", eval_bytes, EVAL_HEADER)?;
+        let (mut run, progress_bytes, eval_bytes, wall0) = self.open(cfg, fresh)?;
+        if progress_bytes > 0 {
+            let steps: Vec<u64> = run.evals.iter().map(|e| e.total_steps).collect();
+            self.check_log(
+                "progress.csv",
+                progress_bytes,
+                PROGRESS_HEADER,
+                run.episodes as usize,
+                None,
+            )?;
+            self.check_log("eval.csv", eval_bytes, EVAL_HEADER, run.evals.len(), Some(&steps))?;
+        }
+        let config_path = self.path("config.toml");
+        files::write_atomic(&config_path, run.cfg.to_toml().as_bytes()).map_err(|e| io(&config_path, e))?;
+        let mut progress = self.open_log("progress.csv", progress_bytes, PROGRESS_HEADER)?;
+        let mut evals = self.open_log("eval.csv", eval_bytes, EVAL_HEADER)?;
         let start = Instant::now();
         let wall = |start: &Instant| wall0 + start.elapsed().as_secs_f64();
         if !run.prepared {
@@ -252,15 +337,13 @@ impl RunDir {
         self.write_final(&run, w)
     }
 
-    /// The run to continue: the checkpoint's (under `cfg`, which must be the same run), or a
-    /// new one, after checking that the directory's config.toml (if any) is this run's.
-    /// Returns it with the log lengths and wall clock it had reached.
-    fn open(&self, cfg: RunConfig) -> Result<(Run, u64, u64, f64)> {
+    /// The run to continue: the checkpoint's (under `cfg`, which must be the same run), or
+    /// `fresh`, after checking that the directory's config.toml (if any) is this run's.
+    /// Returns it with the log lengths and wall clock it had reached. Writes nothing.
+    fn open(&self, cfg: RunConfig, fresh: Run) -> Result<(Run, u64, u64, f64)> {
         let config_path = self.path("config.toml");
         if self.checkpoint_path().exists() {
-            let resumed = self.load_checkpoint(Some(&cfg))?;
-            fs::write(&config_path, cfg.to_toml()).map_err(|e| io(&config_path, e))?;
-            return Ok(resumed);
+            return self.load_checkpoint(Some(&cfg));
         }
         if config_path.exists() {
             let old = fs::read_to_string(&config_path).map_err(|e| io(&config_path, e))?;
@@ -278,8 +361,7 @@ impl RunDir {
                 ));
             }
         }
-        fs::write(&config_path, cfg.to_toml()).map_err(|e| io(&config_path, e))?;
-        Ok((Run::new(cfg)?, 0, 0, 0.0))
+        Ok((fresh, 0, 0, 0.0))
     }
 
     /// final.json: the paper's metric over the last evaluations, and how it was measured.
@@ -308,7 +390,8 @@ impl RunDir {
             wall_s,
         };
         let path = self.final_path();
-        fs::write(&path, serde_json::to_string_pretty(&fin).expect("serialises")).map_err(|e| io(&path, e))?;
+        let json = serde_json::to_string_pretty(&fin).expect("serialises");
+        files::write_atomic(&path, json.as_bytes()).map_err(|e| io(&path, e))?;
         Ok(fin)
     }
 }

@@ -6,6 +6,7 @@ use super::{Grid, Job};
 use crate::envs::EnvId;
 use crate::error::{Error, Result};
 use crate::experiment::config::{Algo, RunConfig, TrainSettings};
+use crate::experiment::files;
 use crate::experiment::paper;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
@@ -24,19 +25,18 @@ impl Grid {
             for &algo in &self.algos {
                 // Each run's curve is the trailing mean of its last `final_evals` evaluations,
                 // so a curve ends at the run's table score.
-                let curves: Vec<Vec<(u64, f64)>> = self
-                    .seeds
-                    .iter()
-                    .map(|&seed| {
-                        let dir = self.run_dir(&Job { env, algo, seed });
-                        let window = std::fs::read_to_string(dir.join("config.toml"))
-                            .ok()
-                            .and_then(|t| RunConfig::from_toml(&t).ok())
-                            .map_or(TrainSettings::default().final_evals, |c| c.train.final_evals);
-                        trailing_mean(&read_curve(&dir), window)
-                    })
-                    .filter(|c| !c.is_empty())
-                    .collect();
+                let mut curves: Vec<Vec<(u64, f64)>> = Vec::new();
+                for &seed in &self.seeds {
+                    let dir = self.run_dir(&Job { env, algo, seed });
+                    let window = std::fs::read_to_string(dir.join("config.toml"))
+                        .ok()
+                        .and_then(|t| RunConfig::from_toml(&t).ok())
+                        .map_or(TrainSettings::default().final_evals, |c| c.train.final_evals);
+                    let curve = trailing_mean(&read_curve(&dir)?, window);
+                    if !curve.is_empty() {
+                        curves.push(curve);
+                    }
+                }
                 if let Some(band) = band(&curves) {
                     lines.push((algo, band));
                 }
@@ -52,9 +52,10 @@ impl Grid {
         }
         font();
         let write = |name: &Path, size: (u32, u32), panels: &[Panel]| -> Result<()> {
-            let (svg, png) = (name.with_extension("svg"), name.with_extension("png"));
-            draw(SVGBackend::new(&svg, size).into_drawing_area(), panels)?;
-            draw(BitMapBackend::new(&png, size).into_drawing_area(), panels)
+            both_formats(name, |svg, png| {
+                draw(SVGBackend::new(svg, size).into_drawing_area(), panels)?;
+                draw(BitMapBackend::new(png, size).into_drawing_area(), panels)
+            })
         };
         // results/curves.{svg,png}, and beside them the directory results/curves/.
         let curves = self.results_dir.join("curves");
@@ -102,17 +103,31 @@ impl Grid {
             lines.push(ScalingLine { algo, ours, theirs });
         }
         font();
-        let name = self.results_dir.join("scaling");
         let size = (1200, 520);
-        draw_scaling(
-            SVGBackend::new(&name.with_extension("svg"), size).into_drawing_area(),
-            &lines,
-        )?;
-        draw_scaling(
-            BitMapBackend::new(&name.with_extension("png"), size).into_drawing_area(),
-            &lines,
-        )
+        both_formats(&self.results_dir.join("scaling"), |svg, png| {
+            draw_scaling(SVGBackend::new(svg, size).into_drawing_area(), &lines)?;
+            draw_scaling(BitMapBackend::new(png, size).into_drawing_area(), &lines)
+        })
     }
+}
+
+/// Draws `name`.svg and `name`.png through `draw(svg, png)` onto staging files beside them,
+/// then moves both into place ([`files::commit`]): a reader never sees a half-drawn figure.
+fn both_formats(name: &Path, draw: impl FnOnce(&Path, &Path) -> Result<()>) -> Result<()> {
+    let (svg, png) = (name.with_extension("svg"), name.with_extension("png"));
+    let (svg_tmp, png_tmp) = (files::staging_path(&svg), files::staging_path(&png));
+    let drawn = draw(&svg_tmp, &png_tmp);
+    let committed = drawn.and_then(|()| {
+        for (tmp, path) in [(&svg_tmp, &svg), (&png_tmp, &png)] {
+            files::commit(tmp, path).map_err(|e| results_io(path, e))?;
+        }
+        Ok(())
+    });
+    if committed.is_err() {
+        std::fs::remove_file(&svg_tmp).ok();
+        std::fs::remove_file(&png_tmp).ok();
+    }
+    committed
 }
 
 /// The Hard Move sizes of the paper's Table 2.

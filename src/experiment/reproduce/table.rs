@@ -5,6 +5,7 @@ use super::{Grid, Job};
 use crate::envs::EnvId;
 use crate::error::{Error, Result};
 use crate::experiment::config::Algo;
+use crate::experiment::files;
 use crate::experiment::paper;
 use crate::experiment::run::warmup_steps;
 use crate::experiment::run_dir::{FinalScore, RunDir};
@@ -85,7 +86,7 @@ impl Grid {
         self.warmup_cost(&mut md, &cells)?;
         writeln!(md, "\n## Runs\n\n{details}").unwrap();
         let path = self.results_dir.join("table2.md");
-        std::fs::write(&path, md).map_err(|e| results_io(&path, e))?;
+        files::write_atomic(&path, md.as_bytes()).map_err(|e| results_io(&path, e))?;
         self.plot_curves()?;
         self.plot_scaling(&cells)?;
         Ok(path)
@@ -114,12 +115,12 @@ impl Grid {
                         f.seed, f.score, f.total_steps, f.episodes, f.wall_s
                     )
                     .unwrap();
-                    let tail = tail_mean(&read_curve(&dir.dir), f.total_steps).unwrap_or(f64::NAN);
+                    let tail = tail_mean(&read_curve(&dir.dir)?, f.total_steps).unwrap_or(f64::NAN);
                     runs.push((seed, f.score, tail));
                     finals.push(f);
                 }
                 None => {
-                    if let Some(last) = read_curve(&self.run_dir(&j)).last() {
+                    if let Some(last) = read_curve(&self.run_dir(&j))?.last() {
                         partial.push(format!("seed {seed} at {} steps: {:.3}", last.0, last.1));
                     }
                 }
@@ -245,19 +246,31 @@ pub(super) fn mean_std(v: &[f64]) -> (f64, f64) {
     (m, var.sqrt())
 }
 
-/// (total_steps, score) rows of a run's eval.csv.
-pub fn read_curve(dir: &Path) -> Vec<(u64, f64)> {
-    let Ok(text) = std::fs::read_to_string(dir.join("eval.csv")) else {
-        return Vec::new();
+/// A run's evaluation curve, (env steps, score) from its eval.csv (none if there is no file
+/// yet). A row that does not parse is an error naming the file and line, except an unfinished
+/// last line (no newline yet: a run writing it right now).
+pub fn read_curve(dir: &Path) -> Result<Vec<(u64, f64)>> {
+    let path = dir.join("eval.csv");
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(results_io(&path, e)),
     };
-    text.lines()
+    let complete = text.rfind('\n').map_or("", |i| &text[..i]);
+    complete
+        .lines()
+        .enumerate()
         .skip(1)
-        .filter_map(|l| {
+        .map(|(i, l)| {
             let mut it = l.split(',');
-            let steps = it.next()?.parse().ok()?;
-            let _episode = it.next()?;
-            let score = it.next()?.parse().ok()?;
-            Some((steps, score))
+            let steps = it.next().and_then(|v| v.parse().ok());
+            let score = it.nth(1).and_then(|v| v.parse().ok());
+            steps.zip(score).ok_or_else(|| {
+                Error::config(
+                    "results",
+                    format!("{} line {}: not an evaluation row: {l:?}", path.display(), i + 1),
+                )
+            })
         })
         .collect()
 }
