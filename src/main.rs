@@ -1,7 +1,7 @@
 //! The `hyar` command line.
 
 use clap::{Parser, Subcommand, ValueEnum};
-use hyar::envs::{Env, EnvId, EnvInit, EnvOptions, HybridEnv, Step};
+use hyar::envs::{Env, EnvId, EnvInit, EnvOptions, HybridEnv, replay_line};
 use hyar::experiment::reproduce::Grid;
 use hyar::experiment::run_dir::{Observer, RunDir};
 use hyar::experiment::{Algo, EpisodeRecord, Run, RunConfig};
@@ -300,51 +300,6 @@ fn env_list() -> Result<bool, hyar::Error> {
     Ok(true)
 }
 
-#[derive(serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct ReplayAction {
-    k: usize,
-    #[serde(default)]
-    x: Option<Vec<f64>>,
-    #[serde(default)]
-    raw: Option<Vec<f64>>,
-}
-
-fn replay_step(env: &mut Env, line: &str) -> Result<Step, String> {
-    // An object only: serde would also take the fields as an array, `[1, [0.1]]`.
-    let value: serde_json::Value = serde_json::from_str(line).map_err(|e| format!("bad action line: {e}"))?;
-    if !value.is_object() {
-        return Err(format!(
-            "bad action line: {line:?} is not a JSON object like {{\"k\": 0, \"x\": [0.5]}}"
-        ));
-    }
-    let a: ReplayAction = serde_json::from_value(value).map_err(|e| format!("bad action line: {e}"))?;
-    let k_count = env.action_space().num_actions();
-    if a.k >= k_count {
-        return Err(format!(
-            "k = {} is out of range: {} has {k_count} discrete actions (0..={})",
-            a.k,
-            env.name(),
-            k_count - 1
-        ));
-    }
-    let step = match (&a.x, &a.raw, &mut *env) {
-        (Some(x), None, env) => env.step(a.k, x),
-        (None, Some(raw), _) if raw.len() != 1 => {
-            return Err(format!("\"raw\" takes exactly one value, got {}", raw.len()));
-        }
-        (None, Some(raw), Env::Platform(p)) => p.step_raw(a.k, raw[0]),
-        (None, Some(raw), Env::Goal(g)) if a.k > 0 => g.shoot_raw(raw[0]),
-        (None, Some(raw), Env::Goal(g)) => g.kick_to_raw(raw[0]),
-        (None, Some(_), _) => {
-            return Err("\"raw\" applies to Platform and Goal / Hard Goal only; give \"x\" in [-1, 1]".into());
-        }
-        (None, None, env) if env.action_space().param_sizes.get(a.k) == Some(&0) => env.step(a.k, &[]),
-        _ => return Err("give exactly one of \"x\" (in [-1, 1]) or \"raw\"".into()),
-    };
-    step.map_err(|e| e.to_string())
-}
-
 fn env_replay(a: &ReplayArgs) -> Result<bool, hyar::Error> {
     use std::io::{BufRead, Write};
     let mut name = a.env.clone();
@@ -380,7 +335,7 @@ fn env_replay(a: &ReplayArgs) -> Result<bool, hyar::Error> {
         if line.trim().is_empty() {
             continue;
         }
-        match replay_step(&mut env, &line) {
+        match replay_line(&mut env, &line) {
             Ok(s) => {
                 let rec = serde_json::json!({
                     "obs": env.obs(),

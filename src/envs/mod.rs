@@ -14,6 +14,7 @@ mod particle;
 pub use particle::Placement;
 pub mod platform;
 mod registry;
+mod replay;
 
 pub use catch_point::{CatchPoint, CatchPointConfig};
 pub use goal::{Goal, GoalConfig, GoalVariant, HardGoalSegments};
@@ -21,6 +22,7 @@ pub use hard_move::{HardMove, HardMoveConfig};
 pub use noise::Noise;
 pub use platform::{Platform, PlatformConfig};
 pub use registry::{Env, EnvId, EnvInit, EnvOptions};
+pub use replay::replay_line;
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
