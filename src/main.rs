@@ -11,6 +11,21 @@ use hyar::rng::Rng;
 use ndarray::Array2;
 use std::process::ExitCode;
 
+/// `println!` that ends the process quietly (exit 0) when stdout's reader has gone, as in
+/// `hyar env list | head -1`, like a Unix tool stopped by SIGPIPE, instead of panicking.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = writeln!(std::io::stdout().lock(), $($arg)*) {
+            if e.kind() == std::io::ErrorKind::BrokenPipe {
+                std::process::exit(0);
+            }
+            eprintln!("error: writing to stdout: {e}");
+            std::process::exit(2);
+        }
+    }};
+}
+
 #[derive(Parser)]
 #[command(
     name = "hyar",
@@ -258,10 +273,10 @@ fn audit(a: &AuditArgs) -> Result<bool, hyar::Error> {
     let reports = hyar::repr::audit::audit(&mut repr, batch, eps.view());
     let mut ok = true;
     for r in &reports {
-        println!("{} {r}", if r.passes() { "ok  " } else { "FAIL" });
+        say!("{} {r}", if r.passes() { "ok  " } else { "FAIL" });
         ok &= r.passes();
     }
-    println!(
+    say!(
         "{} tensors, tolerance {REL_TOL:e}: {}",
         reports.len(),
         if ok { "all pass" } else { "FAILURES" }
@@ -270,9 +285,14 @@ fn audit(a: &AuditArgs) -> Result<bool, hyar::Error> {
 }
 
 fn env_list() -> Result<bool, hyar::Error> {
-    println!(
+    say!(
         "{:<13} {:>3} {:>5} {:<22} {:<13} {:<8} episode end (CODE)",
-        "env", "obs", "K", "params per action", "metric", "HyAR-TD3"
+        "env",
+        "obs",
+        "K",
+        "params per action",
+        "metric",
+        "HyAR-TD3"
     );
     for id in EnvId::TABLE2 {
         let env = Env::new(id, &EnvOptions::default(), 0)?;
@@ -285,7 +305,7 @@ fn env_list() -> Result<bool, hyar::Error> {
         let paper = hyar::experiment::paper::table2(id, Algo::HyarTd3)
             .map(|(v, _)| format!("{v:.2}"))
             .unwrap_or_default();
-        println!(
+        say!(
             "{:<13} {:>3} {:>5} {:<22} {:<13} {:<8} {}",
             id.to_string(),
             env.obs_dim(),
@@ -296,7 +316,7 @@ fn env_list() -> Result<bool, hyar::Error> {
             id.episode_end()
         );
     }
-    println!("hard-move-N accepts any N in 1..=12 (K = 2^N).");
+    say!("hard-move-N accepts any N in 1..=12 (K = 2^N).");
     Ok(true)
 }
 
@@ -331,7 +351,7 @@ fn env_replay(a: &ReplayArgs) -> Result<bool, hyar::Error> {
     let reset_line = |obs: &[f64]| serde_json::json!({"reset": true, "obs": obs}).to_string();
     writeln!(out, "{}", reset_line(env.obs())).ok();
     for (i, line) in std::io::stdin().lock().lines().enumerate() {
-        let line = line.map_err(|e| hyar::Error::config("stdin", e.to_string()))?;
+        let line = line.map_err(|e| hyar::Error::config("stdin", format!("line {}: {e}", i + 1)))?;
         if line.trim().is_empty() {
             continue;
         }
@@ -428,7 +448,7 @@ fn train(a: &TrainArgs) -> Result<bool, hyar::Error> {
     };
     let fin = dir.train(cfg, &mut obs)?;
     obs.bar.finish_and_clear();
-    println!(
+    say!(
         "{} {} seed {}: {} = {:.4} ({}); {} steps, {} episodes, {:.0} s; written to {}",
         fin.env,
         fin.algo,
@@ -486,7 +506,7 @@ fn eval(a: &EvalArgs) -> Result<bool, hyar::Error> {
             e
         }
     };
-    println!(
+    say!(
         "{} {} seed {} after {} steps: {} = {:.4} (mean return {:.4}, success {:.3}, mean length {:.2}, {} episodes)",
         run.cfg.env,
         run.cfg.algo,
@@ -574,7 +594,7 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
     // The table covers every finished run on disk, not only this grid's: running a subset
     // (ALGOS=, ENVS=) updates its cells and keeps the others.
     let table = grid.widened_to_runs_on_disk().summarise()?;
-    println!(
+    say!(
         "wrote {} and, beside it, curves.{{png,svg}}, curves/<env>.{{png,svg}} and scaling.{{png,svg}}",
         table.display()
     );
@@ -713,9 +733,9 @@ fn print_status(grid: &Grid) -> Result<(), hyar::Error> {
                 format!("not started ({total} steps)")
             }
         };
-        println!("{} {} seed {}: {what}", j.env, j.algo, j.seed);
+        say!("{} {} seed {}: {what}", j.env, j.algo, j.seed);
     }
-    println!(
+    say!(
         "{finished} finished ({stale} under another config than the current one), {started} started, {fresh} not \
          started under {}; {left} env steps left",
         grid.runs_dir.display()

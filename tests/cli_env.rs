@@ -307,3 +307,76 @@ fn bad_command_lines_are_refused_before_anything_runs() {
         assert!(!dir.exists(), "{args:?} wrote {}", dir.display());
     }
 }
+
+/// A reader that goes away (`hyar env list | head -0`) ends the listing quietly with exit 0,
+/// not with a panic; a stdin line that is not UTF-8 is refused naming its line.
+#[test]
+fn a_closed_stdout_is_not_a_panic_and_bad_stdin_names_its_line() {
+    for _ in 0..5 {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_hyar"))
+            .args(["env", "list"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(0), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hyar"))
+        .args(["env", "replay", "--env", "platform"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(b"{\"k\": 0, \"x\": [0.5]}\nab\xff\xfe\n")
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("line 2") && err.contains("UTF-8"), "{err}");
+}
+
+/// A final.json that does not parse is reported, naming it, by the table and `--status`: the
+/// old reader took the run for unfinished and left it out of the table without a word.
+#[test]
+fn a_damaged_final_json_is_reported_not_skipped() {
+    let root = std::env::temp_dir().join(format!("hyar-cli-final-{}", std::process::id()));
+    let run = root.join("runs/platform/hhqn/seed0");
+    std::fs::create_dir_all(&run).unwrap();
+    std::fs::write(run.join("final.json"), "{\"env\": \"platform\", \"sco").unwrap();
+    let (runs, results) = (root.join("runs"), root.join("results"));
+    let configs = concat!(env!("CARGO_MANIFEST_DIR"), "/data/configs");
+    for mode in ["--summarise-only", "--status"] {
+        let (code, _, err) = hyar(
+            &[
+                "reproduce",
+                mode,
+                "--envs",
+                "platform",
+                "--algos",
+                "hhqn",
+                "--seeds",
+                "1",
+                "--runs",
+                &runs.to_string_lossy(),
+                "--results",
+                &results.to_string_lossy(),
+                "--config-dir",
+                configs,
+            ],
+            "",
+        );
+        assert_eq!(code, 2, "{mode}: {err}");
+        assert!(err.contains("final.json is damaged"), "{mode}: {err}");
+    }
+    assert!(!results.join("table2.md").exists());
+    std::fs::remove_dir_all(&root).unwrap();
+}

@@ -1164,3 +1164,23 @@ fn a_type_error_names_the_key_and_its_source() {
     assert!(e.contains("pdqn.gamma") && e.contains("platform.toml"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// An env file that leaves keys out keeps the shipped values for them (an empty platform.toml
+/// used to run PDQN with gamma 0.95, the generic default, instead of Platform's 0.9).
+#[test]
+fn a_partial_env_file_keeps_the_shipped_values() {
+    let dir = tmp("partial-configs");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("platform.toml"), "").unwrap();
+    for algo in Algo::ALL {
+        let shipped = RunConfig::load(Path::new(CONFIGS), EnvId::Platform, algo, 0, &[]).unwrap();
+        let empty = RunConfig::load(&dir, EnvId::Platform, algo, 0, &[]).unwrap();
+        assert_eq!(empty, shipped, "{algo}");
+    }
+    std::fs::write(dir.join("platform.toml"), "[pdqn]\ngamma = 0.5\n").unwrap();
+    let partial = RunConfig::load(&dir, EnvId::Platform, Algo::Pdqn, 0, &[]).unwrap();
+    let shipped = RunConfig::load(Path::new(CONFIGS), EnvId::Platform, Algo::Pdqn, 0, &[]).unwrap();
+    assert_eq!((partial.pdqn.gamma, shipped.pdqn.gamma), (0.5, 0.9));
+    assert_eq!(partial.pdqn.batch_size, shipped.pdqn.batch_size);
+    let _ = std::fs::remove_dir_all(&dir);
+}

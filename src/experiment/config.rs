@@ -146,7 +146,9 @@ pub struct RunConfig {
 }
 
 impl RunConfig {
-    /// Load `<dir>/<env stem>.toml`, set env/algo/seed, then apply `key=value` overrides
+    /// Load `<dir>/<env stem>.toml` over the shipped config of the env ([`shipped_config`]: a
+    /// key the file leaves out keeps its shipped value), set env/algo/seed, then apply
+    /// `key=value` overrides
     /// (dotted keys, TOML values; a bare word is taken as a string). The override
     /// `profile=NAME` first merges `<dir>/profiles/NAME/<algo>.toml` and then
     /// `<algo>.<env stem>.toml` (`paper`: the paper's table values where they differ from the
@@ -155,11 +157,15 @@ impl RunConfig {
         let path = config_dir.join(format!("{}.toml", env.config_stem()));
         let text = std::fs::read_to_string(&path)
             .map_err(|e| Error::config("config", format!("cannot read {}: {e}", path.display())))?;
-        let mut table: toml::Table = text
+        let given: toml::Table = text
             .parse()
             .map_err(|e| Error::config("config", format!("{}: {e}", path.display())))?;
+        // The file goes over the shipped one: a key it leaves out keeps the env's shipped (CODE)
+        // value, never an algorithm's generic default.
+        let mut table: toml::Table = shipped_config(env).parse().expect("the shipped configs parse");
+        merge(&mut table, given.clone());
         // Where each value came from, for errors: the env's file, then the profile's files.
-        let mut sources: Vec<(std::path::PathBuf, toml::Table)> = vec![(path.clone(), table.clone())];
+        let mut sources: Vec<(std::path::PathBuf, toml::Table)> = vec![(path.clone(), given)];
         table.insert("env".into(), toml::Value::String(env.to_string()));
         table.insert("algo".into(), toml::Value::String(algo.to_string()));
         table.insert("seed".into(), toml::Value::Integer(seed as i64));
@@ -391,6 +397,17 @@ impl RunConfig {
         self.patd3.check("patd3")?;
         self.hhqn.check()?;
         self.hppo.check()
+    }
+}
+
+/// The env's config as shipped in `data/configs/`, built into the binary.
+pub fn shipped_config(env: EnvId) -> &'static str {
+    match env {
+        EnvId::Platform => include_str!("../../data/configs/platform.toml"),
+        EnvId::Goal => include_str!("../../data/configs/goal.toml"),
+        EnvId::HardGoal => include_str!("../../data/configs/hard_goal.toml"),
+        EnvId::CatchPoint => include_str!("../../data/configs/catch_point.toml"),
+        EnvId::HardMove(_) => include_str!("../../data/configs/hard_move.toml"),
     }
 }
 

@@ -125,10 +125,24 @@ impl RunDir {
         self.path("checkpoint.bin")
     }
 
-    /// The finished run's final.json, if there is one that parses.
-    pub fn read_final(&self) -> Option<FinalScore> {
-        let text = fs::read_to_string(self.final_path()).ok()?;
-        serde_json::from_str(&text).ok()
+    /// The finished run's final.json (None if there is none yet); one that does not parse is an
+    /// error naming it, never taken for an unfinished run.
+    pub fn read_final(&self) -> Result<Option<FinalScore>> {
+        let path = self.final_path();
+        let text = match fs::read_to_string(&path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(io(&path, e)),
+        };
+        serde_json::from_str(&text).map(Some).map_err(|e| {
+            Error::config(
+                "run directory",
+                format!(
+                    "{} is damaged ({e}); restore it, or delete it to finish the run again from its checkpoint",
+                    path.display()
+                ),
+            )
+        })
     }
 
     /// Load the checkpoint, checking it belongs to `cfg`. A sealed checkpoint's header,

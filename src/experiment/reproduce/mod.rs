@@ -134,7 +134,7 @@ impl Grid {
         for j in self.jobs() {
             let cfg = self.config(&j)?;
             let dir = RunDir::new(self.run_dir(&j));
-            match finished(&dir, &cfg) {
+            match finished(&dir, &cfg)? {
                 Some((f, differs)) => {
                     // A finished run is never overwritten; say when the configs have moved on.
                     let note =

@@ -41,14 +41,16 @@ pub enum Progress {
 /// The job's finished run, if its final score covers `cfg`'s budget, with the keys at which its
 /// `config.toml` makes it another run than `cfg` (see [`RunConfig::differences`]; an
 /// unreadable one is reported as such). Both `run` (which skips it) and `status` ask this.
-pub(super) fn finished(dir: &RunDir, cfg: &RunConfig) -> Option<(FinalScore, Vec<String>)> {
-    let f = dir.read_final().filter(|f| f.total_steps >= cfg.train.total_steps)?;
+pub(super) fn finished(dir: &RunDir, cfg: &RunConfig) -> Result<Option<(FinalScore, Vec<String>)>> {
+    let Some(f) = dir.read_final()?.filter(|f| f.total_steps >= cfg.train.total_steps) else {
+        return Ok(None);
+    };
     let path = dir.dir.join("config.toml");
     let differs = match std::fs::read_to_string(&path).map(|t| RunConfig::from_toml(&t)) {
         Ok(Ok(old)) => old.differences(cfg),
         _ => vec![format!("{} (unreadable)", path.display())],
     };
-    Some((f, differs))
+    Ok(Some((f, differs)))
 }
 
 /// How the skip line, `--status` and the table say that a finished run is another config's.
@@ -89,7 +91,7 @@ impl Grid {
             let cfg = self.config(&j)?;
             let total = cfg.train.total_steps;
             let dir = RunDir::new(self.run_dir(&j));
-            let progress = match finished(&dir, &cfg) {
+            let progress = match finished(&dir, &cfg)? {
                 Some((f, differs)) => Progress::Finished {
                     score: f.score,
                     differs,

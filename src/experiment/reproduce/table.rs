@@ -105,7 +105,7 @@ impl Grid {
         for &seed in &self.seeds {
             let j = Job { env, algo, seed };
             let dir = RunDir::new(self.run_dir(&j));
-            match finished(&dir, &self.config(&j)?) {
+            match finished(&dir, &self.config(&j)?)? {
                 Some((f, differs)) => {
                     let note = another_config(&differs).map_or_else(String::new, |n| format!(", {n}"));
                     stale |= !differs.is_empty();
