@@ -6,14 +6,8 @@ use hyar::envs::{Env, EnvId, EnvOptions, HybridEnv, replay_line};
 use proptest::collection::vec;
 use proptest::prelude::*;
 
-const ENVS: [EnvId; 6] = [
-    EnvId::Platform,
-    EnvId::Goal,
-    EnvId::HardGoal,
-    EnvId::CatchPoint,
-    EnvId::HardMove(4),
-    EnvId::HardMove(10),
-];
+/// Every env of Table 2 (Hard Move 4 to 10 among them).
+const ENVS: [EnvId; 8] = EnvId::TABLE2;
 
 /// Parameters: mostly in [-1, 1], sometimes anything (huge, NaN, infinite, just outside).
 fn param() -> impl Strategy<Value = f64> {
