@@ -76,15 +76,20 @@ pub fn checksum(bytes: &[u8]) -> u64 {
     (h ^ bytes.len() as u64).wrapping_mul(FNV_PRIME)
 }
 
-/// `payload` behind its header.
+/// The header that seals `payload`: written before it (see [`write_atomic_parts`]), so a
+/// 100-200 MB checkpoint is never copied to be sealed.
+pub fn header(payload: &[u8]) -> [u8; HEADER_LEN] {
+    let mut h = [0u8; HEADER_LEN];
+    h[..8].copy_from_slice(&MAGIC);
+    h[8..12].copy_from_slice(&VERSION.to_le_bytes());
+    h[12..20].copy_from_slice(&(payload.len() as u64).to_le_bytes());
+    h[20..28].copy_from_slice(&checksum(payload).to_le_bytes());
+    h
+}
+
+/// `payload` behind its header, as one buffer.
 pub fn seal(payload: &[u8]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(HEADER_LEN + payload.len());
-    out.extend_from_slice(&MAGIC);
-    out.extend_from_slice(&VERSION.to_le_bytes());
-    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-    out.extend_from_slice(&checksum(payload).to_le_bytes());
-    out.extend_from_slice(payload);
-    out
+    [&header(payload)[..], payload].concat()
 }
 
 /// Whether `bytes` begin with the sealed header's magic.
@@ -142,13 +147,20 @@ pub fn staging_path(path: &Path) -> PathBuf {
 /// Writes `bytes` to `path` atomically and durably: staged beside it, flushed, renamed over
 /// it, and the directory flushed.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    write_atomic_parts(path, &[bytes])
+}
+
+/// [`write_atomic`] of the concatenation of `parts`, without building it.
+pub fn write_atomic_parts(path: &Path, parts: &[&[u8]]) -> std::io::Result<()> {
     let tmp = staging_path(path);
     let result = (|| {
         let mut f = File::create(&tmp)?;
-        f.write_all(bytes)?;
+        for p in parts {
+            f.write_all(p)?;
+        }
         f.sync_all()?;
         drop(f);
-        commit(&tmp, path)
+        rename_durably(&tmp, path)
     })();
     if result.is_err() {
         fs::remove_file(&tmp).ok();
@@ -156,10 +168,15 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     result
 }
 
-/// Renames the staged `tmp` (already written and closed) over `path` after flushing it, then
-/// flushes the directory entry.
+/// Renames the staged `tmp` (already written and closed by someone else, e.g. a figure
+/// backend) over `path` after flushing it, then flushes the directory entry.
 pub fn commit(tmp: &Path, path: &Path) -> std::io::Result<()> {
     File::open(tmp)?.sync_all()?;
+    rename_durably(tmp, path)
+}
+
+/// Renames `tmp` over `path` and flushes the directory, so the rename survives a power loss.
+fn rename_durably(tmp: &Path, path: &Path) -> std::io::Result<()> {
     fs::rename(tmp, path)?;
     sync_dir(path)
 }
@@ -212,6 +229,16 @@ mod tests {
         let mut longer = sealed.clone();
         longer.extend_from_slice(&[0; 100]);
         assert!(matches!(unseal(&longer), Err(SealError::Length { .. })));
+    }
+
+    #[test]
+    fn a_file_written_in_parts_is_the_sealed_file() {
+        let dir = std::env::temp_dir().join(format!("hyar-files-parts-{}", std::process::id()));
+        fs::create_dir_all(&dir).unwrap();
+        let (path, p) = (dir.join("checkpoint.bin"), payload(1001));
+        write_atomic_parts(&path, &[&header(&p), &p]).unwrap();
+        assert_eq!(fs::read(&path).unwrap(), seal(&p));
+        fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

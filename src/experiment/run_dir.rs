@@ -222,7 +222,7 @@ impl RunDir {
         let bytes = postcard::to_allocvec(&ck).map_err(|e| Error::config("checkpoint", e.to_string()))?;
         // Sealed, and written atomically: a kill mid-write leaves the previous checkpoint intact.
         let path = self.checkpoint_path();
-        files::write_atomic(&path, &files::seal(&bytes)).map_err(|e| io(&path, e))
+        files::write_atomic_parts(&path, &[&files::header(&bytes), &bytes]).map_err(|e| io(&path, e))
     }
 
     /// Checks a log against the checkpoint before a resume appends to it: it must hold at
