@@ -1,13 +1,17 @@
 # hyar: the commands a user runs.
-.PHONY: test bench build fmt reproduce reproduce-status reproduce-quick
+.PHONY: test venv bench build fmt reproduce reproduce-status reproduce-quick
 
 JOBS ?= $(shell nproc)
 
 build:
 	cargo build --release
 
+# The Python the tests call (.venv with scripts/requirements.txt: tensorboard).
+venv:
+	scripts/python-env.sh
+
 # Formatting, lints, docs without warnings and the whole test suite in release mode (what CI runs).
-test:
+test: venv
 	cargo fmt --all -- --check
 	cargo clippy --release --all-targets -- -D warnings
 	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps

@@ -96,8 +96,10 @@ struct ReproduceArgs {
     runs: std::path::PathBuf,
     #[arg(long, default_value = "results")]
     results: std::path::PathBuf,
-    #[arg(long, default_value = "data/configs")]
-    config_dir: std::path::PathBuf,
+    /// A folder of per-env configs (and profiles/) to use instead of the built-in ones; a
+    /// key its files leave out keeps its built-in value.
+    #[arg(long)]
+    config_dir: Option<std::path::PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -124,12 +126,18 @@ struct TrainArgs {
     /// Run directory (default runs/<env>/<algo>/seed<seed>).
     #[arg(long)]
     out: Option<std::path::PathBuf>,
-    /// Where the per-env configs live.
-    #[arg(long, default_value = "data/configs")]
-    config_dir: std::path::PathBuf,
-    /// No progress bar (log lines instead).
+    /// A folder of per-env configs (and profiles/) to use instead of the ones built into the
+    /// binary (the repository's data/configs); a key its files leave out keeps its built-in value.
+    #[arg(long)]
+    config_dir: Option<std::path::PathBuf>,
+    /// Log lines instead of the progress bar (the default when stderr is not a terminal:
+    /// a cluster log, nohup).
     #[arg(long)]
     quiet: bool,
+    /// With log lines: one at most every this many seconds (steps, steps/s, ETA, the last
+    /// evaluation); 0: one at every evaluation.
+    #[arg(long, default_value_t = 60)]
+    log_secs: u64,
 }
 
 #[derive(clap::Args)]
@@ -381,15 +389,53 @@ fn env_replay(a: &ReplayArgs) -> Result<bool, hyar::Error> {
     Ok(true)
 }
 
+/// Progress of `hyar train`: a bar on a terminal; otherwise (a cluster log, nohup, `--quiet`)
+/// a line at most every `log_every` (at every evaluation if zero).
 struct Bar {
     bar: indicatif::ProgressBar,
-    quiet: bool,
+    /// `Some`: log lines instead of the bar.
+    log_every: Option<std::time::Duration>,
+    last_line: Option<std::time::Instant>,
     last_eval: String,
+}
+
+impl Bar {
+    fn new(total_steps: u64, quiet: bool, log_secs: u64) -> Self {
+        use std::io::IsTerminal as _;
+        let lines = quiet || !std::io::stderr().is_terminal();
+        let bar = if lines {
+            indicatif::ProgressBar::hidden()
+        } else {
+            indicatif::ProgressBar::new(total_steps)
+        };
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:30}] {pos}/{len} steps, ETA {eta} | {msg}",
+            )
+            .expect("valid template")
+            .progress_chars("=> "),
+        );
+        Bar {
+            bar,
+            log_every: lines.then(|| std::time::Duration::from_secs(log_secs)),
+            last_line: None,
+            last_eval: String::new(),
+        }
+    }
+}
+
+/// `h:mm:ss` (or `-` while no speed is known yet).
+fn clock(secs: f64) -> String {
+    if !secs.is_finite() || secs < 0.0 {
+        return "-".into();
+    }
+    let s = secs.round() as u64;
+    format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60)
 }
 
 impl Observer for Bar {
     fn stage(&mut self, what: &str, done: u64, total: u64) {
-        if self.quiet {
+        if self.log_every.is_some() {
             if done == total {
                 eprintln!("{what}: {done}/{total}");
             }
@@ -397,21 +443,48 @@ impl Observer for Bar {
             self.bar.set_message(format!("{what} {done}/{total}"));
         }
     }
+
     fn episode(&mut self, run: &Run, rec: &EpisodeRecord, steps_per_s: f64) {
         if let Some(e) = rec.evals.last() {
             self.last_eval = format!("eval {:.3} @ {}", e.score, e.total_steps);
-            if self.quiet {
-                eprintln!(
-                    "step {} episode {} {} ({:.0} steps/s)",
-                    run.total_steps, run.episodes, self.last_eval, steps_per_s
-                );
-            }
         }
-        self.bar.set_position(run.total_steps);
-        self.bar.set_message(format!(
-            "ep {} | {:.0} steps/s | {}",
-            run.episodes, steps_per_s, self.last_eval
-        ));
+        let Some(every) = self.log_every else {
+            self.bar.set_position(run.total_steps);
+            self.bar.set_message(format!(
+                "ep {} | {:.0} steps/s | {}",
+                run.episodes, steps_per_s, self.last_eval
+            ));
+            return;
+        };
+        let due = if every.is_zero() {
+            !rec.evals.is_empty()
+        } else {
+            self.last_line.is_none_or(|t| t.elapsed() >= every)
+        };
+        if due {
+            let total = run.cfg.train.total_steps;
+            let left = total.saturating_sub(run.total_steps) as f64;
+            let eta = if steps_per_s > 0.0 {
+                left / steps_per_s
+            } else {
+                f64::NAN
+            };
+            eprintln!(
+                "step {}/{} ({:.1} %) | episode {} | {:.0} steps/s | ETA {} | {}",
+                run.total_steps,
+                total,
+                100.0 * run.total_steps as f64 / total as f64,
+                run.episodes,
+                steps_per_s,
+                clock(eta),
+                if self.last_eval.is_empty() {
+                    "no evaluation yet"
+                } else {
+                    &self.last_eval
+                }
+            );
+            self.last_line = Some(std::time::Instant::now());
+        }
     }
 }
 
@@ -425,27 +498,13 @@ fn train(a: &TrainArgs) -> Result<bool, hyar::Error> {
     if let Some(n) = a.steps {
         set.push(format!("train.total_steps={n}"));
     }
-    let cfg = RunConfig::load(&a.config_dir, env, algo, a.seed, &set)?;
+    let cfg = RunConfig::load_from(a.config_dir.as_deref(), env, algo, a.seed, &set)?;
     let out = a
         .out
         .clone()
         .unwrap_or_else(|| format!("runs/{env}/{algo}/seed{}", a.seed).into());
     let dir = RunDir::new(&out);
-    let bar = if a.quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        indicatif::ProgressBar::new(cfg.train.total_steps)
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} steps, ETA {eta} | {msg}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
-    let mut obs = Bar {
-        bar,
-        quiet: a.quiet,
-        last_eval: String::new(),
-    };
+    let mut obs = Bar::new(cfg.train.total_steps, a.quiet, a.log_secs);
     let fin = dir.train(cfg, &mut obs)?;
     obs.bar.finish_and_clear();
     say!(
@@ -688,7 +747,7 @@ fn duration(secs: f64) -> String {
 
 fn print_status(grid: &Grid) -> Result<(), hyar::Error> {
     use hyar::experiment::reproduce::Progress;
-    let (mut finished, mut stale, mut started, mut fresh, mut left) = (0, 0, 0, 0, 0u64);
+    let (mut finished, mut stale, mut started, mut other, mut fresh, mut left) = (0, 0, 0, 0, 0, 0u64);
     for (j, p) in grid.status()? {
         let what = match p {
             Progress::Finished { score, differs } => {
@@ -727,6 +786,10 @@ fn print_status(grid: &Grid) -> Result<(), hyar::Error> {
                     100.0 * steps as f64 / total as f64
                 )
             }
+            Progress::Another { differs } => {
+                other += 1;
+                hyar::experiment::reproduce::another_run(&grid.run_dir(&j), &differs)
+            }
             Progress::NotStarted { total } => {
                 fresh += 1;
                 left += total;
@@ -736,8 +799,8 @@ fn print_status(grid: &Grid) -> Result<(), hyar::Error> {
         say!("{} {} seed {}: {what}", j.env, j.algo, j.seed);
     }
     say!(
-        "{finished} finished ({stale} under another config than the current one), {started} started, {fresh} not \
-         started under {}; {left} env steps left",
+        "{finished} finished ({stale} under another config than the current one), {started} started, {other} \
+         holding another run, {fresh} not started under {}; {left} env steps left",
         grid.runs_dir.display()
     );
     Ok(())

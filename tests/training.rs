@@ -8,6 +8,8 @@ use hyar::experiment::{Algo, RunConfig};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+mod common;
+
 const CONFIGS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/configs");
 
 /// The overrides of a small, fast run, then `extra`.
@@ -221,6 +223,24 @@ fn killed_run_resumes_to_the_uninterrupted_curve() {
     );
     for f in ["eval.csv", "progress.csv"] {
         assert_eq!(rows(&whole.join(f)), rows(&killed.join(f)), "{f} differs after resume");
+    }
+    // The event file is the uninterrupted run's too: the rows the kill left past the
+    // checkpoint are gone from it, not doubled.
+    let (a, b) = (common::events(&whole), common::events(&killed));
+    for tag in [
+        "eval/score",
+        "train/return",
+        "train/critic_loss",
+        "train/rsc_continuous",
+        "train/repr_loss",
+    ] {
+        let (a, b) = (common::tagged(&a, tag), common::tagged(&b, tag));
+        assert!(
+            !a.is_empty() && common::close(&a, &b),
+            "{tag}: {} and {} points",
+            a.len(),
+            b.len()
+        );
     }
     let fa: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(whole.join("final.json")).unwrap()).unwrap();
@@ -558,7 +578,7 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
         seeds: vec![0, 1],
         overrides,
         steps: None,
-        config_dir: CONFIGS.into(),
+        config_dir: Some(CONFIGS.into()),
         runs_dir: root.join("runs"),
         results_dir: root.join("results"),
         jobs: 2,
@@ -937,7 +957,7 @@ fn the_table_counts_each_run_against_its_own_algorithms_budget() {
         .map(|s| s.to_string())
         .collect(),
         steps: None,
-        config_dir: configs,
+        config_dir: Some(configs),
         runs_dir: root.join("runs"),
         results_dir: root.join("results"),
         jobs: 2,
@@ -973,7 +993,7 @@ fn a_run_directory_another_process_trains_in_is_left_alone() {
         .map(|s| s.to_string())
         .collect(),
         steps: None,
-        config_dir: CONFIGS.into(),
+        config_dir: Some(CONFIGS.into()),
         runs_dir: root.join("runs"),
         results_dir: root.join("results"),
         jobs: 1,

@@ -152,20 +152,41 @@ impl RunConfig {
     /// (dotted keys, TOML values; a bare word is taken as a string). The override
     /// `profile=NAME` first merges `<dir>/profiles/NAME/<algo>.toml` and then
     /// `<algo>.<env stem>.toml` (`paper`: the paper's table values where they differ from the
-    /// code's; `release`: the baselines' release bugs switched back on, algorithms spec 8).
+    /// code's; `release`: the baselines' release bugs switched back on, algorithms spec 8); a
+    /// `dir` without `profiles/NAME` takes the built-in profile of that name.
     pub fn load(config_dir: &Path, env: EnvId, algo: Algo, seed: u64, overrides: &[String]) -> Result<Self> {
-        let path = config_dir.join(format!("{}.toml", env.config_stem()));
-        let text = std::fs::read_to_string(&path)
-            .map_err(|e| Error::config("config", format!("cannot read {}: {e}", path.display())))?;
-        let given: toml::Table = text
-            .parse()
-            .map_err(|e| Error::config("config", format!("{}: {e}", path.display())))?;
+        Self::load_from(Some(config_dir), env, algo, seed, overrides)
+    }
+
+    /// As [`RunConfig::load`] from the configs and profiles built into the binary (the
+    /// `data/configs/` of its source), so a run needs no files beside it.
+    pub fn load_builtin(env: EnvId, algo: Algo, seed: u64, overrides: &[String]) -> Result<Self> {
+        Self::load_from(None, env, algo, seed, overrides)
+    }
+
+    /// [`RunConfig::load`] from `config_dir`, or from the built-in configs if `None`.
+    pub fn load_from(
+        config_dir: Option<&Path>,
+        env: EnvId,
+        algo: Algo,
+        seed: u64,
+        overrides: &[String],
+    ) -> Result<Self> {
         // The file goes over the shipped one: a key it leaves out keeps the env's shipped (CODE)
         // value, never an algorithm's generic default.
         let mut table: toml::Table = shipped_config(env).parse().expect("the shipped configs parse");
-        merge(&mut table, given.clone());
         // Where each value came from, for errors: the env's file, then the profile's files.
-        let mut sources: Vec<(std::path::PathBuf, toml::Table)> = vec![(path.clone(), given)];
+        let mut sources: Vec<(String, toml::Table)> = Vec::new();
+        if let Some(dir) = config_dir {
+            let path = dir.join(format!("{}.toml", env.config_stem()));
+            let text = std::fs::read_to_string(&path)
+                .map_err(|e| Error::config("config", format!("cannot read {}: {e}", path.display())))?;
+            let given: toml::Table = text
+                .parse()
+                .map_err(|e| Error::config("config", format!("{}: {e}", path.display())))?;
+            merge(&mut table, given.clone());
+            sources.push((path.display().to_string(), given));
+        }
         table.insert("env".into(), toml::Value::String(env.to_string()));
         table.insert("algo".into(), toml::Value::String(algo.to_string()));
         table.insert("seed".into(), toml::Value::Integer(seed as i64));
@@ -173,33 +194,12 @@ impl RunConfig {
             overrides.iter().partition(|o| o.trim_start().starts_with("profile="));
         for p in profiles {
             let name = p.trim_start()["profile=".len()..].trim();
-            let plain = name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
-            if name.is_empty() || !plain {
-                return Err(Error::config(
-                    "profile",
-                    format!("{name:?} is not a profile name (letters, digits, - and _ only)"),
-                ));
-            }
-            let dir = config_dir.join("profiles").join(name);
-            if !dir.is_dir() {
-                return Err(Error::config(
-                    "profile",
-                    format!("no profile {name:?} under {}", dir.display()),
-                ));
-            }
-            // The algorithm's file, then its env-specific one (a release bug can be confined
-            // to the envs whose scripts had it).
-            for file in [
-                dir.join(format!("{algo}.toml")),
-                dir.join(format!("{algo}.{}.toml", env.config_stem())),
-            ] {
-                if let Ok(text) = std::fs::read_to_string(&file) {
-                    let extra: toml::Table = text
-                        .parse()
-                        .map_err(|e| Error::config("profile", format!("{}: {e}", file.display())))?;
-                    sources.push((file.clone(), extra.clone()));
-                    merge(&mut table, extra);
-                }
+            for (file, text) in profile_files(config_dir, name, algo, env)? {
+                let extra: toml::Table = text
+                    .parse()
+                    .map_err(|e| Error::config("profile", format!("{file}: {e}")))?;
+                sources.push((file, extra.clone()));
+                merge(&mut table, extra);
             }
         }
         for o in &overrides {
@@ -224,7 +224,7 @@ impl RunConfig {
                 let from = match set {
                     Some(o) => format!("--set {o}"),
                     None => match sources.iter().rev().find(|(_, t)| sets(t, &field)) {
-                        Some((file, _)) => file.display().to_string(),
+                        Some((file, _)) => file.clone(),
                         None => return Error::Config { field, reason },
                     },
                 };
@@ -400,6 +400,17 @@ impl RunConfig {
     }
 }
 
+/// One entry of [`BUILTIN_PROFILES`]: the file's text built in.
+macro_rules! builtin_profile {
+    ($profile:literal, $file:literal) => {
+        (
+            $profile,
+            $file,
+            include_str!(concat!("../../data/configs/profiles/", $profile, "/", $file)),
+        )
+    };
+}
+
 /// The env's config as shipped in `data/configs/`, built into the binary.
 pub fn shipped_config(env: EnvId) -> &'static str {
     match env {
@@ -409,6 +420,82 @@ pub fn shipped_config(env: EnvId) -> &'static str {
         EnvId::CatchPoint => include_str!("../../data/configs/catch_point.toml"),
         EnvId::HardMove(_) => include_str!("../../data/configs/hard_move.toml"),
     }
+}
+
+/// The profiles built into the binary: (profile, file name, text), every file of
+/// `data/configs/profiles/` (a test checks the list against the directory).
+pub const BUILTIN_PROFILES: &[(&str, &str, &str)] = &[
+    builtin_profile!("paper", "hhqn.toml"),
+    builtin_profile!("paper", "hppo.toml"),
+    builtin_profile!("paper", "hyar-ddpg.toml"),
+    builtin_profile!("paper", "hyar-td3.toml"),
+    builtin_profile!("paper", "mpdqn.toml"),
+    builtin_profile!("paper", "paddpg.toml"),
+    builtin_profile!("paper", "pdqn-td3.toml"),
+    builtin_profile!("paper", "pdqn.toml"),
+    builtin_profile!("paper-ddpg-tau", "hyar-ddpg.toml"),
+    builtin_profile!("release", "hhqn-td3.toml"),
+    builtin_profile!("release", "hhqn.toml"),
+    builtin_profile!("release", "hppo.goal.toml"),
+    builtin_profile!("release", "hppo.toml"),
+    builtin_profile!("release", "pdqn-td3.toml"),
+    builtin_profile!("release", "pdqn.goal.toml"),
+    builtin_profile!("release", "pdqn.hard_goal.toml"),
+    builtin_profile!("release", "pdqn.platform.toml"),
+];
+
+/// The names of the built-in profiles, each once, in order.
+pub fn builtin_profile_names() -> Vec<&'static str> {
+    let mut names: Vec<&str> = BUILTIN_PROFILES.iter().map(|(p, ..)| *p).collect();
+    names.dedup();
+    names
+}
+
+/// The files profile `name` merges for `algo` on `env`, in order (the algorithm's, then its
+/// env-specific one), each with where it came from: `<dir>/profiles/<name>/` if that folder
+/// exists, else the built-in profile.
+fn profile_files(dir: Option<&Path>, name: &str, algo: Algo, env: EnvId) -> Result<Vec<(String, String)>> {
+    let plain = name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+    if name.is_empty() || !plain {
+        return Err(Error::config(
+            "profile",
+            format!("{name:?} is not a profile name (letters, digits, - and _ only)"),
+        ));
+    }
+    let wanted = [format!("{algo}.toml"), format!("{algo}.{}.toml", env.config_stem())];
+    if let Some(folder) = dir.map(|d| d.join("profiles").join(name)).filter(|f| f.is_dir()) {
+        let mut out = Vec::new();
+        for file in wanted.iter().map(|w| folder.join(w)) {
+            match std::fs::read_to_string(&file) {
+                Ok(text) => out.push((file.display().to_string(), text)),
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => return Err(Error::config("profile", format!("cannot read {}: {e}", file.display()))),
+            }
+        }
+        return Ok(out);
+    }
+    if !builtin_profile_names().contains(&name) {
+        let looked = match dir {
+            Some(d) => format!("not under {} nor built in", d.join("profiles").display()),
+            None => "not built in".to_string(),
+        };
+        return Err(Error::config(
+            "profile",
+            format!(
+                "no profile {name:?} ({looked}; built in: {})",
+                builtin_profile_names().join(", ")
+            ),
+        ));
+    }
+    Ok(wanted
+        .iter()
+        .filter_map(|w| {
+            BUILTIN_PROFILES
+                .iter()
+                .find(|(p, f, _)| *p == name && f == w)
+                .map(|(_, f, text)| (format!("built-in profile {name}/{f}"), text.to_string()))
+        })
+        .collect())
 }
 
 /// A value of the wrong type (or an unknown key) as an error naming its dotted key: the merged
@@ -536,6 +623,77 @@ mod tests {
         .unwrap();
         let h0 = RunConfig::load(&dir, EnvId::Platform, Algo::HyarDdpg, 0, &[]).unwrap();
         assert_eq!(h.differences(&h0), vec!["hyar.warmup_episodes".to_string()]);
+    }
+
+    /// The built-in profiles are exactly the files of `data/configs/profiles/`, and the built-in
+    /// configs and profiles give the same run as the directory, for every env, algorithm and
+    /// profile; a folder without `profiles/` takes the built-in profiles.
+    #[test]
+    fn built_in_configs_and_profiles_are_the_shipped_files() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/configs");
+        let mut on_disk = Vec::new();
+        for p in std::fs::read_dir(root.join("profiles")).unwrap() {
+            let p = p.unwrap().path();
+            for f in std::fs::read_dir(&p).unwrap() {
+                let f = f.unwrap().path();
+                let name = |q: &Path| q.file_name().unwrap().to_str().unwrap().to_string();
+                on_disk.push((name(&p), name(&f), std::fs::read_to_string(&f).unwrap()));
+            }
+        }
+        on_disk.sort();
+        let mut built: Vec<(String, String, String)> = BUILTIN_PROFILES
+            .iter()
+            .map(|(p, f, t)| (p.to_string(), f.to_string(), t.to_string()))
+            .collect();
+        built.sort();
+        assert_eq!(
+            built, on_disk,
+            "BUILTIN_PROFILES must list every file of data/configs/profiles"
+        );
+        assert_eq!(builtin_profile_names(), ["paper", "paper-ddpg-tau", "release"]);
+
+        let bare = std::env::temp_dir().join(format!("hyar-bare-configs-{}", std::process::id()));
+        std::fs::create_dir_all(&bare).unwrap();
+        for env in [
+            EnvId::Platform,
+            EnvId::Goal,
+            EnvId::HardGoal,
+            EnvId::CatchPoint,
+            EnvId::HardMove(6),
+        ] {
+            std::fs::copy(
+                root.join(format!("{}.toml", env.config_stem())),
+                bare.join(format!("{}.toml", env.config_stem())),
+            )
+            .unwrap();
+            for algo in Algo::ALL {
+                for profile in [None, Some("paper"), Some("paper-ddpg-tau"), Some("release")] {
+                    let set: Vec<String> = profile.map(|p| format!("profile={p}")).into_iter().collect();
+                    let dir = RunConfig::load(&root, env, algo, 3, &set).unwrap();
+                    let built = RunConfig::load_builtin(env, algo, 3, &set).unwrap();
+                    let no_profiles = RunConfig::load(&bare, env, algo, 3, &set).unwrap();
+                    assert_eq!(dir, built, "{env} {algo} {profile:?}");
+                    assert_eq!(dir, no_profiles, "{env} {algo} {profile:?}");
+                }
+            }
+        }
+        // A profile is really merged (release switches PDQN's bug on), and an unknown one is an
+        // error listing the built-in names.
+        let set = ["profile=release".to_string()];
+        assert!(
+            RunConfig::load_builtin(EnvId::Platform, Algo::Pdqn, 0, &set)
+                .unwrap()
+                .pdqn
+                .release_bug_always_random
+        );
+        let e = RunConfig::load_builtin(EnvId::Platform, Algo::Pdqn, 0, &["profile=papr".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("\"papr\"") && e.contains("paper, paper-ddpg-tau, release"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&bare).unwrap();
     }
 
     /// A new config section must be registered (and so named in some algorithm's `reads`),

@@ -8,6 +8,7 @@ pub mod reproduce;
 pub mod run;
 pub mod run_dir;
 pub mod run_lock;
+pub mod tensorboard;
 
 pub use config::{Algo, EvalEnv, ReprConfig, RunConfig, TrainSettings};
 pub use run::{AnyAgent, EpisodeRecord, EvalRecord, Run};

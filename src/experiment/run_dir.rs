@@ -8,10 +8,11 @@ use super::config::{Algo, RunConfig};
 use super::files;
 use super::run::{EpisodeRecord, EvalRecord, Run};
 use super::run_lock::{RunLock, io};
+use super::tensorboard::{EVENTS_FILE, EventWriter};
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::fs::{self, File, OpenOptions};
-use std::io::Write;
+use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -315,6 +316,10 @@ impl RunDir {
         files::write_atomic(&config_path, run.cfg.to_toml().as_bytes()).map_err(|e| io(&config_path, e))?;
         let mut progress = self.open_log("progress.csv", progress_bytes, PROGRESS_HEADER)?;
         let mut evals = self.open_log("eval.csv", eval_bytes, EVAL_HEADER)?;
+        // Unix time of the run's wall-clock zero, for the event file's time stamps.
+        let anchor = unix_now() - wall0;
+        let mut tb = self.open_events(anchor)?;
+        let tb_path = self.path(EVENTS_FILE);
         let start = Instant::now();
         let wall = |start: &Instant| wall0 + start.elapsed().as_secs_f64();
         if !run.prepared {
@@ -328,11 +333,22 @@ impl RunDir {
         while !run.finished() {
             let rec = run.train_episode()?;
             let w = wall(&start);
+            let line = progress_line(&rec, w);
             progress
-                .write_all(progress_line(&rec, w).as_bytes())
+                .write_all(line.as_bytes())
                 .map_err(|e| io(&self.path("progress.csv"), e))?;
+            tb.row("train", PROGRESS_HEADER, &line, anchor)
+                .map_err(|e| io(&tb_path, e))?;
             for e in &rec.evals {
-                write_eval(&mut evals, e, w).map_err(|er| io(&self.path("eval.csv"), er))?;
+                let line = eval_line(e, w);
+                evals
+                    .write_all(line.as_bytes())
+                    .map_err(|er| io(&self.path("eval.csv"), er))?;
+                tb.row("eval", EVAL_HEADER, &line, anchor)
+                    .map_err(|e| io(&tb_path, e))?;
+            }
+            if !rec.evals.is_empty() {
+                tb.flush().map_err(|e| io(&tb_path, e))?;
             }
             obs.episode(&run, &rec, rate.update(run.total_steps));
             episodes_since_ck += 1;
@@ -347,8 +363,31 @@ impl RunDir {
             }
         }
         let w = wall(&start);
+        tb.flush().map_err(|e| io(&tb_path, e))?;
         self.save_checkpoint(&run, w)?;
         self.write_final(&run, w)
+    }
+
+    /// The TensorBoard event file, written anew from the logs as they stand (cut back to the
+    /// checkpoint on resume, so the events never hold rows the logs lost), then open for the
+    /// rows to come.
+    fn open_events(&self, anchor: f64) -> Result<EventWriter<BufWriter<File>>> {
+        let path = self.path(EVENTS_FILE);
+        let mut rebuilt = EventWriter::new(Vec::new(), anchor).map_err(|e| io(&path, e))?;
+        for (name, prefix, header) in [
+            ("progress.csv", "train", PROGRESS_HEADER),
+            ("eval.csv", "eval", EVAL_HEADER),
+        ] {
+            let log = self.path(name);
+            let text = fs::read_to_string(&log).map_err(|e| io(&log, e))?;
+            for line in text.lines().skip(1) {
+                rebuilt.row(prefix, header, line, anchor).map_err(|e| io(&path, e))?;
+            }
+        }
+        let bytes = rebuilt.into_inner();
+        files::write_atomic(&path, &bytes).map_err(|e| io(&path, e))?;
+        let file = OpenOptions::new().append(true).open(&path).map_err(|e| io(&path, e))?;
+        Ok(EventWriter::resume(BufWriter::new(file)))
     }
 
     /// The run to continue: the checkpoint's (under `cfg`, which must be the same run), or
@@ -456,10 +495,17 @@ impl Rate {
     }
 }
 
-fn write_eval(file: &mut File, e: &EvalRecord, wall: f64) -> std::io::Result<()> {
-    writeln!(
-        file,
-        "{},{},{},{},{},{},{},{:.1}",
+/// Seconds since the Unix epoch.
+fn unix_now() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
+/// One eval.csv row.
+fn eval_line(e: &EvalRecord, wall: f64) -> String {
+    format!(
+        "{},{},{},{},{},{},{},{:.1}\n",
         e.total_steps,
         e.episode,
         f(e.score),

@@ -7,7 +7,7 @@ mod figures;
 mod status;
 mod table;
 
-pub use status::{Progress, another_config};
+pub use status::{Progress, another_config, another_run};
 pub use table::{read_curve, trailing_mean};
 
 use super::config::{Algo, RunConfig};
@@ -15,7 +15,7 @@ use super::run::{EpisodeRecord, Run};
 use super::run_dir::{Observer, RunDir};
 use crate::envs::EnvId;
 use crate::error::{Error, Result};
-use status::finished;
+use status::{finished, holds_another};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
@@ -32,8 +32,8 @@ pub struct Grid {
     pub overrides: Vec<String>,
     /// Per-env step budget override (quick grid).
     pub steps: Option<fn(EnvId) -> u64>,
-    /// Where the per-env configs are.
-    pub config_dir: PathBuf,
+    /// Where the per-env configs are (`None`: the ones built into the binary).
+    pub config_dir: Option<PathBuf>,
     /// Where the runs go (`<env>/<algo>/seed<k>`).
     pub runs_dir: PathBuf,
     /// Where the table and figures go.
@@ -103,7 +103,7 @@ impl Grid {
         if let Some(steps) = self.steps {
             set.push(format!("train.total_steps={}", steps(j.env)));
         }
-        RunConfig::load(&self.config_dir, j.env, j.algo, j.seed, &set)
+        RunConfig::load_from(self.config_dir.as_deref(), j.env, j.algo, j.seed, &set)
     }
 
     /// MP-DQN on an env with more than [`MPDQN_MAX_K`] discrete actions, unless `every_cell`.
@@ -147,10 +147,31 @@ impl Grid {
                 None => todo.push((j, cfg)),
             }
         }
+        // A directory of another run (a `hyar train` of other settings into the grid's folder)
+        // is never resumed or overwritten: each is a failure of the grid, named as `--status`
+        // names it.
+        let mut refused = 0;
+        todo.retain(|(j, cfg)| {
+            let dir = RunDir::new(self.run_dir(j));
+            match holds_another(&dir, cfg) {
+                Some(differs) => {
+                    refused += 1;
+                    log(&format!(
+                        "FAILED {} {} seed {}: {}",
+                        j.env,
+                        j.algo,
+                        j.seed,
+                        another_run(&dir.dir, &differs)
+                    ));
+                    false
+                }
+                None => true,
+            }
+        });
         // Longest runs first, so the pool drains evenly.
         todo.sort_by_key(|(_, c)| std::cmp::Reverse(c.train.total_steps));
         let queue = Mutex::new(std::collections::VecDeque::from(todo));
-        let failures = Mutex::new(0usize);
+        let failures = Mutex::new(refused);
         std::thread::scope(|scope| {
             for _ in 0..self.jobs.max(1) {
                 scope.spawn(|| {

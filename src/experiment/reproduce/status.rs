@@ -31,6 +31,12 @@ pub enum Progress {
         /// Its speed over its last ten minutes of training, if known.
         steps_per_s: Option<f64>,
     },
+    /// Its directory holds another run (a `hyar train` of other settings into the grid's
+    /// folder); `reproduce` refuses it rather than overwrite or resume it.
+    Another {
+        /// The keys at which that run's config differs from the grid's.
+        differs: Vec<String>,
+    },
     /// No run directory with a checkpoint or final score yet.
     NotStarted {
         /// Its budget.
@@ -51,6 +57,32 @@ pub(super) fn finished(dir: &RunDir, cfg: &RunConfig) -> Result<Option<(FinalSco
         _ => vec![format!("{} (unreadable)", path.display())],
     };
     Ok(Some((f, differs)))
+}
+
+/// For a job that is not finished: the keys at which its directory's `config.toml` is another
+/// run than `cfg` (None without one, or when it is `cfg`'s run). Both `run` (which refuses to
+/// train there) and `status` ask this.
+pub(super) fn holds_another(dir: &RunDir, cfg: &RunConfig) -> Option<Vec<String>> {
+    let path = dir.dir.join("config.toml");
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return None,
+        Err(_) => return Some(vec![format!("{} (unreadable)", path.display())]),
+    };
+    let differs = match RunConfig::from_toml(&text) {
+        Ok(old) => old.differences(cfg),
+        Err(_) => vec![format!("{} (unreadable)", path.display())],
+    };
+    (!differs.is_empty()).then_some(differs)
+}
+
+/// How `--status` and `reproduce` say that a job's directory holds another run.
+pub fn another_run(dir: &Path, differs: &[String]) -> String {
+    format!(
+        "{} holds another run ({} differs): move it away, or give the grid another --runs",
+        dir.display(),
+        differs.join(", ")
+    )
 }
 
 /// How the skip line, `--status` and the table say that a finished run is another config's.
@@ -98,20 +130,24 @@ impl Grid {
                 },
                 None => {
                     let running = RunLock::holder(&dir.dir);
-                    match last_eval(&dir.dir.join("eval.csv")) {
-                        Some((steps, steps_per_s)) => Progress::Started {
-                            steps,
-                            total,
-                            running,
-                            steps_per_s,
+                    match (running, holds_another(&dir, &cfg)) {
+                        // Another run that is being trained now is reported as training.
+                        (None, Some(differs)) => Progress::Another { differs },
+                        _ => match last_eval(&dir.dir.join("eval.csv")) {
+                            Some((steps, steps_per_s)) => Progress::Started {
+                                steps,
+                                total,
+                                running,
+                                steps_per_s,
+                            },
+                            None if running.is_some() || dir.checkpoint_path().exists() => Progress::Started {
+                                steps: 0,
+                                total,
+                                running,
+                                steps_per_s: None,
+                            },
+                            None => Progress::NotStarted { total },
                         },
-                        None if running.is_some() || dir.checkpoint_path().exists() => Progress::Started {
-                            steps: 0,
-                            total,
-                            running,
-                            steps_per_s: None,
-                        },
-                        None => Progress::NotStarted { total },
                     }
                 }
             };
