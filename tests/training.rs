@@ -743,6 +743,26 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
             "{f}"
         );
     }
+    // The curves name each panel's seed count and the smoothing, and label steps readably.
+    let curves = std::fs::read_to_string(root.join("results/curves.svg")).unwrap();
+    for t in [
+        "platform (2 seeds each)",
+        "hard-move-4 (2 seeds each)",
+        "eval return, mean of last 2 evals",
+        "300",
+    ] {
+        assert!(curves.contains(&format!(">\n{t}\n</text>")), "{t} not in {curves}");
+    }
+    // A panel without runs says so instead of showing empty axes.
+    let with_goal = Grid {
+        envs: vec![EnvId::Goal, EnvId::Platform],
+        results_dir: root.join("results-goal"),
+        ..grid.clone()
+    };
+    with_goal.summarise().unwrap();
+    let curves = std::fs::read_to_string(root.join("results-goal/curves.svg")).unwrap();
+    assert_eq!(curves.matches(">\nno runs yet\n</text>").count(), 1, "{curves}");
+    assert!(curves.contains(">\ngoal\n</text>"), "{curves}");
     // The scaling figure has the Hard Move line of each algorithm that ran there, with its seeds.
     let scaling = std::fs::read_to_string(root.join("results/scaling.svg")).unwrap();
     assert!(

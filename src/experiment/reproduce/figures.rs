@@ -20,6 +20,8 @@ impl Grid {
     /// one panel hide each other.
     pub(super) fn plot_curves(&self) -> Result<()> {
         let mut panels = Vec::new();
+        // The trailing-mean windows of the runs drawn (one, unless configs differ).
+        let mut windows: Vec<usize> = Vec::new();
         for &env in &self.envs {
             let mut lines = Vec::new();
             for &algo in &self.algos {
@@ -35,10 +37,17 @@ impl Grid {
                     let curve = trailing_mean(&read_curve(&dir)?, window);
                     if !curve.is_empty() {
                         curves.push(curve);
+                        if !windows.contains(&window) {
+                            windows.push(window);
+                        }
                     }
                 }
                 if let Some(band) = band(&curves) {
-                    lines.push((algo, band));
+                    lines.push(Line {
+                        algo,
+                        band,
+                        seeds: curves.len(),
+                    });
                 }
             }
             // The env's budget sets the x range, so a panel without runs yet still shows it.
@@ -48,7 +57,20 @@ impl Grid {
                 env,
                 budget: steps as f64,
                 lines,
+                smoothing: String::new(),
             });
+        }
+        windows.sort_unstable();
+        let smoothing = match windows.as_slice() {
+            [] | [1] => String::new(),
+            [w] => format!(", mean of last {w} evals"),
+            ws => format!(
+                ", mean of last {} evals",
+                ws.iter().map(|w| w.to_string()).collect::<Vec<_>>().join("/")
+            ),
+        };
+        for p in &mut panels {
+            p.smoothing.clone_from(&smoothing);
         }
         font();
         let write = |name: &Path, size: (u32, u32), panels: &[Panel]| -> Result<()> {
@@ -67,9 +89,10 @@ impl Grid {
                 lines: p
                     .lines
                     .iter()
-                    .filter(|(a, _)| a.is_td3_based() == td3)
+                    .filter(|l| l.algo.is_td3_based() == td3)
                     .cloned()
                     .collect(),
+                smoothing: p.smoothing.clone(),
                 ..*p
             };
             let halves = [half(false, "DDPG-based and others"), half(true, "TD3-based")];
@@ -350,12 +373,62 @@ fn font() {
 /// (steps, mean, std) points of a curve over seeds.
 type Band = Vec<(f64, f64, f64)>;
 
-/// One chart: an env, its step budget and the (steps, mean, std) points of each algorithm.
+/// One algorithm's curve in a panel: its (steps, mean, std) points over `seeds` runs.
+#[derive(Clone)]
+struct Line {
+    algo: Algo,
+    band: Band,
+    seeds: usize,
+}
+
+/// One chart: an env, its step budget, the curve of each algorithm, and how the curves are
+/// smoothed (the y label's suffix).
 struct Panel {
     title: String,
     env: EnvId,
     budget: f64,
-    lines: Vec<(Algo, Band)>,
+    lines: Vec<Line>,
+    smoothing: String,
+}
+
+/// How a panel's title gives its seed counts: "5 seeds each", or the most common count with
+/// the exceptions ("1 seed each; hppo 2").
+fn seed_counts(lines: &[Line]) -> String {
+    let plural = |n: usize| if n == 1 { "seed" } else { "seeds" };
+    let mut counts: Vec<usize> = lines.iter().map(|l| l.seeds).collect();
+    counts.sort_unstable();
+    let Some(&common) = counts
+        .iter()
+        .max_by_key(|&&c| (counts.iter().filter(|&&d| d == c).count(), c))
+    else {
+        return String::new();
+    };
+    let others: Vec<String> = lines
+        .iter()
+        .filter(|l| l.seeds != common)
+        .map(|l| format!("{} {}", l.algo, l.seeds))
+        .collect();
+    let each = if lines.len() == 1 { "" } else { " each" };
+    if others.is_empty() {
+        format!("{common} {}{each}", plural(common))
+    } else {
+        format!("{common} {}{each}; {}", plural(common), others.join(", "))
+    }
+}
+
+/// An env-step tick: 0, 300, 250k, 1M, 1.5M.
+fn steps_label(v: f64) -> String {
+    let trim = |x: f64| {
+        let t = format!("{x:.2}");
+        t.trim_end_matches('0').trim_end_matches('.').to_string()
+    };
+    if v.abs() < 1000.0 {
+        format!("{v:.0}")
+    } else if v.abs() >= 1e6 {
+        format!("{}M", trim(v / 1e6))
+    } else {
+        format!("{}k", trim(v / 1e3))
+    }
 }
 
 /// Height in pixels of the legend strip under the panels.
@@ -419,15 +492,21 @@ where
         env,
         budget,
         lines,
+        smoothing,
     } = panel;
     let x_max = lines
         .iter()
-        .flat_map(|l| l.1.iter().map(|p| p.0))
+        .flat_map(|l| l.band.iter().map(|p| p.0))
         .fold(budget.max(1.0), f64::max);
-    // Both metrics (Platform's return, the others' success rate) lie in [0, 1].
-    let (y_lo, y_hi) = (0.0, 1.0);
+    // Both metrics (Platform's return, the others' success rate) lie in [0, 1]; the axes sit
+    // a little outside, so a curve at 0 or 1 stays visible.
+    let (y_lo, y_hi) = (-0.04, 1.04);
+    let caption = match seed_counts(lines) {
+        c if c.is_empty() => title.clone(),
+        c => format!("{title} ({c})"),
+    };
     let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 18))
+        .caption(caption, ("sans-serif", 16))
         .margin(8)
         // Room for the last x label, which is centred on the panel's right edge.
         .margin_right(20)
@@ -437,19 +516,32 @@ where
         .map_err(&err)?;
     chart
         .configure_mesh()
-        .x_labels(4)
-        .y_labels(5)
+        .x_labels(5)
+        .y_labels(6)
         .x_desc("env steps")
-        .y_desc(if *env == EnvId::Platform {
-            "eval return, trailing mean"
-        } else {
-            "eval success rate, trailing mean"
-        })
-        .x_label_formatter(&|v| format!("{:.0}k", v / 1000.0))
+        .y_desc(format!(
+            "{}{smoothing}",
+            if *env == EnvId::Platform {
+                "eval return"
+            } else {
+                "eval success rate"
+            }
+        ))
+        .x_label_formatter(&|v| steps_label(*v))
+        .y_label_formatter(&|v| format!("{v:.1}"))
         .label_style(("sans-serif", 11))
         .draw()
         .map_err(&err)?;
-    for (algo, pts) in lines {
+    if lines.is_empty() {
+        chart
+            .draw_series(std::iter::once(Text::new(
+                "no runs yet",
+                (x_max * 0.38, 0.52),
+                ("sans-serif", 16).into_font().color(&BLACK),
+            )))
+            .map_err(&err)?;
+    }
+    for Line { algo, band: pts, .. } in lines {
         let c = color(*algo);
         let upper: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, (p.1 + p.2).min(y_hi))).collect();
         let lower: Vec<(f64, f64)> = pts.iter().rev().map(|p| (p.0, (p.1 - p.2).max(y_lo))).collect();
@@ -473,7 +565,7 @@ where
     DB::ErrorType: 'static,
 {
     let err = plot_err("curves");
-    let mut shown: Vec<Algo> = panels.iter().flat_map(|p| p.lines.iter().map(|l| l.0)).collect();
+    let mut shown: Vec<Algo> = panels.iter().flat_map(|p| p.lines.iter().map(|l| l.algo)).collect();
     shown.sort_by_key(|&a| table2_column(a));
     shown.dedup();
     if shown.is_empty() {
@@ -497,4 +589,39 @@ where
             .map_err(&err)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn line(algo: Algo, seeds: usize) -> Line {
+        Line {
+            algo,
+            band: Vec::new(),
+            seeds,
+        }
+    }
+
+    #[test]
+    fn a_title_gives_the_common_seed_count_and_the_exceptions() {
+        assert_eq!(seed_counts(&[]), "");
+        assert_eq!(seed_counts(&[line(Algo::Pdqn, 1)]), "1 seed");
+        assert_eq!(seed_counts(&[line(Algo::Pdqn, 5), line(Algo::Hppo, 5)]), "5 seeds each");
+        let mixed = [line(Algo::Pdqn, 1), line(Algo::Hppo, 2), line(Algo::HyarTd3, 1)];
+        assert_eq!(seed_counts(&mixed), "1 seed each; hppo 2");
+        // A tie goes to the larger count.
+        assert_eq!(
+            seed_counts(&[line(Algo::Pdqn, 3), line(Algo::Hppo, 2)]),
+            "3 seeds each; hppo 2"
+        );
+    }
+
+    #[test]
+    fn step_ticks_read_as_thousands_and_millions() {
+        let got: Vec<String> = [0.0, 1e-9, 300.0, 50_000.0, 250_000.0, 1e6, 1.5e6, 2_500.0]
+            .map(steps_label)
+            .to_vec();
+        assert_eq!(got, ["0", "0", "300", "50k", "250k", "1M", "1.5M", "2.5k"]);
+    }
 }
