@@ -1,5 +1,5 @@
 # hyar: the commands a user runs.
-.PHONY: test venv bench build fmt reproduce reproduce-status reproduce-quick
+.PHONY: test venv cluster bench build fmt reproduce reproduce-status reproduce-quick
 
 JOBS ?= $(shell nproc)
 
@@ -9,6 +9,11 @@ build:
 # The Python the tests call (.venv with scripts/requirements.txt: tensorboard).
 venv:
 	scripts/python-env.sh
+
+# A one-node Slurm cluster on this machine (as root: installs slurm-wlm and munge, starts munged,
+# slurmctld and slurmd) for tests/slurm.rs; CI starts it before `make test`.
+cluster:
+	scripts/slurm-cluster.sh
 
 # Formatting, lints, docs without warnings and the whole test suite in release mode (what CI runs).
 test: venv

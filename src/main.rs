@@ -100,6 +100,43 @@ struct ReproduceArgs {
     /// key its files leave out keeps its built-in value.
     #[arg(long)]
     config_dir: Option<std::path::PathBuf>,
+    /// Run nothing; write the grid's unfinished runs as a scheduler's jobs instead: `slurm`
+    /// writes <runs>/slurm/{grid.sbatch, summary.sbatch, submit.sh} (a job array with one
+    /// `hyar train` per run into the shared runs folder, and the table and figures after it).
+    #[arg(long, value_enum, conflicts_with_all = ["status", "summarise_only"])]
+    emit: Option<Emit>,
+    /// With --emit slurm: the partition (default: the cluster's).
+    #[arg(long, requires = "emit")]
+    partition: Option<String>,
+    /// With --emit slurm: each job's time limit (a run killed by it resumes from its last
+    /// checkpoint when submitted again).
+    #[arg(long, requires = "emit", default_value = "24:00:00")]
+    time: String,
+    /// With --emit slurm: cores per run (a run uses one).
+    #[arg(long, requires = "emit", default_value_t = 1, value_parser = at_least_one)]
+    cpus_per_task: usize,
+    /// With --emit slurm: memory per run (e.g. 4G; default: the cluster's).
+    #[arg(long, requires = "emit")]
+    mem: Option<String>,
+    /// With --emit slurm: at most this many runs at once.
+    #[arg(long, requires = "emit", value_parser = at_least_one)]
+    max_running: Option<usize>,
+    /// With --emit slurm: another #SBATCH option for both jobs, e.g. --sbatch=--account=proj
+    /// (repeatable).
+    #[arg(
+        long = "sbatch",
+        requires = "emit",
+        value_name = "OPTION",
+        allow_hyphen_values = true
+    )]
+    sbatch: Vec<String>,
+}
+
+/// A scheduler `reproduce --emit` writes jobs for.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum Emit {
+    /// Slurm: sbatch scripts.
+    Slurm,
 }
 
 #[derive(clap::Args)]
@@ -649,6 +686,9 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
         print_status(&grid)?;
         return Ok(true);
     }
+    if let Some(Emit::Slurm) = a.emit {
+        return emit_slurm(a, &grid);
+    }
     let failed = if a.summarise_only { 0 } else { run_grid(&grid)? };
     // The table covers every finished run on disk, not only this grid's: running a subset
     // (ALGOS=, ENVS=) updates its cells and keeps the others.
@@ -661,6 +701,70 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
         eprintln!("error: {failed} run(s) failed; their directories keep the last good checkpoint");
     }
     Ok(failed == 0)
+}
+
+/// `reproduce --emit slurm`: the grid's unfinished runs as a Slurm job array and a summary job.
+fn emit_slurm(a: &ReproduceArgs, grid: &Grid) -> Result<bool, hyar::Error> {
+    let abs = |p: &std::path::Path| {
+        std::path::absolute(p)
+            .map(|p| p.display().to_string())
+            .map_err(|e| hyar::Error::config("--emit", format!("{}: {e}", p.display())))
+    };
+    // The summary job repeats this command's grid, as `--summarise-only`.
+    let mut summary: Vec<String> = vec![
+        "reproduce".into(),
+        "--summarise-only".into(),
+        "--runs".into(),
+        abs(&a.runs)?,
+        "--results".into(),
+        abs(&a.results)?,
+    ];
+    let given = [
+        ("--envs", &a.envs),
+        ("--algos", &a.algos),
+        ("--seeds", &a.seeds),
+        ("--profile", &a.profile),
+    ];
+    for (flag, v) in given {
+        if let Some(v) = v {
+            summary.extend([flag.to_string(), v.clone()]);
+        }
+    }
+    if a.quick {
+        summary.push("--quick".into());
+    }
+    if let Some(d) = &a.config_dir {
+        summary.extend(["--config-dir".into(), abs(d)?]);
+    }
+    let opts = hyar::experiment::reproduce::SlurmOptions {
+        partition: a.partition.clone(),
+        time: a.time.clone(),
+        cpus_per_task: a.cpus_per_task,
+        mem: a.mem.clone(),
+        max_running: a.max_running,
+        extra: a.sbatch.clone(),
+    };
+    let bin = std::env::current_exe().map_err(|e| hyar::Error::config("--emit", format!("this binary's path: {e}")))?;
+    let out = grid.emit_slurm(&bin, &summary, &opts)?;
+    for (j, why) in &out.left_out {
+        eprintln!("left out {} {} seed {}: {why}", j.env, j.algo, j.seed);
+    }
+    if out.tasks.is_empty() {
+        say!(
+            "nothing to submit: none of the grid's {} runs is left to train under {}",
+            out.left_out.len(),
+            grid.runs_dir.display()
+        );
+        return Ok(true);
+    }
+    say!(
+        "wrote {} ({} runs as a job array) and {}; submit both with\n  bash {}",
+        out.dir.join("grid.sbatch").display(),
+        out.tasks.len(),
+        out.dir.join("summary.sbatch").display(),
+        out.submit.display()
+    );
+    Ok(true)
 }
 
 /// The grid `reproduce` was asked for: the selected envs, algorithms and seeds (Table 2's by

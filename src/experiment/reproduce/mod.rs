@@ -4,9 +4,11 @@
 //! `results/table2.md`, `results/curves.{png,svg}` and `results/scaling.{png,svg}`.
 
 mod figures;
+mod slurm;
 mod status;
 mod table;
 
+pub use slurm::{SlurmOptions, SlurmScripts, shell_word};
 pub use status::{Progress, another_config, another_run};
 pub use table::{read_curve, trailing_mean};
 
@@ -78,7 +80,7 @@ impl Observer for Progressing<'_> {
 pub const MPDQN_MAX_K: usize = 16;
 
 /// One run of the grid.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Job {
     /// Its env.
     pub env: EnvId,
