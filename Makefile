@@ -41,6 +41,6 @@ reproduce: build
 reproduce-status: build
 	./target/release/hyar reproduce --status $(if $(ALGOS),--algos $(ALGOS)) $(if $(ENVS),--envs $(ENVS)) $(if $(SEEDS),--seeds $(SEEDS)) $(if $(PROFILE),--profile $(PROFILE))
 
-# A reduced grid (4 envs, 1 seed, short budgets) in about 20 minutes on 2 cores.
+# A reduced grid (4 envs, 1 seed, short budgets) in about 11 minutes on 2 cores (655 s measured).
 reproduce-quick: build
 	./target/release/hyar reproduce --quick --jobs $(JOBS) $(if $(ALGOS),--algos $(ALGOS))

@@ -80,7 +80,7 @@ struct ReproduceArgs {
     #[arg(long, default_value_t = 600)]
     progress_secs: u64,
     /// The reduced grid (Platform, Goal, Catch Point, Hard Move 4; one seed; 20k-30k steps;
-    /// HyAR-TD3 and HyAR-DDPG unless --algos), about 10-20 minutes on 2 cores; runs under
+    /// HyAR-TD3 and HyAR-DDPG unless --algos), about 11 minutes on 2 cores; runs under
     /// runs/quick, results under results/quick.
     #[arg(long)]
     quick: bool,
