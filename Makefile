@@ -24,7 +24,7 @@ test: venv
 
 # Criterion benchmarks (decode and update throughput); figures go to docs/performance.md.
 bench:
-	cargo bench --bench decode --bench update --bench gemm --bench envs --bench adam --bench tanh -- --noplot
+	cargo bench --bench decode --bench update --bench gemm --bench envs --bench adam --bench tanh --bench logs -- --noplot
 
 fmt:
 	cargo fmt --all
