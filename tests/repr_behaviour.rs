@@ -361,6 +361,80 @@ fn rsc_relabels_exactly_the_stale_latents() {
     assert_eq!(rl.z(), z.view());
 }
 
+/// RSC's continuous test compares the per-state-dimension mean of the squared dynamics error
+/// with threshold_mult * D_ref (algorithms spec 5, step 7), not its sum: with two state
+/// dimensions, an error of 0.2 in each (mean 0.04, sum 0.08) stays under 5 * 0.01, one of
+/// 0.25 (mean 0.0625) does not. A batch whose sizes disagree is refused, whichever one is off.
+#[test]
+fn rsc_thresholds_the_mean_squared_error_per_state_dimension() {
+    let mut rng = Rng::new(9);
+    let mut repr = separated_repr(&mut rng);
+    let n = 3;
+    let s = Array2::from_shape_fn((n, 2), |_| rng.uniform() - 0.5);
+    let k = vec![0, 1, 2];
+    let x = Array2::from_shape_fn((n, 1), |_| rng.uniform() - 0.5);
+    // Every stored e is its own action's, so only the continuous part can relabel.
+    let e = array![[0.9, 0.9], [-0.9, 0.9], [0.0, -0.9]];
+    let z = Array2::from_shape_fn((n, 2), |_| rng.uniform() - 0.5);
+    let bounds = LatentBounds::new(vec![-2.0, -1.0], vec![2.0, 3.0]).unwrap();
+    let mut e_tab = Array2::zeros((n, 2));
+    repr.embedding.gather(&k, e_tab.view_mut());
+    let mut delta = repr
+        .decoder
+        .forward_dynamics(z.view(), s.view(), e_tab.view())
+        .unwrap()
+        .to_owned();
+    // Row 0 exact, row 1 off by 0.2 in both dimensions, row 2 by 0.25.
+    for (r, off) in [(1, 0.2), (2, 0.25)] {
+        delta.row_mut(r).mapv_inplace(|v| v + off);
+    }
+    let batch = RscBatch {
+        s: s.view(),
+        k: &k,
+        x: x.view(),
+        e: e.view(),
+        z: z.view(),
+        delta: delta.view(),
+    };
+    let mut rl = Relabeler::<f64>::new();
+    fn ctx<'a>(repr: &'a mut ActionRepr<f64>, bounds: &'a LatentBounds<f64>) -> Rsc<'a, f64> {
+        Rsc {
+            repr,
+            bounds,
+            e_bounds: None,
+            d_ref: 0.01,
+        }
+    }
+    rl.relabel(&RscConfig::default(), ctx(&mut repr, &bounds), batch, &mut rng)
+        .unwrap();
+    assert_eq!(rl.stats.discrete_relabelled, 0);
+    assert_eq!(
+        rl.stats.continuous_relabelled, 1,
+        "only the row whose mean error passes 0.05"
+    );
+    let zu = rl.z().to_owned();
+    assert_eq!(zu.slice(s![..2, ..]), z.slice(s![..2, ..]));
+    assert_ne!(zu.row(2), z.row(2));
+
+    // Each size alone off: k short, e or z a row short, z a column short.
+    let short_k = [0usize, 1];
+    let short = z.slice(s![..2, ..]);
+    let narrow = z.slice(s![.., ..1]);
+    let e_short = e.slice(s![..2, ..]);
+    let bad = [
+        RscBatch { k: &short_k, ..batch },
+        RscBatch { e: e_short, ..batch },
+        RscBatch { z: short, ..batch },
+        RscBatch { z: narrow, ..batch },
+    ];
+    for (i, b) in bad.into_iter().enumerate() {
+        let e = rl
+            .relabel(&RscConfig::default(), ctx(&mut repr, &bounds), b, &mut rng)
+            .unwrap_err();
+        assert!(e.to_string().contains("rsc batch"), "case {i}: {e}");
+    }
+}
+
 #[test]
 fn decode_maps_latents_through_lsc_and_nearest_embedding() {
     let mut rng = Rng::new(9);

@@ -216,3 +216,41 @@ impl<T: Float> Linear<T> {
 }
 
 crate::impl_module!(Linear { w, b });
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::s;
+
+    /// dL/dy given as strided rows (a column slice of a wider gradient) takes the
+    /// element-by-element branch; it must give the contiguous rows' gradients exactly, for
+    /// every activation (its `derivative` against `backward_slice`).
+    #[test]
+    fn strided_and_contiguous_output_gradients_agree_for_every_activation() {
+        let acts = [
+            Activation::Identity,
+            Activation::Relu,
+            Activation::Tanh,
+            Activation::Clamp { lo: -0.3, hi: 0.4 },
+        ];
+        for act in acts {
+            let mut rng = Rng::new(7);
+            let mut a = Linear::<f64>::new("l", 4, 6, act, &mut rng).unwrap();
+            let mut b = a.clone();
+            let x = Array2::from_shape_fn((5, 4), |(i, j)| ((i * 4 + j) as f64 * 0.37).sin());
+            let wide = Array2::from_shape_fn((5, 12), |(i, j)| ((i * 12 + j) as f64 * 0.61).cos());
+            let strided = wide.slice(s![.., ..;2]);
+            assert!(strided.row(0).as_slice().is_none(), "the rows must be strided");
+            let contiguous = strided.to_owned();
+            a.forward(x.view()).unwrap();
+            b.forward(x.view()).unwrap();
+            let dx_a = a.backward(contiguous.view()).unwrap().to_owned();
+            let dx_b = b.backward(strided).unwrap().to_owned();
+            assert_eq!(dx_a, dx_b, "{act:?} dL/dx");
+            assert_eq!(a.w.grad, b.w.grad, "{act:?} dL/dW");
+            assert_eq!(a.b.grad, b.b.grad, "{act:?} dL/db");
+            // Not trivially equal: the gradient reaches the weights.
+            assert!(a.w.grad.iter().any(|g| g.abs() > 1e-3), "{act:?}");
+        }
+    }
+}
