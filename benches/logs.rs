@@ -17,9 +17,10 @@ fn logs(c: &mut Criterion) {
         b.iter(|| {
             episode += 1;
             csv.clear();
-            write!(
+            let repr_loss: Option<f64> = black_box(None);
+            writeln!(
                 csv,
-                "{},{},{},{:.6},{},{},{:.6},{:.6},{:.6},{:.6},{},{:.1}\n",
+                "{},{},{},{:.6},{},{},{:.6},{:.6},{:.6},{:.6},{},{:.1}",
                 episode,
                 episode * 25,
                 25,
@@ -30,7 +31,7 @@ fn logs(c: &mut Criterion) {
                 -13.5,
                 0.0123,
                 0.0456,
-                "",
+                repr_loss.map(|v| v.to_string()).unwrap_or_default(),
                 1234.5
             )
             .unwrap();
