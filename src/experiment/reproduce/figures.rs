@@ -543,8 +543,9 @@ where
     }
     for Line { algo, band: pts, .. } in lines {
         let c = color(*algo);
-        let upper: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, (p.1 + p.2).min(y_hi))).collect();
-        let lower: Vec<(f64, f64)> = pts.iter().rev().map(|p| (p.0, (p.1 - p.2).max(y_lo))).collect();
+        // The band stays within the metric's range [0, 1], not the axes' margin.
+        let upper: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, (p.1 + p.2).min(1.0))).collect();
+        let lower: Vec<(f64, f64)> = pts.iter().rev().map(|p| (p.0, (p.1 - p.2).max(0.0))).collect();
         let poly: Vec<(f64, f64)> = upper.into_iter().chain(lower).collect();
         chart
             .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.2).filled())))
