@@ -106,17 +106,17 @@ struct ReproduceArgs {
     #[arg(long, value_enum, conflicts_with_all = ["status", "summarise_only"])]
     emit: Option<Emit>,
     /// With --emit slurm: the partition (default: the cluster's).
-    #[arg(long, requires = "emit")]
+    #[arg(long, requires = "emit", value_parser = slurm_name)]
     partition: Option<String>,
-    /// With --emit slurm: each job's time limit (a run killed by it resumes from its last
-    /// checkpoint when submitted again).
-    #[arg(long, requires = "emit", default_value = "24:00:00")]
-    time: String,
-    /// With --emit slurm: cores per run (a run uses one).
-    #[arg(long, requires = "emit", default_value_t = 1, value_parser = at_least_one)]
-    cpus_per_task: usize,
+    /// With --emit slurm: each job's time limit [default: 24:00:00] (a run killed by it
+    /// resumes from its last checkpoint when submitted again).
+    #[arg(long, requires = "emit", value_parser = slurm_time)]
+    time: Option<String>,
+    /// With --emit slurm: cores per run [default: 1] (a run uses one).
+    #[arg(long, requires = "emit", value_parser = at_least_one)]
+    cpus_per_task: Option<usize>,
     /// With --emit slurm: memory per run (e.g. 4G; default: the cluster's).
-    #[arg(long, requires = "emit")]
+    #[arg(long, requires = "emit", value_parser = slurm_mem)]
     mem: Option<String>,
     /// With --emit slurm: at most this many runs at once.
     #[arg(long, requires = "emit", value_parser = at_least_one)]
@@ -127,7 +127,8 @@ struct ReproduceArgs {
         long = "sbatch",
         requires = "emit",
         value_name = "OPTION",
-        allow_hyphen_values = true
+        allow_hyphen_values = true,
+        value_parser = sbatch_option
     )]
     sbatch: Vec<String>,
 }
@@ -644,6 +645,61 @@ fn at_least_one(text: &str) -> Result<usize, String> {
     }
 }
 
+/// A Slurm time limit as sbatch reads it: M, M:S, H:M:S, D-H, D-H:M or D-H:M:S (or UNLIMITED).
+fn slurm_time(text: &str) -> Result<String, String> {
+    let bad = || format!("{text:?} is not a Slurm time (M, M:S, H:M:S, D-H, D-H:M, D-H:M:S or UNLIMITED)");
+    if text.eq_ignore_ascii_case("unlimited") || text.eq_ignore_ascii_case("infinite") {
+        return Ok(text.to_string());
+    }
+    let (days, rest) = match text.split_once('-') {
+        Some((d, r)) => (Some(d), r),
+        None => (None, text),
+    };
+    let fields: Vec<&str> = rest.split(':').collect();
+    let numbers = days
+        .into_iter()
+        .chain(fields.iter().copied())
+        .all(|f| !f.is_empty() && f.bytes().all(|b| b.is_ascii_digit()));
+    if numbers && (1..=3).contains(&fields.len()) {
+        Ok(text.to_string())
+    } else {
+        Err(bad())
+    }
+}
+
+/// A Slurm memory size: digits with an optional K, M, G or T.
+fn slurm_mem(text: &str) -> Result<String, String> {
+    let digits = text.trim_end_matches(['K', 'M', 'G', 'T', 'k', 'm', 'g', 't']);
+    let one_unit = text.len() - digits.len() <= 1;
+    if !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit()) && one_unit {
+        Ok(text.to_string())
+    } else {
+        Err(format!("{text:?} is not a Slurm memory size (e.g. 4G, 500M, 8000)"))
+    }
+}
+
+/// A Slurm name (partition): no spaces, quotes or shell characters.
+fn slurm_name(text: &str) -> Result<String, String> {
+    let ok = !text.is_empty() && text.chars().all(|c| c.is_ascii_alphanumeric() || "-_.,".contains(c));
+    if ok {
+        Ok(text.to_string())
+    } else {
+        Err(format!(
+            "{text:?} is not a Slurm partition name (letters, digits, - _ . ,)"
+        ))
+    }
+}
+
+/// An extra #SBATCH option: one `--option[=value]` word, no newline.
+fn sbatch_option(text: &str) -> Result<String, String> {
+    let ok = text.starts_with('-') && !text.contains(['\n', '\r']);
+    if ok {
+        Ok(text.to_string())
+    } else {
+        Err(format!("{text:?} is not an sbatch option (write it as --option=value)"))
+    }
+}
+
 /// The most seeds `--seeds` takes: far beyond any grid one machine or cluster runs, and small
 /// enough that listing them never exhausts memory.
 const MAX_SEEDS: u64 = 10_000;
@@ -681,6 +737,18 @@ fn seed_set(text: &str) -> Result<Vec<u64>, hyar::Error> {
 }
 
 fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
+    // clap does not enforce `requires` beside an argument that conflicts with --emit (--status).
+    let slurm_only = [
+        ("--partition", a.partition.is_some()),
+        ("--time", a.time.is_some()),
+        ("--cpus-per-task", a.cpus_per_task.is_some()),
+        ("--mem", a.mem.is_some()),
+        ("--max-running", a.max_running.is_some()),
+        ("--sbatch", !a.sbatch.is_empty()),
+    ];
+    if let (None, Some((flag, _))) = (a.emit, slurm_only.iter().find(|(_, given)| *given)) {
+        return Err(hyar::Error::config(*flag, "is an option of --emit slurm"));
+    }
     let grid = reproduce_grid(a)?;
     if a.status {
         print_status(&grid)?;
@@ -738,8 +806,8 @@ fn emit_slurm(a: &ReproduceArgs, grid: &Grid) -> Result<bool, hyar::Error> {
     }
     let opts = hyar::experiment::reproduce::SlurmOptions {
         partition: a.partition.clone(),
-        time: a.time.clone(),
-        cpus_per_task: a.cpus_per_task,
+        time: a.time.clone().unwrap_or_else(|| "24:00:00".into()),
+        cpus_per_task: a.cpus_per_task.unwrap_or(1),
         mem: a.mem.clone(),
         max_running: a.max_running,
         extra: a.sbatch.clone(),

@@ -258,6 +258,46 @@ fn replay_refuses_actions_it_used_to_misread() {
 fn bad_command_lines_are_refused_before_anything_runs() {
     let dir = std::env::temp_dir().join(format!("hyar-cli-bad-{}", std::process::id()));
     let out = dir.to_string_lossy().to_string();
+    let runs = dir.join("runs").to_string_lossy().to_string();
+    let emit = |extra: &[&'static str]| -> Vec<String> {
+        let mut v: Vec<String> = [
+            "reproduce",
+            "--emit",
+            "slurm",
+            "--envs",
+            "platform",
+            "--algos",
+            "pdqn",
+            "--runs",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        v.push(runs.clone());
+        v.extend(extra.iter().map(|s| s.to_string()));
+        v
+    };
+    let slurm_cases: [(Vec<String>, &str); 6] = [
+        (emit(&["--time", "1:2:3:4"]), "\"1:2:3:4\" is not a Slurm time"),
+        (emit(&["--time", "12h"]), "\"12h\" is not a Slurm time"),
+        (emit(&["--mem", "4GB"]), "\"4GB\" is not a Slurm memory size"),
+        (emit(&["--partition", "a b"]), "\"a b\" is not a Slurm partition name"),
+        (
+            emit(&["--sbatch", "account=x"]),
+            "\"account=x\" is not an sbatch option",
+        ),
+        (
+            vec!["reproduce".into(), "--time".into(), "10".into(), "--status".into()],
+            "--emit",
+        ),
+    ];
+    for (args, want) in &slurm_cases {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let (code, _, err) = hyar(&args, "");
+        assert!(code == 2 || code == 1, "{args:?}: exit {code}\n{err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+        assert!(!dir.exists(), "{args:?} wrote {}", dir.display());
+    }
     let cases: [(Vec<&str>, &str); 6] = [
         (
             vec![
