@@ -773,11 +773,7 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
 
 /// `reproduce --emit slurm`: the grid's unfinished runs as a Slurm job array and a summary job.
 fn emit_slurm(a: &ReproduceArgs, grid: &Grid) -> Result<bool, hyar::Error> {
-    let abs = |p: &std::path::Path| {
-        std::path::absolute(p)
-            .map(|p| p.display().to_string())
-            .map_err(|e| hyar::Error::config("--emit", format!("{}: {e}", p.display())))
-    };
+    let abs = |p: &std::path::Path| hyar::experiment::reproduce::absolute(p).map(|p| p.display().to_string());
     // The summary job repeats this command's grid, as `--summarise-only`.
     let mut summary: Vec<String> = vec![
         "reproduce".into(),

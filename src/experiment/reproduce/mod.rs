@@ -8,7 +8,7 @@ mod slurm;
 mod status;
 mod table;
 
-pub use slurm::{SlurmOptions, SlurmScripts, shell_word};
+pub use slurm::{SlurmOptions, SlurmScripts, absolute, shell_word};
 pub use status::{Progress, another_config, another_run};
 pub use table::{read_curve, trailing_mean};
 

@@ -57,7 +57,7 @@ fn command(words: &[String]) -> String {
 }
 
 /// `p` made absolute against the current directory (a job may start elsewhere).
-fn absolute(p: &Path) -> Result<PathBuf> {
+pub fn absolute(p: &Path) -> Result<PathBuf> {
     std::path::absolute(p).map_err(|e| Error::config("--emit", format!("{}: {e}", p.display())))
 }
 

@@ -44,18 +44,28 @@ pub enum Progress {
     },
 }
 
+/// The keys at which the directory's `config.toml` is another run than `cfg` (see
+/// [`RunConfig::differences`]; empty: `cfg`'s run; an unreadable file is named as such), or
+/// None when it has none.
+fn config_differences(dir: &RunDir, cfg: &RunConfig) -> Option<Vec<String>> {
+    let path = dir.dir.join("config.toml");
+    let unreadable = || vec![format!("{} (unreadable)", path.display())];
+    match std::fs::read_to_string(&path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+        Err(_) => Some(unreadable()),
+        Ok(text) => Some(RunConfig::from_toml(&text).map_or_else(|_| unreadable(), |old| old.differences(cfg))),
+    }
+}
+
 /// The job's finished run, if its final score covers `cfg`'s budget, with the keys at which its
-/// `config.toml` makes it another run than `cfg` (see [`RunConfig::differences`]; an
-/// unreadable one is reported as such). Both `run` (which skips it) and `status` ask this.
+/// `config.toml` makes it another run than `cfg` (a missing or unreadable one is reported as
+/// such). Both `run` (which skips it) and `status` ask this.
 pub(super) fn finished(dir: &RunDir, cfg: &RunConfig) -> Result<Option<(FinalScore, Vec<String>)>> {
     let Some(f) = dir.read_final()?.filter(|f| f.total_steps >= cfg.train.total_steps) else {
         return Ok(None);
     };
-    let path = dir.dir.join("config.toml");
-    let differs = match std::fs::read_to_string(&path).map(|t| RunConfig::from_toml(&t)) {
-        Ok(Ok(old)) => old.differences(cfg),
-        _ => vec![format!("{} (unreadable)", path.display())],
-    };
+    let differs = config_differences(dir, cfg)
+        .unwrap_or_else(|| vec![format!("{} (unreadable)", dir.dir.join("config.toml").display())]);
     Ok(Some((f, differs)))
 }
 
@@ -63,17 +73,7 @@ pub(super) fn finished(dir: &RunDir, cfg: &RunConfig) -> Result<Option<(FinalSco
 /// run than `cfg` (None without one, or when it is `cfg`'s run). Both `run` (which refuses to
 /// train there) and `status` ask this.
 pub(super) fn holds_another(dir: &RunDir, cfg: &RunConfig) -> Option<Vec<String>> {
-    let path = dir.dir.join("config.toml");
-    let text = match std::fs::read_to_string(&path) {
-        Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return None,
-        Err(_) => return Some(vec![format!("{} (unreadable)", path.display())]),
-    };
-    let differs = match RunConfig::from_toml(&text) {
-        Ok(old) => old.differences(cfg),
-        Err(_) => vec![format!("{} (unreadable)", path.display())],
-    };
-    (!differs.is_empty()).then_some(differs)
+    config_differences(dir, cfg).filter(|d| !d.is_empty())
 }
 
 /// How `--status` and `reproduce` say that a job's directory holds another run.
