@@ -4,7 +4,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use hyar::envs::{Env, EnvId, EnvInit, EnvOptions, HybridEnv, replay_line};
 use hyar::experiment::reproduce::Grid;
 use hyar::experiment::run_dir::{Observer, RunDir};
-use hyar::experiment::{Algo, EpisodeRecord, Run, RunConfig};
+use hyar::experiment::{Algo, EpisodeRecord, RunConfig, RunView};
 use hyar::nn::gradcheck::REL_TOL;
 use hyar::repr::{ActionRepr, DynamicsHead, Fusion, LossWeights, ReprBatch, ReprConfig, ReprDims};
 use hyar::rng::Rng;
@@ -482,7 +482,7 @@ impl Observer for Bar {
         }
     }
 
-    fn episode(&mut self, run: &Run, rec: &EpisodeRecord, steps_per_s: f64) {
+    fn episode(&mut self, run: RunView<'_>, rec: &EpisodeRecord, steps_per_s: f64) {
         if let Some(e) = rec.evals.last() {
             self.last_eval = format!("eval {:.3} @ {}", e.score, e.total_steps);
         }
@@ -622,7 +622,8 @@ fn eval(a: &EvalArgs) -> Result<bool, hyar::Error> {
 fn quick_steps(env: EnvId) -> u64 {
     match env {
         EnvId::Platform | EnvId::Goal | EnvId::HardGoal => 20_000,
-        EnvId::CatchPoint | EnvId::HardMove(_) => 30_000,
+        // The grid parses its envs with `--envs`, which names built-in envs only.
+        EnvId::CatchPoint | EnvId::HardMove(_) | EnvId::Custom(_) => 30_000,
     }
 }
 
@@ -892,7 +893,7 @@ fn run_grid(grid: &Grid) -> Result<usize, hyar::Error> {
             eprintln!(
                 "leaving out mpdqn on {env}: K = {} Q passes per state take days per run; name both \
                  --algos mpdqn and --envs {env} to run it",
-                env.discrete_actions()
+                env.discrete_actions().unwrap_or_default()
             );
         }
     }

@@ -286,10 +286,16 @@ fn registry_names_and_options() {
             EnvId::HardGoal => assert_eq!((env.obs_dim(), k, env.action_space().total_params()), (17, 11, 12)),
             EnvId::CatchPoint => assert_eq!((env.obs_dim(), k, env.action_space().total_params()), (4, 2, 1)),
             EnvId::HardMove(n) => assert_eq!((env.obs_dim(), k), (4, 1 << n)),
+            EnvId::Custom(name) => panic!("Table 2 names no custom env ({name})"),
         }
     }
     for bad in ["hard-move-0", "hard-move-13", "hard-move-x", "pong"] {
         assert!(bad.parse::<EnvId>().is_err(), "{bad}");
+    }
+    // A saved config names a custom env by any plain name, but never a broken built-in one.
+    assert_eq!(EnvId::try_from("pong".to_string()).unwrap(), EnvId::Custom("pong"));
+    for bad in ["hard-move-13", "hard_move_x", "Pong", "two words"] {
+        assert!(EnvId::try_from(bad.to_string()).is_err(), "{bad}");
     }
     let bad_init = EnvOptions {
         init: Some(EnvInit {

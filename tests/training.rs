@@ -808,7 +808,11 @@ fn reproduce_grid_runs_in_parallel_skips_finished_runs_and_writes_results() {
     assert_eq!(cells(&every), EnvId::TABLE2.to_vec());
     for env in EnvId::TABLE2 {
         let built = hyar::envs::Env::new(env, &Default::default(), 0).unwrap();
-        assert_eq!(env.discrete_actions(), built.action_space().num_actions(), "{env}");
+        assert_eq!(
+            env.discrete_actions().unwrap(),
+            built.action_space().num_actions(),
+            "{env}"
+        );
     }
 
     let wide = subset.widened_to_runs_on_disk();

@@ -163,6 +163,14 @@ pub enum EnvError {
     /// An env option outside its range, naming the option and the value given.
     #[error("invalid environment option: {0}")]
     BadOption(String),
+    /// A custom env's own failure (a Python env that raised, say), with its message.
+    #[error("{env}: {reason}")]
+    Failed {
+        /// The env's name.
+        env: &'static str,
+        /// What went wrong, in the env's words.
+        reason: String,
+    },
 }
 
 /// A discrete-continuous ("parameterized action") environment.
@@ -190,8 +198,9 @@ pub trait HybridEnv {
     fn episode_over(&self) -> bool;
 }
 
-/// Checks k, the parameter count and every parameter's value (finite, in [-1, 1]).
-pub(crate) fn validate(env: &'static str, space: &ActionSpace, k: usize, x: &[f64]) -> Result<(), EnvError> {
+/// Checks k, the parameter count and every parameter's value (finite, in [-1, 1]): what every
+/// env does before it touches its state, and what a custom env can call to do the same.
+pub fn validate(env: &'static str, space: &ActionSpace, k: usize, x: &[f64]) -> Result<(), EnvError> {
     let num_actions = space.num_actions();
     if k >= num_actions {
         return Err(EnvError::ActionOutOfRange { env, k, num_actions });

@@ -1,6 +1,6 @@
 //! Naming and building envs: `EnvId` ("platform", "goal", "hard-goal", "catch-point",
-//! "hard-move-N"), the options a run may set, and `Env`, one enum over every env so a run can
-//! hold, clone and checkpoint any of them.
+//! "hard-move-N", or a user's own env by its name), the options a run may set, and `Env`, one
+//! enum over every built-in env so a run can hold, clone and checkpoint any of them.
 
 use super::particle::Placement;
 use super::{
@@ -12,8 +12,8 @@ use std::fmt;
 use std::str::FromStr;
 
 /// The benchmarks, by their CLI names (`platform`, `goal`, `hard-goal`, `catch-point`, `hard-move-N`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(try_from = "String", into = "String")]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+#[serde(into = "String")]
 pub enum EnvId {
     /// Platform (3 actions, one parameter each).
     Platform,
@@ -25,6 +25,9 @@ pub enum EnvId {
     CatchPoint,
     /// Hard Move with n actuators (K = 2^n actions, one parameter each).
     HardMove(u32),
+    /// A user's own env (any [`HybridEnv`] handed to `Run::with_envs`), by the name it gives
+    /// ([`HybridEnv::name`]): lower-case letters, digits, `-` and `_`, not a built-in name.
+    Custom(&'static str),
 }
 
 impl EnvId {
@@ -40,17 +43,45 @@ impl EnvId {
         EnvId::HardMove(10),
     ];
 
-    /// K, without building the env (a test checks it against each env's action space).
-    pub fn discrete_actions(self) -> usize {
+    /// K of a built-in env, without building it (a test checks it against each env's action
+    /// space); None for a custom env, whose K only the env itself knows.
+    pub fn discrete_actions(self) -> Option<usize> {
         match self {
-            EnvId::Platform | EnvId::Goal => 3,
-            EnvId::HardGoal => 11,
-            EnvId::CatchPoint => 2,
-            EnvId::HardMove(n) => 1 << n,
+            EnvId::Platform | EnvId::Goal => Some(3),
+            EnvId::HardGoal => Some(11),
+            EnvId::CatchPoint => Some(2),
+            EnvId::HardMove(n) => Some(1 << n),
+            EnvId::Custom(_) => None,
         }
     }
 
-    /// The file stem of the env's config (`data/configs/<stem>.toml`).
+    /// Whether this is one of the paper's benchmarks (built by [`Env::new`]).
+    pub fn is_builtin(self) -> bool {
+        !matches!(self, EnvId::Custom(_))
+    }
+
+    /// A custom env's id: `name` checked (lower-case letters, digits, `-` and `_`, at most 64
+    /// characters, not a built-in env's name) and kept for the life of the process.
+    pub fn custom(name: &str) -> Result<EnvId, EnvError> {
+        let plain = name
+            .chars()
+            .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-' || c == '_');
+        if name.is_empty() || name.len() > 64 || !plain {
+            return Err(EnvError::BadOption(format!(
+                "{name:?} is not an env name: use 1 to 64 lower-case letters, digits, - and _"
+            )));
+        }
+        let builtin = name.parse::<EnvId>().is_ok() || name.replace('_', "-").starts_with("hard-move-");
+        if builtin {
+            return Err(EnvError::BadOption(format!(
+                "{name:?} names a built-in env; give a custom env a name of its own"
+            )));
+        }
+        Ok(EnvId::Custom(intern(name)))
+    }
+
+    /// The file stem of the env's config (`data/configs/<stem>.toml`; a custom env's is its
+    /// name, looked for only in a config directory given to the run).
     pub fn config_stem(self) -> &'static str {
         match self {
             EnvId::Platform => "platform",
@@ -58,6 +89,7 @@ impl EnvId {
             EnvId::HardGoal => "hard_goal",
             EnvId::CatchPoint => "catch_point",
             EnvId::HardMove(_) => "hard_move",
+            EnvId::Custom(name) => name,
         }
     }
 
@@ -68,6 +100,7 @@ impl EnvId {
             EnvId::Goal | EnvId::HardGoal => "terminal; the 100th step call ends it (PAPER horizon 50)",
             EnvId::CatchPoint => "catch, chances exhausted, or truncated at 25 (PAPER 20)",
             EnvId::HardMove(_) => "target reached, or truncated at 30 (PAPER 25)",
+            EnvId::Custom(_) => "as the env decides",
         }
     }
 }
@@ -80,6 +113,7 @@ impl fmt::Display for EnvId {
             EnvId::HardGoal => write!(f, "hard-goal"),
             EnvId::CatchPoint => write!(f, "catch-point"),
             EnvId::HardMove(n) => write!(f, "hard-move-{n}"),
+            EnvId::Custom(name) => f.write_str(name),
         }
     }
 }
@@ -111,11 +145,38 @@ impl FromStr for EnvId {
     }
 }
 
+/// A saved config's env (config.toml, a checkpoint's header): a built-in name, or else a
+/// custom env's. The CLI's `--env` parses with [`FromStr`], which takes built-in names only.
 impl TryFrom<String> for EnvId {
     type Error = EnvError;
     fn try_from(s: String) -> Result<Self, EnvError> {
-        s.parse()
+        match s.parse() {
+            Ok(id) => Ok(id),
+            Err(e) if s.replace('_', "-").starts_with("hard-move-") => Err(e),
+            Err(_) => EnvId::custom(&s),
+        }
     }
+}
+
+// By hand: serde's derive would ask a `'static` input of the custom name's `&'static str`.
+impl<'de> Deserialize<'de> for EnvId {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        EnvId::try_from(String::deserialize(d)?).map_err(serde::de::Error::custom)
+    }
+}
+
+/// The process's one copy of each custom env name, so [`EnvId`] stays `Copy` (a run names
+/// few envs; each name is kept once however often configs naming it are read).
+fn intern(name: &str) -> &'static str {
+    static NAMES: std::sync::Mutex<std::collections::BTreeSet<&'static str>> =
+        std::sync::Mutex::new(std::collections::BTreeSet::new());
+    let mut names = NAMES.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some(kept) = names.get(name) {
+        return kept;
+    }
+    let kept: &'static str = Box::leak(name.to_owned().into_boxed_str());
+    names.insert(kept);
+    kept
 }
 
 impl From<EnvId> for String {
@@ -285,6 +346,12 @@ impl Env {
                 },
                 seed,
             )?),
+            EnvId::Custom(name) => {
+                return Err(EnvError::BadOption(format!(
+                    "{name:?} is not a built-in env (platform, goal, hard-goal, catch-point, hard-move-N); \
+                     a custom env trains through Run::with_envs, which takes the env itself"
+                )));
+            }
         })
     }
 

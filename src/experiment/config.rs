@@ -237,6 +237,21 @@ impl RunConfig {
         })
     }
 
+    /// The config of a run on a custom env named `name` ([`EnvId::custom`]; the name its
+    /// [`HybridEnv::name`](crate::envs::HybridEnv::name) gives): every section's defaults (the
+    /// CODE's Platform values: 5000 warm-up episodes, 200k steps, an evaluation of 100 episodes
+    /// every 500 steps), then `<config_dir>/<name>.toml` if a directory is given, then
+    /// `overrides` as [`RunConfig::load`] takes them (`profile=NAME` included).
+    pub fn for_custom(
+        config_dir: Option<&Path>,
+        name: &str,
+        algo: Algo,
+        seed: u64,
+        overrides: &[String],
+    ) -> Result<Self> {
+        Self::load_from(config_dir, EnvId::custom(name)?, algo, seed, overrides)
+    }
+
     /// A config.toml as written by [`RunConfig::to_toml`] (older layouts migrate), checked.
     pub fn from_toml(text: &str) -> Result<Self> {
         let table = text
@@ -419,6 +434,8 @@ pub fn shipped_config(env: EnvId) -> &'static str {
         EnvId::HardGoal => include_str!("../../data/configs/hard_goal.toml"),
         EnvId::CatchPoint => include_str!("../../data/configs/catch_point.toml"),
         EnvId::HardMove(_) => include_str!("../../data/configs/hard_move.toml"),
+        // A custom env starts from every section's defaults (the CODE's Platform values).
+        EnvId::Custom(_) => "",
     }
 }
 

@@ -8,11 +8,15 @@
 //!   per step: env step -> observe -> act on s' -> update; every `eval_every` steps evaluate
 //! after the episode: the agent's episode-end hook (HyAR: VAE step + new LSC bounds)
 //! ```
+//!
+//! A run holds its envs by type, `Run<E>`: the built-in benchmarks (`Run<Env>`, from the
+//! config alone) or any [`HybridEnv`] of the user's (`Run::with_envs`), with no cost for the
+//! built-in ones' dispatch.
 
 use super::config::{EvalEnv, RunConfig};
 pub use crate::agents::registry::AnyAgent;
 use crate::agents::{Experience, TrainStats};
-use crate::envs::{Env, HybridEnv, Metric};
+use crate::envs::{Env, EnvInit, HybridEnv, Metric};
 use crate::error::{Error, Result};
 use crate::rng::Rng;
 use rand::RngCore;
@@ -38,8 +42,8 @@ pub fn warmup_steps(cfg: &RunConfig) -> Result<u64> {
 
 /// `episodes` episodes of the uniform random policy (uniform k, every parameter U(-1, 1)) on
 /// `env`, each transition handed to `visit`; returns the env steps taken.
-fn random_episodes(
-    env: &mut Env,
+fn random_episodes<E: HybridEnv>(
+    env: &mut E,
     seed: u64,
     episodes: u64,
     visit: &mut dyn FnMut(&Experience) -> Result<()>,
@@ -157,15 +161,16 @@ impl EpisodeRecord {
     }
 }
 
-/// One run in memory: its config, envs and agent, advanced an episode at a time.
+/// One run in memory: its config, envs and agent, advanced an episode at a time. `E` is the
+/// env type: the built-in benchmarks' [`Env`] by default, or a user's own.
 #[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Run {
+pub struct Run<E = Env> {
     /// Not in the binary state: a checkpoint stores the config as TOML beside it, so adding
     /// config keys (with defaults) keeps older checkpoints loadable.
     #[serde(skip, default = "RunConfig::placeholder")]
     pub cfg: RunConfig,
-    env: Env,
-    eval_env: Env,
+    env: E,
+    eval_env: E,
     agent: AnyAgent,
     /// RL env steps so far.
     pub total_steps: u64,
@@ -178,18 +183,77 @@ pub struct Run {
     pub prepared: bool,
 }
 
-impl Run {
-    /// How its evaluation episodes choose actions ("greedy", or HPPO's "sampled-policy").
-    pub fn eval_policy(&self) -> &'static str {
-        self.agent.get().eval_policy()
-    }
+/// What an observer sees of a run after each episode, whatever its env type.
+#[derive(Clone, Copy, Debug)]
+pub struct RunView<'a> {
+    /// The run's config.
+    pub cfg: &'a RunConfig,
+    /// RL env steps so far.
+    pub total_steps: u64,
+    /// Training episodes so far.
+    pub episodes: u64,
+    /// Every evaluation so far.
+    pub evals: &'a [EvalRecord],
+}
 
-    /// A new run (envs and agent built from `cfg`, nothing played yet).
+impl Run<Env> {
+    /// A new run on a built-in env (both envs and the agent built from `cfg`, nothing played
+    /// yet): the training env seeded from stream 1 of the run seed, the evaluation env from
+    /// stream 2.
     pub fn new(cfg: RunConfig) -> Result<Self> {
         cfg.check()?;
         let env = Env::new(cfg.env, &cfg.env_options, Rng::derive(cfg.seed, 1).next_u64())?;
         let eval_env = Env::new(cfg.env, &cfg.env_options, Rng::derive(cfg.seed, 2).next_u64())?;
-        let sizes = env.action_space().param_sizes.clone();
+        Self::with_envs(cfg, env, eval_env)
+    }
+
+    /// [`Run::evaluate`], handing every episode played to `trace` (its initial state, actions
+    /// and outcome) as it ends.
+    pub fn evaluate_traced(&mut self, shared: bool, trace: &mut dyn FnMut(&EvalEpisode)) -> Result<EvalRecord> {
+        self.play_evaluation(shared, Some((trace, Env::initial_state)))
+    }
+}
+
+/// An evaluation's trace: where each episode goes, and how to read its initial state.
+type Trace<'a, E> = (&'a mut dyn FnMut(&EvalEpisode), fn(&E) -> EnvInit);
+
+impl<E: HybridEnv> Run<E> {
+    /// A new run on envs of the caller's: `env` to train on, `eval_env` (a second instance,
+    /// seeded apart) to evaluate on; the agent is built from `cfg` for their sizes. Both
+    /// must have the same observation width and action space; a custom env's run needs a
+    /// config made for it ([`RunConfig::for_custom`](super::config::RunConfig::for_custom)).
+    pub fn with_envs(cfg: RunConfig, env: E, eval_env: E) -> Result<Self> {
+        cfg.check()?;
+        if let crate::envs::EnvId::Custom(name) = cfg.env
+            && env.name() != name
+        {
+            return Err(Error::config(
+                "env",
+                format!("the config is for env {name:?}, the env given is {:?}", env.name()),
+            ));
+        }
+        if env.obs_dim() != eval_env.obs_dim() || env.action_space() != eval_env.action_space() {
+            return Err(Error::config(
+                "env",
+                format!(
+                    "{}: the evaluation env differs from the training env (observation width {} vs {}, \
+                     parameter counts {:?} vs {:?})",
+                    env.name(),
+                    env.obs_dim(),
+                    eval_env.obs_dim(),
+                    env.action_space().param_sizes,
+                    eval_env.action_space().param_sizes
+                ),
+            ));
+        }
+        let space = env.action_space();
+        if space.num_actions() == 0 {
+            return Err(Error::config(
+                "env",
+                format!("{}: the action space has no discrete action", env.name()),
+            ));
+        }
+        let sizes = space.param_sizes.clone();
         let agent = AnyAgent::new(&cfg.agent_context(env.obs_dim(), &sizes))?;
         Ok(Run {
             cfg,
@@ -202,6 +266,21 @@ impl Run {
             recent: VecDeque::new(),
             prepared: false,
         })
+    }
+
+    /// How its evaluation episodes choose actions ("greedy", or HPPO's "sampled-policy").
+    pub fn eval_policy(&self) -> &'static str {
+        self.agent.get().eval_policy()
+    }
+
+    /// Its progress, as observers see it.
+    pub fn view(&self) -> RunView<'_> {
+        RunView {
+            cfg: &self.cfg,
+            total_steps: self.total_steps,
+            episodes: self.episodes,
+            evals: &self.evals,
+        }
     }
 
     /// After loading from a checkpoint.
@@ -222,6 +301,16 @@ impl Run {
     /// The agent, for inspection.
     pub fn agent(&self) -> &AnyAgent {
         &self.agent
+    }
+
+    /// The training env, for inspection.
+    pub fn env(&self) -> &E {
+        &self.env
+    }
+
+    /// The agent, taken out of the run (a trained policy to act with).
+    pub fn into_agent(self) -> AnyAgent {
+        self.agent
     }
 
     /// The agent's warm-up (algorithms spec 2.7: uniform k, every parameter U(-1, 1), not counted in the
@@ -346,15 +435,9 @@ impl Run {
         self.play_evaluation(shared, None)
     }
 
-    /// [`Run::evaluate`], handing every episode played to `trace` (its initial state, actions
-    /// and outcome) as it ends.
-    pub fn evaluate_traced(&mut self, shared: bool, trace: &mut dyn FnMut(&EvalEpisode)) -> Result<EvalRecord> {
-        self.play_evaluation(shared, Some(trace))
-    }
-
     /// The evaluation episodes; only a trace records their actions (none is kept otherwise, so
     /// training's evaluations allocate nothing per step).
-    fn play_evaluation(&mut self, shared: bool, mut trace: Option<&mut dyn FnMut(&EvalEpisode)>) -> Result<EvalRecord> {
+    fn play_evaluation(&mut self, shared: bool, mut trace: Option<Trace<'_, E>>) -> Result<EvalRecord> {
         let n = self.cfg.train.eval_episodes;
         let (mut ret_sum, mut wins, mut steps) = (0.0, 0usize, 0u64);
         let env = if shared { &mut self.env } else { &mut self.eval_env };
@@ -364,8 +447,8 @@ impl Run {
         for _ in 0..n {
             obs.clear();
             obs.extend_from_slice(env.reset());
-            if trace.is_some() {
-                ep.init = env.initial_state();
+            if let Some((_, initial_state)) = &trace {
+                ep.init = initial_state(env);
                 ep.actions.clear();
                 ep.ret = 0.0;
             }
@@ -382,7 +465,7 @@ impl Run {
                 steps += 1;
                 if step.done() {
                     wins += usize::from(step.success);
-                    if let Some(t) = trace.as_mut() {
+                    if let Some((t, _)) = trace.as_mut() {
                         ep.success = step.success;
                         ep.final_obs.clone_from(&obs);
                         t(&ep);

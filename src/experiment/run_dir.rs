@@ -3,13 +3,18 @@
 //! checkpoint and reproduces the uninterrupted curve: rows written after that checkpoint are
 //! cut off on resume, and the whole random state is part of the checkpoint. A process trains
 //! in a directory only while it holds the directory's [`RunLock`].
+//!
+//! Any env type trains here whose state serde can write ([`TrainEnv`]): the built-in [`Env`]
+//! through [`RunDir::train`], a user's own through [`RunDir::train_run`].
 
 use super::config::{Algo, RunConfig};
 use super::files;
-use super::run::{EpisodeRecord, EvalRecord, Run};
+use super::run::{EpisodeRecord, EvalRecord, Run, RunView};
 use super::run_lock::{RunLock, io};
 use super::tensorboard::{EVENTS_FILE, EventWriter};
+use crate::envs::{Env, HybridEnv};
 use crate::error::{Error, Result};
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::fs::{self, File, OpenOptions};
 use std::io::{BufWriter, Write};
@@ -45,14 +50,47 @@ struct Header {
     config_toml: String,
 }
 
-#[derive(Serialize, Deserialize)]
-struct Checkpoint {
-    format: String,
+/// An env a run directory can train on: a [`HybridEnv`] whose whole state (its random stream
+/// included) goes into the checkpoint, so a resumed run continues exactly. A custom env opts
+/// in with `impl TrainEnv for MyEnv {}`.
+pub trait TrainEnv: HybridEnv + Serialize + DeserializeOwned {
+    /// Whether the type is the built-in benchmarks' [`Env`] (whose runs name a built-in env),
+    /// so a checkpoint is never read as the other kind's state.
+    fn is_builtin_env() -> bool {
+        false
+    }
+}
+
+impl TrainEnv for Env {
+    fn is_builtin_env() -> bool {
+        true
+    }
+}
+
+/// A checkpoint as read back.
+#[derive(Deserialize)]
+#[serde(bound = "E: DeserializeOwned")]
+struct Checkpoint<E> {
+    // Read (and checked) through `Header` first; here only to be stepped over.
+    _format: String,
+    _config_toml: String,
+    progress_bytes: u64,
+    eval_bytes: u64,
+    wall_s: f64,
+    run: Run<E>,
+}
+
+/// A checkpoint as written: the same fields, the run borrowed (not copied: a HyAR run holds
+/// up to a million transitions).
+#[derive(Serialize)]
+#[serde(bound = "E: Serialize")]
+struct CheckpointRef<'a, E> {
+    format: &'a str,
     config_toml: String,
     progress_bytes: u64,
     eval_bytes: u64,
     wall_s: f64,
-    run: Run,
+    run: &'a Run<E>,
 }
 
 /// The end-of-training score (final.json).
@@ -85,7 +123,7 @@ pub trait Observer {
     /// A stage of preparation (warm-up, pre-training) advanced to `done` of `total`.
     fn stage(&mut self, _what: &str, _done: u64, _total: u64) {}
     /// A training episode finished (with the recent env steps per second).
-    fn episode(&mut self, _run: &Run, _rec: &EpisodeRecord, _steps_per_s: f64) {}
+    fn episode(&mut self, _run: RunView<'_>, _rec: &EpisodeRecord, _steps_per_s: f64) {}
 }
 
 /// An observer that reports nothing.
@@ -149,7 +187,12 @@ impl RunDir {
     /// Load the checkpoint, checking it belongs to `cfg`. A sealed checkpoint's header,
     /// length and checksum are checked before anything is parsed; one written before sealing
     /// (format 7 and older) must parse to its last byte. A damaged file is refused, naming it.
-    pub fn load_checkpoint(&self, cfg: Option<&RunConfig>) -> Result<(Run, u64, u64, f64)> {
+    pub fn load_checkpoint(&self, cfg: Option<&RunConfig>) -> Result<(Run<Env>, u64, u64, f64)> {
+        self.load_checkpoint_of::<Env>(cfg)
+    }
+
+    /// [`RunDir::load_checkpoint`] of a run on env type `E` (a custom env's run).
+    pub fn load_checkpoint_of<E: TrainEnv>(&self, cfg: Option<&RunConfig>) -> Result<(Run<E>, u64, u64, f64)> {
         let path = self.checkpoint_path();
         let bytes = fs::read(&path).map_err(|e| io(&path, e))?;
         let damaged = |why: String| {
@@ -185,6 +228,26 @@ impl RunDir {
                 ),
             ));
         }
+        if ck_cfg.env.is_builtin() != E::is_builtin_env() {
+            let what = if ck_cfg.env.is_builtin() {
+                "a built-in"
+            } else {
+                "a custom"
+            };
+            return Err(Error::config(
+                "checkpoint",
+                format!(
+                    "{} holds a run on {what} env ({}), which this caller cannot load{}",
+                    path.display(),
+                    ck_cfg.env,
+                    if ck_cfg.env.is_builtin() {
+                        ""
+                    } else {
+                        ": load it with the env's own type (RunDir::load_checkpoint_of)"
+                    }
+                ),
+            ));
+        }
         if let Some(cfg) = cfg {
             let diff = ck_cfg.differences(cfg);
             if !diff.is_empty() {
@@ -198,7 +261,7 @@ impl RunDir {
                 ));
             }
         }
-        let (ck, rest): (Checkpoint, _) = postcard::take_from_bytes(payload).map_err(corrupt)?;
+        let (ck, rest): (Checkpoint<E>, _) = postcard::take_from_bytes(payload).map_err(corrupt)?;
         if !rest.is_empty() {
             return Err(damaged(format!("{} bytes after its end", rest.len())));
         }
@@ -209,16 +272,16 @@ impl RunDir {
         Ok((run, ck.progress_bytes, ck.eval_bytes, ck.wall_s))
     }
 
-    fn save_checkpoint(&self, run: &Run, wall_s: f64) -> Result<()> {
+    fn save_checkpoint<E: TrainEnv>(&self, run: &Run<E>, wall_s: f64) -> Result<()> {
         let progress_bytes = fs::metadata(self.path("progress.csv")).map(|m| m.len()).unwrap_or(0);
         let eval_bytes = fs::metadata(self.path("eval.csv")).map(|m| m.len()).unwrap_or(0);
-        let ck = Checkpoint {
-            format: FORMAT.into(),
+        let ck = CheckpointRef {
+            format: FORMAT,
             config_toml: run.cfg.to_toml(),
             progress_bytes,
             eval_bytes,
             wall_s,
-            run: run.clone(),
+            run,
         };
         let bytes = postcard::to_allocvec(&ck).map_err(|e| Error::config("checkpoint", e.to_string()))?;
         // Sealed, and written atomically: a kill mid-write leaves the previous checkpoint intact.
@@ -297,7 +360,14 @@ impl RunDir {
     /// a rejected command writes nothing; a resume checks the checkpoint and both logs before
     /// it changes any file.
     pub fn train(&self, cfg: RunConfig, obs: &mut dyn Observer) -> Result<FinalScore> {
-        let fresh = Run::new(cfg.clone())?;
+        self.train_run(Run::<Env>::new(cfg)?, obs)
+    }
+
+    /// [`RunDir::train`] for a run built by the caller, on any env type ([`Run::with_envs`]):
+    /// `fresh` is the run to start if the directory holds none; a directory with a checkpoint
+    /// of the same config resumes from it instead (and `fresh` is dropped).
+    pub fn train_run<E: TrainEnv>(&self, fresh: Run<E>, obs: &mut dyn Observer) -> Result<FinalScore> {
+        let cfg = fresh.cfg.clone();
         fs::create_dir_all(&self.dir).map_err(|e| io(&self.dir, e))?;
         let _lock = RunLock::acquire(&self.dir)?;
         let (mut run, progress_bytes, eval_bytes, wall0) = self.open(cfg, fresh)?;
@@ -350,7 +420,7 @@ impl RunDir {
             if !rec.evals.is_empty() {
                 tb.flush().map_err(|e| io(&tb_path, e))?;
             }
-            obs.episode(&run, &rec, rate.update(run.total_steps));
+            obs.episode(run.view(), &rec, rate.update(run.total_steps));
             episodes_since_ck += 1;
             let due_time = t.checkpoint_secs > 0 && last_ck.elapsed().as_secs() >= t.checkpoint_secs;
             let due_eps = t.checkpoint_episodes > 0 && episodes_since_ck >= t.checkpoint_episodes;
@@ -393,10 +463,10 @@ impl RunDir {
     /// The run to continue: the checkpoint's (under `cfg`, which must be the same run), or
     /// `fresh`, after checking that the directory's config.toml (if any) is this run's.
     /// Returns it with the log lengths and wall clock it had reached. Writes nothing.
-    fn open(&self, cfg: RunConfig, fresh: Run) -> Result<(Run, u64, u64, f64)> {
+    fn open<E: TrainEnv>(&self, cfg: RunConfig, fresh: Run<E>) -> Result<(Run<E>, u64, u64, f64)> {
         let config_path = self.path("config.toml");
         if self.checkpoint_path().exists() {
-            return self.load_checkpoint(Some(&cfg));
+            return self.load_checkpoint_of(Some(&cfg));
         }
         if config_path.exists() {
             let old = fs::read_to_string(&config_path).map_err(|e| io(&config_path, e))?;
@@ -418,7 +488,7 @@ impl RunDir {
     }
 
     /// final.json: the paper's metric over the last evaluations, and how it was measured.
-    fn write_final(&self, run: &Run, wall_s: f64) -> Result<FinalScore> {
+    fn write_final<E: HybridEnv>(&self, run: &Run<E>, wall_s: f64) -> Result<FinalScore> {
         let t = &run.cfg.train;
         let score = run
             .final_score()

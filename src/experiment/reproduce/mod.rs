@@ -13,7 +13,7 @@ pub use status::{Progress, another_config, another_run};
 pub use table::{read_curve, trailing_mean};
 
 use super::config::{Algo, RunConfig};
-use super::run::{EpisodeRecord, Run};
+use super::run::{EpisodeRecord, RunView};
 use super::run_dir::{Observer, RunDir};
 use crate::envs::EnvId;
 use crate::error::{Error, Result};
@@ -58,7 +58,7 @@ struct Progressing<'a> {
 }
 
 impl Observer for Progressing<'_> {
-    fn episode(&mut self, run: &Run, _rec: &EpisodeRecord, steps_per_s: f64) {
+    fn episode(&mut self, run: RunView<'_>, _rec: &EpisodeRecord, steps_per_s: f64) {
         if self.last.elapsed() < self.every {
             return;
         }
@@ -110,7 +110,7 @@ impl Grid {
 
     /// MP-DQN on an env with more than [`MPDQN_MAX_K`] discrete actions, unless `every_cell`.
     pub fn left_out(&self, env: EnvId, algo: Algo) -> bool {
-        !self.every_cell && algo == Algo::Mpdqn && env.discrete_actions() > MPDQN_MAX_K
+        !self.every_cell && algo == Algo::Mpdqn && env.discrete_actions().is_some_and(|k| k > MPDQN_MAX_K)
     }
 
     /// Every job of the grid, cell by cell (MP-DQN left out where [`Grid::left_out`] says).
