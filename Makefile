@@ -1,5 +1,5 @@
 # hyar: the commands a user runs.
-.PHONY: test venv cluster bench build fmt reproduce reproduce-status reproduce-quick
+.PHONY: test python-test venv cluster bench build fmt reproduce reproduce-status reproduce-quick
 
 JOBS ?= $(shell nproc)
 
@@ -15,12 +15,21 @@ venv:
 cluster:
 	scripts/slurm-cluster.sh
 
-# Formatting, lints, docs without warnings and the whole test suite in release mode (what CI runs).
+# Formatting, lints, docs without warnings and the whole test suite in release mode, then the
+# Python package's (what CI runs).
 test: venv
 	cargo fmt --all -- --check
-	cargo clippy --release --all-targets -- -D warnings
+	cargo clippy --release --workspace --all-targets -- -D warnings
 	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps
 	cargo test --release
+	$(MAKE) python-test
+
+# The Python package (python/) built from source into .venv by pip (with maturin), then its
+# pytest suite; the trajectory tests step the Rust envs through target/release/hyar.
+python-test: venv
+	cargo build --release --bin hyar
+	PATH="$(CURDIR)/.venv/bin:$$PATH" .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-build-isolation ./python
+	HYAR_BIN=target/release/hyar .venv/bin/python -m pytest -q python/tests
 
 # Criterion benchmarks (decode and update throughput); figures go to docs/performance.md.
 bench:

@@ -1,0 +1,61 @@
+"""Training from Python: a run directory as `hyar train` writes it, resumed when called again,
+and typed errors for what it cannot take."""
+
+import json
+
+import pytest
+
+import hyar
+
+SMALL = ["train.eval_every=200", "train.eval_episodes=3"]
+
+
+def test_train_writes_a_run_directory(tmp_path):
+    out = tmp_path / "run"
+    final = hyar.train("hyar/Platform-v0", "pdqn", seed=2, steps=600, out=out, set=SMALL, log_secs=0)
+    assert (final["env"], final["algo"], final["seed"], final["total_steps"]) == ("platform", "pdqn", 2, 600)
+    assert final["evaluations"] == 3 and 0.0 <= final["score"] <= 1.0
+    for f in ["config.toml", "progress.csv", "eval.csv", "final.json", "checkpoint.bin", "events.out.tfevents.hyar"]:
+        assert (out / f).exists(), f
+    assert json.loads((out / "final.json").read_text()) == final
+    # Called again on the finished run: nothing is trained again, the same score comes back.
+    again = hyar.train("platform", "pdqn", seed=2, steps=600, out=out, set=SMALL, log_secs=0)
+    assert again["score"] == final["score"] and again["episodes"] == final["episodes"]
+
+
+def test_the_same_seed_gives_the_same_run(tmp_path):
+    a = hyar.train("goal", "hyar-td3", seed=1, steps=300, out=tmp_path / "a", set=SMALL + [
+        "hyar.warmup_episodes=20", "repr.pretrain_steps=20", "repr.lsc_samples=100"], log_secs=0)
+    b = hyar.train("goal", "hyar-td3", seed=1, steps=300, out=tmp_path / "b", set=SMALL + [
+        "hyar.warmup_episodes=20", "repr.pretrain_steps=20", "repr.lsc_samples=100"], log_secs=0)
+    cut = lambda p: [l.rsplit(",", 1)[0] for l in p.read_text().splitlines()]
+    assert cut(tmp_path / "a" / "eval.csv") == cut(tmp_path / "b" / "eval.csv")
+    assert a["score"] == b["score"]
+
+
+def test_profiles_and_overrides_reach_the_config(tmp_path):
+    out = tmp_path / "paper"
+    hyar.train("platform", "hppo", steps=400, out=out, profile="paper", set=SMALL + ["hppo.hidden=16"], log_secs=0)
+    text = (out / "config.toml").read_text()
+    assert "hidden = 16" in text
+
+
+@pytest.mark.parametrize(
+    "kwargs,error,message",
+    [
+        ({"env": "pong"}, ValueError, "unknown env"),
+        ({"env": "platform", "algo": "sac"}, ValueError, "sac"),
+        ({"env": "platform", "set": ["train.total_steps=0"]}, ValueError, "total_steps"),
+        ({"env": "platform", "set": ["nosuch.key=1"]}, ValueError, "nosuch"),
+        ({"env": "platform", "profile": "nosuch"}, ValueError, "nosuch"),
+        ({"env": "platform", "steps": 0}, ValueError, "steps=0"),
+        ({"env": "platform", "seed": -1}, ValueError, "seed=-1"),
+        ({"env": "platform", "set": "train.total_steps=5"}, TypeError, "list"),
+        ({"env": "hyar/HardMove-v0"}, ValueError, "hard-move-4"),
+    ],
+)
+def test_bad_arguments_are_refused_before_anything_is_written(tmp_path, kwargs, error, message):
+    out = tmp_path / "never"
+    with pytest.raises(error, match=message):
+        hyar.train(out=out, log_secs=0, **kwargs)
+    assert not out.exists()
