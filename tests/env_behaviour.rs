@@ -287,3 +287,61 @@ fn bad_actions_are_typed_errors_and_change_nothing() {
         assert!(env.step(k, &x).is_ok(), "{id}: reset makes the env steppable again");
     }
 }
+
+/// `Env::param_ranges` gives every parameter's raw range, and stepping with x equals stepping
+/// with the raw value it names (`step_raw`, `shoot_raw`, `kick_to_raw`), so the Python
+/// `RawUnits` wrapper built on it means what the env does.
+#[test]
+fn param_ranges_name_the_raw_values_the_envs_use() {
+    for id in EnvId::TABLE2 {
+        let env = Env::new(id, &EnvOptions::default(), 0).unwrap();
+        let ranges = env.param_ranges();
+        let sizes: Vec<usize> = ranges.iter().map(Vec::len).collect();
+        assert_eq!(sizes, env.action_space().param_sizes, "{id}");
+    }
+    let raw_of = |(a, b): (f64, f64), x: f64| a + (x + 1.0) * (b - a) / 2.0;
+    let mut rng = Rng::new(4);
+    for id in [EnvId::Platform, EnvId::Goal, EnvId::HardGoal] {
+        let opts = [
+            EnvOptions::default(),
+            EnvOptions {
+                paper_ten_segments: true,
+                ..EnvOptions::default()
+            },
+        ];
+        for opts in opts.iter().filter(|o| id == EnvId::HardGoal || !o.paper_ten_segments) {
+            // Whole episodes: a kick-to's target only matters once the player has the ball.
+            for episode in 0..20 {
+                let (mut a, mut b) = (
+                    Env::new(id, opts, episode).unwrap(),
+                    Env::new(id, opts, episode).unwrap(),
+                );
+                while !a.episode_over() {
+                    let k = rng.below(a.action_space().num_actions());
+                    let x: Vec<f64> = (0..a.action_space().param_sizes[k])
+                        .map(|_| rng.uniform() * 2.0 - 1.0)
+                        .collect();
+                    let raw = raw_of(a.param_ranges()[k][0], x[0]);
+                    let sa = a.step(k, &x).unwrap();
+                    let sb = match &mut b {
+                        Env::Platform(p) => p.step_raw(k, raw),
+                        Env::Goal(g) if k == 0 => g.kick_to_raw(raw),
+                        Env::Goal(g) => g.shoot_raw(raw),
+                        _ => unreachable!(),
+                    }
+                    .unwrap();
+                    let near = |u: f64, v: f64| (u - v).abs() <= 1e-9 * (1.0 + u.abs());
+                    let close = a.obs().iter().zip(b.obs()).all(|(&u, &v)| near(u, v));
+                    assert!(
+                        close && near(sa.reward, sb.reward) && sa.done() == sb.done(),
+                        "{id} k={k} x={x:?}"
+                    );
+                }
+            }
+        }
+    }
+    // Hard Goal's segments run the CODE's way: p = +1 at c0, the segment's left end.
+    let hg = Env::new(EnvId::HardGoal, &EnvOptions::default(), 0).unwrap();
+    let (lo, hi) = hg.param_ranges()[1][0];
+    assert!(hi < lo, "segment 1 reversed: {lo} -> {hi}");
+}

@@ -59,6 +59,27 @@ impl RawEnv {
         Ok(())
     }
 
+    /// The constructor's arguments for unpickling (the state follows in `__setstate__`).
+    fn __getnewargs__(&self) -> (String, u64) {
+        (self.id.to_string(), 0)
+    }
+
+    /// The whole env (its random stream included) as bytes, so an env pickles and deep-copies
+    /// exactly.
+    fn __getstate__<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        let state = serde_json::to_vec(&(&self.options, &self.env)).expect("an env serialises");
+        PyBytes::new(py, &state)
+    }
+
+    /// Restores what `__getstate__` wrote.
+    fn __setstate__(&mut self, state: &[u8]) -> PyResult<()> {
+        let (options, env): (EnvOptions, Env) =
+            serde_json::from_slice(state).map_err(|e| value_error(format!("a pickled hyar env: {e}")))?;
+        self.options = options;
+        self.env = env;
+        Ok(())
+    }
+
     /// Starts an episode; returns its first observation.
     fn reset(&mut self) -> Vec<f64> {
         self.env.reset().to_vec()
@@ -104,6 +125,12 @@ impl RawEnv {
     #[getter]
     fn param_sizes(&self) -> Vec<usize> {
         self.env.action_space().param_sizes.clone()
+    }
+
+    /// Each parameter's raw range: its value at x = -1 and at x = +1, per discrete action.
+    #[getter]
+    fn param_ranges(&self) -> Vec<Vec<(f64, f64)>> {
+        self.env.param_ranges()
     }
 
     /// "success rate" or "mean return": the paper's metric on this env.

@@ -165,3 +165,73 @@ def test_stepping_after_the_end_raises():
             break
     with pytest.raises(RuntimeError, match="call reset"):
         env.step(shoot)
+
+
+@pytest.mark.parametrize("env_id,kwargs,name", [c for c in CASES if c[2] in ("platform", "goal", "hard-goal")])
+def test_raw_units_equal_the_rust_envs_raw_steps(env_id, kwargs, name, hyar_bin):
+    """RawUnits on Platform, Goal and Hard Goal against `hyar env replay`'s {"raw": [v]},
+    which steps the Rust env's raw entry points (step_raw, kick_to_raw, shoot_raw)."""
+    env = hyar.RawUnits(gym.make(env_id, **kwargs))
+    rng = np.random.default_rng(2)
+    obs, _ = env.reset(seed=11)
+    ours, lines = [obs], []
+    for _ in range(300):
+        k = int(rng.integers(env.action_space[0].n))
+        params = tuple(rng.uniform(b.low, b.high) for b in env.action_space[1])
+        lines.append(json.dumps({"k": k, "raw": [float(params[k][0])]}))
+        obs, r, term, trunc, _ = env.step((k, params))
+        ours.append(obs)
+        if term or trunc:
+            obs, _ = env.reset()
+            ours.append(obs)
+    out = subprocess.run(
+        [hyar_bin, "env", "replay", "--env", name, "--seed", "11"],
+        input="\n".join(lines) + "\n",
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.splitlines()
+    theirs = [np.array(json.loads(line)["obs"]) for line in out]
+    assert len(ours) == len(theirs)
+    for a, b in zip(ours, theirs):
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9)
+
+
+def test_raw_units_spaces_and_errors():
+    cp = hyar.RawUnits(gym.make("hyar/CatchPoint-v0"))
+    assert np.allclose([cp.action_space[1][0].low[0], cp.action_space[1][0].high[0]], [-np.pi, np.pi])
+    hm = hyar.RawUnits(gym.make("hyar/HardMove-v0", n=4))
+    assert all(b.low[0] == -2.0 and b.high[0] == 2.0 for b in hm.action_space[1])
+    pf = hyar.RawUnits(gym.make("hyar/Platform-v0"))
+    assert [b.high[0] for b in pf.action_space[1]] == [30.0, 720.0, 430.0]
+    pf.reset(seed=0)
+    # A raw step equals the [-1, 1] step it maps to.
+    twin = gym.make("hyar/Platform-v0").unwrapped
+    twin.reset(seed=0)
+    a = pf.step((2, (np.zeros(1), np.zeros(1), np.array([215.0]))))
+    b = twin.step((2, (np.zeros(1), np.zeros(1), np.array([0.0]))))
+    assert np.array_equal(a[0], b[0])
+    with pytest.raises(ValueError, match="raw parameter 0 of action 0 is 31.0"):
+        pf.step((0, (np.array([31.0]), np.zeros(1), np.zeros(1))))
+    with pytest.raises(TypeError, match="hyar env"):
+        hyar.RawUnits(gym.make("CartPole-v1"))
+
+
+def test_envs_pickle_and_copy_exactly():
+    import copy
+    import pickle
+
+    env = gym.make("hyar/HardMove-v0", n=6).unwrapped
+    env.reset(seed=4)
+    act = (5, tuple(np.full(1, 0.3) for _ in range(64)))
+    env.step(act)
+    for copier in (lambda e: pickle.loads(pickle.dumps(e)), copy.deepcopy):
+        twin = copier(env)
+        for _ in range(5):
+            a, b = env.step(act), twin.step(act)
+            assert np.array_equal(a[0], b[0]) and a[1:4] == b[1:4]
+            if a[2] or a[3]:
+                env.reset()
+                twin.reset()
+        # The copies' noise streams go on as the original's does: the next episodes agree too.
+        assert np.array_equal(env.reset()[0], twin.reset()[0])

@@ -51,6 +51,13 @@ pub struct CatchPoint {
 }
 
 impl CatchPoint {
+    /// Each parameter's meaning in raw units, as its value at x = -1 and at x = +1 (the map
+    /// from the agents' [-1, 1] is affine; environments spec 2.1).
+    /// Catch Point: move's heading theta = pi x (radians); catch takes none.
+    pub fn param_ranges(&self) -> Vec<Vec<(f64, f64)>> {
+        vec![vec![(-PI, PI)], vec![]]
+    }
+
     /// A Catch Point env, its noise seeded by `seed`, reset.
     pub fn new(cfg: CatchPointConfig, seed: u64) -> Result<Self, EnvError> {
         if cfg.max_steps == 0 {

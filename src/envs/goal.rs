@@ -253,6 +253,29 @@ fn keeper_target(ball: [f64; 2]) -> [f64; 2] {
 }
 
 impl Goal {
+    /// Each parameter's meaning in raw units, as its value at x = -1 and at x = +1 (the map
+    /// from the agents' [-1, 1] is affine; environments spec 2.1).
+    /// Goal: kick-to's target x in [0, 40] (its second parameter is unused: the CODE kicks to
+    /// (x, x), left as the identity), a shot's y on the goal line; Hard Goal: each segment's
+    /// part of the line (p = +1 at c0, as the CODE orients it; the CODE's degenerate third
+    /// segment has one value).
+    pub fn param_ranges(&self) -> Vec<Vec<(f64, f64)>> {
+        let y = |v: f64| to_raw(v, -GOAL_WIDTH / 2.0, GOAL_WIDTH / 2.0);
+        let mut out = vec![vec![(0.0, PITCH_LENGTH), (-1.0, 1.0)]];
+        for k in 1..self.action_space().num_actions() {
+            let (c0, c1) = match self.cfg.variant {
+                GoalVariant::Goal => (1.0, -1.0),
+                GoalVariant::HardGoal(HardGoalSegments::Code) => CODE_SEGMENTS[(k - 1) % 5],
+                GoalVariant::HardGoal(HardGoalSegments::PaperTen) => {
+                    let j = (k - 1) as f64;
+                    (-1.0 + 0.2 * j, -0.8 + 0.2 * j)
+                }
+            };
+            out.push(vec![(y(c1), y(c0))]);
+        }
+        out
+    }
+
     /// A Goal env, its noise seeded by `seed`, reset.
     pub fn new(cfg: GoalConfig, seed: u64) -> Result<Self, EnvError> {
         if let Some(y0) = cfg.init_y0

@@ -122,6 +122,13 @@ impl HardMove {
         Ok(env)
     }
 
+    /// Each parameter's meaning in raw units, as its value at x = -1 and at x = +1 (the map
+    /// from the agents' [-1, 1] is affine; environments spec 2.1). Hard Move: every pattern's
+    /// force scale 2 x.
+    pub fn param_ranges(&self) -> Vec<Vec<(f64, f64)>> {
+        vec![vec![(-2.0, 2.0)]; self.space.num_actions()]
+    }
+
     /// n, the number of actuators.
     pub fn n(&self) -> u32 {
         self.cfg.n

@@ -95,6 +95,13 @@ pub struct Platform {
 }
 
 impl Platform {
+    /// Each parameter's meaning in raw units, as its value at x = -1 and at x = +1 (the map
+    /// from the agents' [-1, 1] is affine; environments spec 2.1).
+    /// Platform: run, hop and leap, each from 0 to its top value.
+    pub fn param_ranges(&self) -> Vec<Vec<(f64, f64)>> {
+        PARAM_HIGH.iter().map(|&h| vec![(0.0, h)]).collect()
+    }
+
     /// A Platform env, its noise seeded by `seed`, reset.
     pub fn new(cfg: PlatformConfig, seed: u64) -> Result<Self, EnvError> {
         if cfg.max_steps == 0 {

@@ -370,6 +370,17 @@ impl Env {
         }
     }
 
+    /// Each parameter's meaning in raw units: its value at x = -1 and at x = +1 of the affine
+    /// map every env applies to the agents' [-1, 1] (one list per discrete action).
+    pub fn param_ranges(&self) -> Vec<Vec<(f64, f64)>> {
+        match self {
+            Env::Platform(e) => e.param_ranges(),
+            Env::Goal(e) => e.param_ranges(),
+            Env::CatchPoint(e) => e.param_ranges(),
+            Env::HardMove(e) => e.param_ranges(),
+        }
+    }
+
     fn inner(&self) -> &dyn HybridEnv {
         match self {
             Env::Platform(e) => e,

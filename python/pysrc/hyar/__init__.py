@@ -23,10 +23,10 @@ import numpy as np
 
 from . import _hyar
 from .custom import Adapter, check_space, env_name
-from .envs import ENV_IDS, HyarEnv
+from .envs import ENV_IDS, HyarEnv, RawUnits
 
 __version__ = _hyar.__version__
-__all__ = ["HyarEnv", "ENV_IDS", "train", "load", "Policy", "ALGOS"]
+__all__ = ["HyarEnv", "RawUnits", "ENV_IDS", "train", "load", "Policy", "ALGOS"]
 
 #: The algorithms, by the names ``hyar train --algo`` takes.
 ALGOS = (

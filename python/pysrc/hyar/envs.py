@@ -3,6 +3,9 @@
 Each env takes an action ``(k, params)``: ``k`` the discrete action, ``params`` a tuple with one
 array per discrete action (only ``params[k]`` is read), every value in [-1, 1], the units the
 agents act in (the env maps them to its raw units exactly as the reference wrappers do).
+:class:`RawUnits` wraps an env to take raw units instead: Platform's run / hop / leap
+distances, Goal's kick-to x and shot heights, Catch Point's heading in radians, Hard Move's
+force scale.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from gymnasium import spaces
 
 from . import _hyar
 
-__all__ = ["HyarEnv", "ENV_IDS"]
+__all__ = ["HyarEnv", "RawUnits", "ENV_IDS"]
 
 #: Gymnasium ids and the built-in env each makes (``HardMove-v0`` takes ``n=``).
 ENV_IDS = {
@@ -148,3 +151,46 @@ def _split(action: Any, space: spaces.Tuple, name: str) -> tuple[int, list]:
     except (TypeError, IndexError, ValueError):
         raise ValueError(f"{expected}; params[{k}] is missing or not numbers") from None
     return k, x.tolist()
+
+
+class RawUnits(gym.ActionWrapper):
+    """A :class:`HyarEnv` taking each parameter in its raw units.
+
+    Every env maps the agents' x in [-1, 1] affinely to a raw value (``param_ranges`` gives
+    its value at x = -1 and x = +1); this wrapper's Boxes span those raw values and it maps
+    back. Hard Goal's shot segments run the official code's way (x = +1 at a segment's left
+    end), and the code's degenerate third segment takes its one value; Goal's kick-to keeps
+    its unused second parameter in [-1, 1]. A raw value outside its Box raises
+    ``ValueError`` naming it.
+    """
+
+    def __init__(self, env: gym.Env):
+        super().__init__(env)
+        base = env.unwrapped
+        if not isinstance(base, HyarEnv):
+            raise TypeError(f"RawUnits wraps a hyar env; got {type(base).__name__}")
+        self._ranges = [[(float(a), float(b)) for a, b in r] for r in base._raw.param_ranges]
+        boxes = []
+        for r in self._ranges:
+            lo = np.array([min(a, b) for a, b in r], dtype=np.float64)
+            hi = np.array([max(a, b) for a, b in r], dtype=np.float64)
+            boxes.append(spaces.Box(lo, hi, (len(r),), dtype=np.float64))
+        self.action_space = spaces.Tuple((spaces.Discrete(len(boxes)), spaces.Tuple(tuple(boxes))))
+        self._name = base.name
+
+    def action(self, action: Any):
+        k, raw = _split(action, self.action_space, self._name)
+        if k >= len(self._ranges):
+            return k, ()
+        r = self._ranges[k]
+        if len(raw) != len(r):
+            raise ValueError(f"{self._name}: action {k} takes {len(r)} parameter(s), got {len(raw)}")
+        x = []
+        for i, (v, (a, b)) in enumerate(zip(raw, r)):
+            lo, hi = min(a, b), max(a, b)
+            if not (np.isfinite(v) and lo <= v <= hi):
+                raise ValueError(f"{self._name}: raw parameter {i} of action {k} is {v}; it must be in [{lo}, {hi}]")
+            x.append(0.0 if a == b else min(1.0, max(-1.0, 2.0 * (v - a) / (b - a) - 1.0)))
+        params = [np.zeros(len(rr)) for rr in self._ranges]
+        params[k] = np.asarray(x)
+        return k, tuple(params)
