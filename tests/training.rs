@@ -368,9 +368,10 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
     let pdqn_b = small(EnvId::CatchPoint, Algo::Pdqn, 0, &["pdqn.hidden=8", "td3.tau=0.01"]);
     assert_eq!(pdqn_a.differences(&pdqn_b), vec!["pdqn.hidden".to_string()]);
     let ck = dir.join("checkpoint.bin");
-    // Older formats load where only another family's state changed since: formats 6 and 7
-    // changed HyAR's, 4 and 5 the PDQN family's, so HyAR's format-6 checkpoints are refused,
-    // PDQN's load from 5 only, and the others' from 3 on.
+    // Older formats load where only another family's state changed since: format 8 changed
+    // the DDPG learners', 6 and 7 HyAR's, 4 and 5 the PDQN family's, so HyAR-TD3's format-6
+    // checkpoints are refused, HyAR-DDPG's and PADDPG's format-7 ones, PDQN's load from 5
+    // only, and the others' from 3 on.
     // The older formats were written before checkpoints were sealed: the payload alone.
     let as_format = |path: &Path, from: u8, to: u8| {
         let file = std::fs::read(path).unwrap();
@@ -391,16 +392,23 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
         let want = format!("format \"hyar-checkpoint-{}\" ({})", format as char, cfg.algo);
         assert!(e.contains(&want), "{e}");
     };
+    as_format(&ck, b'8', b'7');
+    assert!(RunDir::new(&dir).load_checkpoint(Some(&cfg)).is_ok());
     as_format(&ck, b'7', b'6');
     refused(&dir, &cfg, b'6');
     as_format(&ck, b'6', b'7');
     assert!(RunDir::new(&dir).load_checkpoint(Some(&cfg)).is_ok());
-    for (algo, loads_from) in [(Algo::Pdqn, b'5'), (Algo::Hppo, b'3')] {
+    for (algo, loads_from) in [
+        (Algo::Pdqn, b'5'),
+        (Algo::Hppo, b'3'),
+        (Algo::HyarDdpg, b'8'),
+        (Algo::Paddpg, b'8'),
+    ] {
         let other_dir = tmp(&format!("format-{algo}"));
         let other = small(EnvId::CatchPoint, algo, 0, &["pdqn.hidden=16"]);
         RunDir::new(&other_dir).train(other.clone(), &mut Quiet).unwrap();
         let ck_other = other_dir.join("checkpoint.bin");
-        for (from, to) in [(b'7', b'6'), (b'6', b'5'), (b'5', b'4'), (b'4', b'3')] {
+        for (from, to) in [(b'8', b'7'), (b'7', b'6'), (b'6', b'5'), (b'5', b'4'), (b'4', b'3')] {
             as_format(&ck_other, from, to);
             if to >= loads_from {
                 assert!(
@@ -1227,4 +1235,64 @@ fn a_partial_env_file_keeps_the_shipped_values() {
     assert_eq!((partial.pdqn.gamma, shipped.pdqn.gamma), (0.5, 0.9));
     assert_eq!(partial.pdqn.batch_size, shipped.pdqn.batch_size);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `ddpg.twin_critic` (the `twin-critic` profile) makes HyAR-DDPG the latent TD3 with DDPG's
+/// settings: a run equals the HyAR-TD3 run with `[td3]` = `DdpgConfig::as_twin_td3`, row for
+/// row, and differs from the single-critic run. On the CODE's values that `[td3]` is the one
+/// the full-budget "twin-min" runs of results/README.md were trained with (HyAR-TD3 with
+/// policy_freq 1, no smoothing, DDPG's rates and clip).
+#[test]
+fn hyar_ddpg_twin_critic_is_the_latent_td3_with_ddpg_settings() {
+    let twin = small(EnvId::CatchPoint, Algo::HyarDdpg, 3, &["ddpg.twin_critic=true"]);
+    let mut td3 = small(EnvId::CatchPoint, Algo::HyarTd3, 3, &[]);
+    td3.td3 = twin.ddpg.as_twin_td3();
+    td3.hyar.rl_buffer = twin.hyar.rl_buffer_ddpg;
+    let single = small(EnvId::CatchPoint, Algo::HyarDdpg, 3, &[]);
+    let mut logs = Vec::new();
+    for (name, cfg) in [("twin", twin), ("td3", td3), ("single", single)] {
+        let dir = tmp(&format!("twin-critic-{name}"));
+        RunDir::new(&dir).train(cfg, &mut Quiet).unwrap();
+        logs.push([rows(&dir.join("progress.csv")), rows(&dir.join("eval.csv"))]);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    assert!(logs[0][0].len() > 10);
+    assert_eq!(logs[0], logs[1], "twin-critic HyAR-DDPG and its latent TD3 differ");
+    assert_ne!(logs[0][0], logs[2][0], "twin-critic changed nothing");
+    let profile =
+        RunConfig::load_builtin(EnvId::HardMove(4), Algo::HyarDdpg, 0, &["profile=twin-critic".into()]).unwrap();
+    assert!(profile.ddpg.twin_critic);
+    let lanes = [
+        "td3.policy_freq=1",
+        "td3.policy_noise=0",
+        "td3.actor_lr=0.0001",
+        "td3.critic_lr=0.001",
+        "td3.actor_clip_norm=1",
+    ]
+    .map(String::from);
+    for env in [EnvId::HardMove(4), EnvId::CatchPoint, EnvId::Platform] {
+        let ddpg = RunConfig::load_builtin(env, Algo::HyarDdpg, 0, &[]).unwrap().ddpg;
+        let td3 = RunConfig::load_builtin(env, Algo::HyarTd3, 0, &lanes).unwrap().td3;
+        assert_eq!(ddpg.as_twin_td3(), td3, "{env}");
+    }
+    // One soft-update rate, and HyAR-DDPG's alone.
+    let e = RunConfig::load_builtin(
+        EnvId::Platform,
+        Algo::HyarDdpg,
+        0,
+        &["ddpg.twin_critic=true".into(), "ddpg.tau_actor=0.001".into()],
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("ddpg.twin_critic") && e.contains("tau_actor (0.001) and tau_critic (0.005) differ"),
+        "{e}"
+    );
+    let e = RunConfig::load_builtin(EnvId::Platform, Algo::Paddpg, 0, &["paddpg.twin_critic=true".into()])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("paddpg.twin_critic") && e.contains("HyAR-DDPG's option"),
+        "{e}"
+    );
 }

@@ -6,7 +6,7 @@
 use crate::agents::TrainStats;
 use crate::agents::networks::{ActorCritic, Critic, LatentActor};
 use crate::agents::replay::LatentBatch;
-use crate::agents::td3::{ActorUpdate, critic_actions, latent_actor_step};
+use crate::agents::td3::{ActorUpdate, Td3Config, critic_actions, latent_actor_step};
 use crate::error::{Error, Result};
 use crate::float::Float;
 use crate::nn::{Buf, Module, mse, soft_update};
@@ -38,6 +38,12 @@ pub struct DdpgConfig {
     pub actor_update: ActorUpdate,
     /// Representation Shift Correction of the sampled latents.
     pub rsc: RscConfig,
+    /// HyAR-DDPG only (off in the CODE): two critics and the smaller of their targets, the
+    /// remedy for the single critic's overestimation (results/README.md, Catch Point and Hard
+    /// Move). Everything else stays DDPG's: no target smoothing, the actor stepped every
+    /// update, one soft-update rate (`tau_actor` must equal `tau_critic`). Built as the latent
+    /// TD3 with those settings ([`DdpgConfig::as_twin_td3`]).
+    pub twin_critic: bool,
 }
 
 impl Default for DdpgConfig {
@@ -53,6 +59,7 @@ impl Default for DdpgConfig {
             actor_clip_norm: 1.0,
             actor_update: ActorUpdate::InvertingGradients,
             rsc: RscConfig::default(),
+            twin_critic: false,
         }
     }
 }
@@ -68,7 +75,35 @@ impl DdpgConfig {
         k.fraction("tau_actor", self.tau_actor)?;
         k.fraction("tau_critic", self.tau_critic)?;
         k.size("hidden", self.hidden)?;
+        k.require(
+            "twin_critic",
+            !self.twin_critic || self.tau_actor == self.tau_critic,
+            format_args!(
+                "takes one soft-update rate: tau_actor ({}) and tau_critic ({}) differ",
+                self.tau_actor, self.tau_critic
+            ),
+        )?;
         self.rsc.check(&k.nested("rsc"))
+    }
+
+    /// The latent TD3 that is this DDPG with two critics and a min target (`twin_critic`):
+    /// the same rates, widths, clip and RSC, target smoothing off, the actor stepped at every
+    /// update. A HyAR-DDPG run with `twin_critic` equals a HyAR-TD3 run with this `[td3]`
+    /// section, row for row (tests/training.rs).
+    pub fn as_twin_td3(&self) -> Td3Config {
+        Td3Config {
+            hidden: self.hidden,
+            actor_lr: self.actor_lr,
+            critic_lr: self.critic_lr,
+            gamma: self.gamma,
+            tau: self.tau_actor,
+            policy_noise: 0.0,
+            noise_clip: Td3Config::default().noise_clip,
+            policy_freq: 1,
+            actor_clip_norm: self.actor_clip_norm,
+            actor_update: self.actor_update,
+            rsc: self.rsc,
+        }
     }
 }
 

@@ -220,6 +220,13 @@ impl HyarAgent {
                 LatentAgent::Td3(Td3::new(c, state_dim, d1, d2, &mut init)?),
                 cfg.rl_buffer,
             ),
+            LearnerConfig::Ddpg(c) if c.twin_critic => {
+                c.check("ddpg")?;
+                (
+                    LatentAgent::Td3(Td3::new(c.as_twin_td3(), state_dim, d1, d2, &mut init)?),
+                    cfg.rl_buffer_ddpg,
+                )
+            }
             LearnerConfig::Ddpg(c) => (
                 LatentAgent::Ddpg(Ddpg::new(c, state_dim, d1, d2, &mut init)?),
                 cfg.rl_buffer_ddpg,

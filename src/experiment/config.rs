@@ -409,6 +409,12 @@ impl RunConfig {
         self.ddpg.check("ddpg")?;
         self.baseline.check()?;
         self.paddpg.check("paddpg")?;
+        if self.paddpg.twin_critic {
+            return Err(Error::config(
+                "paddpg.twin_critic",
+                "is HyAR-DDPG's option (ddpg.twin_critic); PADDPG keeps the CODE's single critic",
+            ));
+        }
         self.patd3.check("patd3")?;
         self.hhqn.check()?;
         self.hppo.check()
@@ -459,6 +465,7 @@ pub const BUILTIN_PROFILES: &[(&str, &str, &str)] = &[
     builtin_profile!("release", "pdqn.goal.toml"),
     builtin_profile!("release", "pdqn.hard_goal.toml"),
     builtin_profile!("release", "pdqn.platform.toml"),
+    builtin_profile!("twin-critic", "hyar-ddpg.toml"),
 ];
 
 /// The names of the built-in profiles, each once, in order.
@@ -667,7 +674,10 @@ mod tests {
             built, on_disk,
             "BUILTIN_PROFILES must list every file of data/configs/profiles"
         );
-        assert_eq!(builtin_profile_names(), ["paper", "paper-ddpg-tau", "release"]);
+        assert_eq!(
+            builtin_profile_names(),
+            ["paper", "paper-ddpg-tau", "release", "twin-critic"]
+        );
 
         let bare = std::env::temp_dir().join(format!("hyar-bare-configs-{}", std::process::id()));
         std::fs::create_dir_all(&bare).unwrap();
@@ -684,8 +694,22 @@ mod tests {
             )
             .unwrap();
             for algo in Algo::ALL {
-                for profile in [None, Some("paper"), Some("paper-ddpg-tau"), Some("release")] {
+                for profile in [
+                    None,
+                    Some("paper"),
+                    Some("paper-ddpg-tau"),
+                    Some("release"),
+                    Some("twin-critic"),
+                ] {
                     let set: Vec<String> = profile.map(|p| format!("profile={p}")).into_iter().collect();
+                    // Goal's CODE DDPG soft-updates actor and critic at different rates, which
+                    // the twin critic (one rate) does not take: refused, naming why.
+                    let goal_like = matches!(env, EnvId::Goal | EnvId::HardGoal);
+                    if profile == Some("twin-critic") && algo == Algo::HyarDdpg && goal_like {
+                        let e = RunConfig::load_builtin(env, algo, 3, &set).unwrap_err().to_string();
+                        assert!(e.contains("takes one soft-update rate"), "{e}");
+                        continue;
+                    }
                     let dir = RunConfig::load(&root, env, algo, 3, &set).unwrap();
                     let built = RunConfig::load_builtin(env, algo, 3, &set).unwrap();
                     let no_profiles = RunConfig::load(&bare, env, algo, 3, &set).unwrap();
