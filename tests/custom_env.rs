@@ -196,3 +196,55 @@ fn custom_env_mismatches_are_refused() {
     );
     assert!(!tmp("cli").exists());
 }
+
+/// The grid runs a custom env's cells as it runs the benchmarks' (parallel jobs, finished
+/// runs skipped on a second call) and its summary lists them.
+#[test]
+fn the_grid_runs_and_summarises_a_custom_env() {
+    use hyar::experiment::reproduce::Grid;
+    let root = tmp("grid");
+    let grid = Grid {
+        envs: vec![EnvId::custom("reach").unwrap()],
+        algos: vec![Algo::Pdqn, Algo::HyarTd3],
+        seeds: vec![0, 1],
+        overrides: [
+            "train.total_steps=600",
+            "train.eval_every=200",
+            "train.eval_episodes=5",
+            "hyar.warmup_episodes=30",
+            "repr.pretrain_steps=50",
+            "repr.lsc_samples=200",
+            "td3.hidden=32",
+            "repr.hidden=32",
+        ]
+        .map(String::from)
+        .to_vec(),
+        steps: None,
+        config_dir: None,
+        runs_dir: root.join("runs"),
+        results_dir: root.join("results"),
+        jobs: 2,
+        every_cell: false,
+        progress_every: std::time::Duration::from_secs(3600),
+    };
+    let make = |cfg: RunConfig| Run::with_envs(cfg, Reach::new(1), Reach::new(2));
+    let lines = std::sync::Mutex::new(Vec::new());
+    let log = |l: &str| lines.lock().unwrap().push(l.to_string());
+    assert_eq!(grid.run_with(&make, &log).unwrap(), 0);
+    for algo in ["pdqn", "hyar-td3"] {
+        for seed in [0, 1] {
+            let dir = root.join(format!("runs/reach/{algo}/seed{seed}"));
+            assert!(dir.join("final.json").exists(), "{}", dir.display());
+        }
+    }
+    lines.lock().unwrap().clear();
+    assert_eq!(grid.run_with(&make, &log).unwrap(), 0);
+    let second = lines.lock().unwrap().clone();
+    assert!(
+        second.len() == 4 && second.iter().all(|l| l.starts_with("skip reach")),
+        "{second:?}"
+    );
+    let table = std::fs::read_to_string(grid.summarise().unwrap()).unwrap();
+    assert!(table.contains("| reach | 600 |") && table.contains("(2)"), "{table}");
+    let _ = std::fs::remove_dir_all(&root);
+}

@@ -13,9 +13,9 @@ pub use status::{Progress, another_config, another_run};
 pub use table::{read_curve, trailing_mean};
 
 use super::config::{Algo, RunConfig};
-use super::run::{EpisodeRecord, RunView};
-use super::run_dir::{Observer, RunDir};
-use crate::envs::EnvId;
+use super::run::{EpisodeRecord, Run, RunView};
+use super::run_dir::{Observer, RunDir, TrainEnv};
+use crate::envs::{Env, EnvId};
 use crate::error::{Error, Result};
 use status::{finished, holds_another};
 use std::path::{Path, PathBuf};
@@ -132,6 +132,17 @@ impl Grid {
     /// Run every unfinished job; `log` receives one line per start / finish / failure.
     /// Returns the number of runs that failed.
     pub fn run(&self, log: &(dyn Fn(&str) + Sync)) -> Result<usize> {
+        self.run_with(&Run::<Env>::new, log)
+    }
+
+    /// [`Grid::run`] over envs of the caller's: `make` builds each job's run from its config
+    /// (a custom env's grid names its env `EnvId::Custom`, and `make` calls
+    /// [`Run::with_envs`] with two instances of it), the same skips, resumes and failures.
+    pub fn run_with<E: TrainEnv>(
+        &self,
+        make: &(dyn Fn(RunConfig) -> Result<Run<E>> + Sync),
+        log: &(dyn Fn(&str) + Sync),
+    ) -> Result<usize> {
         let mut todo = Vec::new();
         for j in self.jobs() {
             let cfg = self.config(&j)?;
@@ -197,7 +208,7 @@ impl Grid {
                             last: std::time::Instant::now(),
                             log,
                         };
-                        match dir.train(cfg, &mut progress) {
+                        match make(cfg).and_then(|run| dir.train_run(run, &mut progress)) {
                             Ok(f) => log(&format!(
                                 "done {} {} seed {}: {} {:.4} in {:.0} s",
                                 j.env, j.algo, j.seed, f.metric, f.score, f.wall_s

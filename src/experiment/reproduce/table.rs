@@ -151,7 +151,9 @@ impl Grid {
     /// finished HyAR runs, beside the budget.
     fn warmup_cost(&self, md: &mut String, cells: &[Cell]) -> Result<()> {
         let mut rows = String::new();
-        for &env in &self.envs {
+        // A custom env's warm-up could only be replayed on the env itself, which the summary
+        // does not have.
+        for &env in self.envs.iter().filter(|e| e.is_builtin()) {
             // HyAR-TD3's and HyAR-DDPG's warm-ups of a seed are the same episodes.
             let mut seeds = Vec::new();
             let mut steps = Vec::new();
