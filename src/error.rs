@@ -44,6 +44,17 @@ pub enum Error {
     /// An env rejected an action, option or initial state.
     #[error(transparent)]
     Env(#[from] crate::envs::EnvError),
+    /// The driver asked the run to stop (a Python caller's Ctrl-C); its checkpoint is saved,
+    /// so training it again resumes there.
+    #[error(
+        "{dir}: stopped at env step {step} at the caller's request; the checkpoint is saved, train again to resume"
+    )]
+    Stopped {
+        /// The run directory.
+        dir: String,
+        /// RL env steps taken when it stopped.
+        step: u64,
+    },
 }
 
 /// The crate's result type.

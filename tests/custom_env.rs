@@ -248,3 +248,38 @@ fn the_grid_runs_and_summarises_a_custom_env() {
     assert!(table.contains("| reach | 600 |") && table.contains("(2)"), "{table}");
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// Stops a run after `at` episodes (as a Python caller's Ctrl-C does).
+struct StopAt(u64, u64);
+
+impl Observer for StopAt {
+    fn episode(&mut self, _run: RunView<'_>, _rec: &EpisodeRecord, _steps_per_s: f64) {
+        self.1 += 1;
+    }
+    fn stop(&mut self) -> bool {
+        self.1 >= self.0
+    }
+}
+
+#[test]
+fn an_observer_stops_a_run_and_it_resumes_to_the_uninterrupted_curve() {
+    for algo in [Algo::Pdqn, Algo::HyarTd3] {
+        let (whole, stopped) = (tmp(&format!("nostop-{algo}")), tmp(&format!("stop-{algo}")));
+        RunDir::new(&whole).train_run(reach_run(algo), &mut Quiet).unwrap();
+        let e = RunDir::new(&stopped)
+            .train_run(reach_run(algo), &mut StopAt(33, 0))
+            .unwrap_err();
+        assert!(matches!(e, hyar::Error::Stopped { .. }), "{e}");
+        assert!(e.to_string().contains("train again to resume"), "{e}");
+        assert!(!stopped.join("final.json").exists());
+        // The checkpoint is the stop's: 33 episodes, nothing to cut.
+        let (run, ..) = RunDir::new(&stopped).load_checkpoint_of::<Reach>(None).unwrap();
+        assert_eq!(run.episodes, 33);
+        RunDir::new(&stopped).train_run(reach_run(algo), &mut Quiet).unwrap();
+        for f in ["progress.csv", "eval.csv"] {
+            assert_eq!(rows(&whole.join(f)), rows(&stopped.join(f)), "{algo}: {f}");
+        }
+        let _ = std::fs::remove_dir_all(&whole);
+        let _ = std::fs::remove_dir_all(&stopped);
+    }
+}

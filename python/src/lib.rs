@@ -19,6 +19,22 @@ fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
+thread_local! {
+    /// A KeyboardInterrupt (or another exception that is not an `Exception`, as SystemExit)
+    /// met while this thread trains: the run stops, saving its checkpoint, and the caller
+    /// gets this exception back instead of a ValueError.
+    static INTERRUPT: std::cell::RefCell<Option<PyErr>> = const { std::cell::RefCell::new(None) };
+}
+
+/// The training result for Python: the exception that interrupted it, if one did.
+fn finish(result: hyar::Result<hyar::experiment::run_dir::FinalScore>) -> PyResult<String> {
+    let interrupt = INTERRUPT.with(|i| i.borrow_mut().take());
+    match (result, interrupt) {
+        (Err(_), Some(e)) => Err(e),
+        (r, _) => Ok(serde_json::to_string(&r.map_err(value_error)?).expect("final.json serialises")),
+    }
+}
+
 /// A built-in benchmark env, stepped from Python (parameters in [-1, 1], as the agents see
 /// them). Rebuilt by `reseed`, so a Python env reset with a seed starts the same stream as the
 /// Rust env made with that seed.
@@ -146,10 +162,12 @@ impl RawEnv {
     }
 }
 
-/// Progress lines for a Python caller, at most one per `every` seconds (0: silent).
+/// Progress lines for a Python caller, at most one per `every` seconds (0: silent), and its
+/// Ctrl-C: Python's signal handlers run at most every 0.2 s between episodes.
 struct Lines {
     every: f64,
     last: Option<std::time::Instant>,
+    checked: std::time::Instant,
 }
 
 impl Lines {
@@ -157,11 +175,22 @@ impl Lines {
         Lines {
             every: secs,
             last: None,
+            checked: std::time::Instant::now(),
         }
     }
 }
 
 impl Observer for Lines {
+    fn stop(&mut self) -> bool {
+        if self.checked.elapsed().as_secs_f64() >= 0.2 {
+            self.checked = std::time::Instant::now();
+            if let Err(e) = Python::attach(|py| py.check_signals()) {
+                INTERRUPT.with(|i| *i.borrow_mut() = Some(e));
+            }
+        }
+        INTERRUPT.with(|i| i.borrow().is_some())
+    }
+
     fn episode(&mut self, run: RunView<'_>, _rec: &EpisodeRecord, steps_per_s: f64) {
         if self.every <= 0.0 || self.last.is_some_and(|t| t.elapsed().as_secs_f64() < self.every) {
             return;
@@ -195,10 +224,7 @@ fn train_builtin(
     let id: EnvId = env.parse().map_err(value_error)?;
     let algo: Algo = algo.parse().map_err(value_error)?;
     let cfg = RunConfig::load_builtin(id, algo, seed, &overrides).map_err(value_error)?;
-    let fin = py
-        .detach(|| RunDir::new(out).train(cfg, &mut Lines::every(log_secs)))
-        .map_err(value_error)?;
-    Ok(serde_json::to_string(&fin).expect("final.json serialises"))
+    finish(py.detach(|| RunDir::new(out).train(cfg, &mut Lines::every(log_secs))))
 }
 
 /// A user's Gymnasium env, through its `hyar.custom.Adapter` (which maps the agents' [-1, 1]
@@ -254,6 +280,15 @@ impl PyEnv {
     }
 
     fn failure(&self, e: PyErr) -> EnvError {
+        // Ctrl-C inside the env's Python: the run stops and the caller gets it back.
+        let interrupt = Python::attach(|py| !e.is_instance_of::<pyo3::exceptions::PyException>(py));
+        if interrupt {
+            INTERRUPT.with(|i| *i.borrow_mut() = Some(e));
+            return EnvError::Failed {
+                env: self.name,
+                reason: "interrupted".into(),
+            };
+        }
         EnvError::Failed {
             env: self.name,
             reason: Python::attach(|py| {
@@ -414,10 +449,7 @@ fn train_python(
     let eval_env = PyEnv::new(py, eval_adapter, cfg.env, metric, Rng::derive(seed, 2).next_u64())?;
     let run = Run::with_envs(cfg, env, eval_env).map_err(value_error)?;
     // Other Python threads run between the env's calls (each takes the GIL back).
-    let fin = py
-        .detach(|| RunDir::new(out).train_run(run, &mut Lines::every(log_secs)))
-        .map_err(value_error)?;
-    Ok(serde_json::to_string(&fin).expect("final.json serialises"))
+    finish(py.detach(|| RunDir::new(out).train_run(run, &mut Lines::every(log_secs))))
 }
 
 /// A trained agent, acting greedily: `act(obs) -> (k, x)` with x in [-1, 1].

@@ -59,3 +59,32 @@ def test_bad_arguments_are_refused_before_anything_is_written(tmp_path, kwargs, 
     with pytest.raises(error, match=message):
         hyar.train(out=out, log_secs=0, **kwargs)
     assert not out.exists()
+
+
+def test_ctrl_c_stops_a_run_with_its_checkpoint_and_train_resumes_it(tmp_path):
+    """SIGINT (Ctrl-C) reaches Python while the Rust loop trains: KeyboardInterrupt, the
+    checkpoint saved; training again resumes and finishes."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "run"
+    code = (
+        "import sys, hyar; hyar.train('platform', 'pdqn', seed=1, steps=20000, out=sys.argv[1], "
+        "set=['train.eval_every=5000', 'train.eval_episodes=2'], log_secs=0)"
+    )
+    child = subprocess.Popen([sys.executable, "-c", code, str(out)], stderr=subprocess.PIPE, text=True)
+    progress = out / "progress.csv"
+    t0 = time.time()
+    while time.time() - t0 < 60 and not (progress.exists() and len(progress.read_text().splitlines()) > 200):
+        time.sleep(0.01)
+    child.send_signal(signal.SIGINT)
+    _, err = child.communicate(timeout=60)
+    assert child.returncode != 0 and "KeyboardInterrupt" in err, err
+    assert (out / "checkpoint.bin").exists() and not (out / "final.json").exists()
+    final = hyar.train("platform", "pdqn", seed=1, steps=20000, out=out,
+                       set=["train.eval_every=5000", "train.eval_episodes=2"], log_secs=0)
+    assert final["total_steps"] == 20000
+    episodes = [int(line.split(",")[0]) for line in progress.read_text().splitlines()[1:]]
+    assert episodes == list(range(1, len(episodes) + 1)), "the resumed log repeats or skips episodes"

@@ -127,6 +127,11 @@ pub trait Observer {
     fn stage(&mut self, _what: &str, _done: u64, _total: u64) {}
     /// A training episode finished (with the recent env steps per second).
     fn episode(&mut self, _run: RunView<'_>, _rec: &EpisodeRecord, _steps_per_s: f64) {}
+    /// Asked after every episode: true stops the run with [`Error::Stopped`] after saving its
+    /// checkpoint (and the logs up to it).
+    fn stop(&mut self) -> bool {
+        false
+    }
 }
 
 /// An observer that reports nothing.
@@ -427,6 +432,16 @@ impl RunDir {
             episodes_since_ck += 1;
             let due_time = t.checkpoint_secs > 0 && last_ck.elapsed().as_secs() >= t.checkpoint_secs;
             let due_eps = t.checkpoint_episodes > 0 && episodes_since_ck >= t.checkpoint_episodes;
+            if obs.stop() {
+                progress.flush().ok();
+                evals.flush().ok();
+                tb.flush().map_err(|e| io(&tb_path, e))?;
+                self.save_checkpoint(&run, w)?;
+                return Err(Error::Stopped {
+                    dir: self.dir.display().to_string(),
+                    step: run.total_steps,
+                });
+            }
             if due_time || due_eps {
                 progress.flush().ok();
                 evals.flush().ok();
