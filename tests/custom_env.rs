@@ -171,6 +171,22 @@ fn custom_env_mismatches_are_refused() {
     let built = RunConfig::load_builtin(EnvId::Platform, Algo::Pdqn, 0, &[]).unwrap();
     let e = Run::with_envs(built.clone(), platform(), goal).unwrap_err().to_string();
     assert!(e.contains("evaluation env differs"), "{e}");
+    // A built-in config takes only its own env.
+    let goal_cfg = RunConfig::load_builtin(EnvId::Goal, Algo::Pdqn, 0, &[]).unwrap();
+    let e = Run::with_envs(goal_cfg, platform(), platform())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("config is for env \"goal\"") && e.contains("\"platform\""),
+        "{e}"
+    );
+    let hm6 = RunConfig::load_builtin(EnvId::HardMove(6), Algo::Pdqn, 0, &[]).unwrap();
+    let hm4 = || Env::new(EnvId::HardMove(4), &Default::default(), 0).unwrap();
+    let e = Run::with_envs(hm6, hm4(), hm4()).unwrap_err().to_string();
+    assert!(
+        e.contains("\"hard-move-6\"") && e.contains("16 discrete actions"),
+        "{e}"
+    );
     assert!(Run::with_envs(built, platform(), platform()).is_ok());
     // A built-in run's checkpoint is not read as a custom env's state.
     let dir = tmp("builtin");

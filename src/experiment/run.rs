@@ -224,12 +224,24 @@ impl<E: HybridEnv> Run<E> {
     /// config made for it ([`RunConfig::for_custom`](super::config::RunConfig::for_custom)).
     pub fn with_envs(cfg: RunConfig, env: E, eval_env: E) -> Result<Self> {
         cfg.check()?;
-        if let crate::envs::EnvId::Custom(name) = cfg.env
-            && env.name() != name
-        {
+        // The env must be the config's: by name (a built-in id names its family, "hard-move"
+        // for "hard-move-4") and, for a built-in id, by K.
+        let named = match cfg.env {
+            crate::envs::EnvId::Custom(name) => env.name() == name,
+            id => {
+                id.to_string().starts_with(env.name())
+                    && id.discrete_actions() == Some(env.action_space().num_actions())
+            }
+        };
+        if !named {
             return Err(Error::config(
                 "env",
-                format!("the config is for env {name:?}, the env given is {:?}", env.name()),
+                format!(
+                    "the config is for env \"{}\", the env given is {:?} with {} discrete actions",
+                    cfg.env,
+                    env.name(),
+                    env.action_space().num_actions()
+                ),
             ));
         }
         if env.obs_dim() != eval_env.obs_dim() || env.action_space() != eval_env.action_space() {
