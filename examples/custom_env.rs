@@ -12,7 +12,7 @@
 
 use hyar::envs::{ActionSpace, EnvError, HybridEnv, Metric, Step, validate};
 use hyar::experiment::run_dir::{Quiet, RunDir};
-use hyar::experiment::{Algo, Run, RunConfig, TrainEnv};
+use hyar::experiment::{Algo, Run, RunConfig, TrainEnv, env_seeds};
 use hyar::rng::Rng;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -121,8 +121,9 @@ pub fn train(out: &Path, algo: Algo, steps: u64) -> hyar::Result<f64> {
         "hyar.sigma_decay_episodes=100".into(),
     ];
     let cfg = RunConfig::for_custom(None, "reach", algo, 0, &set)?;
-    // Two instances: one to train on, one to evaluate on, seeded apart.
-    let run = Run::with_envs(cfg, Reach::new(1), Reach::new(2))?;
+    // Two instances: one to train on, one to evaluate on, seeded apart from the run seed.
+    let (train_seed, eval_seed) = env_seeds(cfg.seed);
+    let run = Run::with_envs(cfg, Reach::new(train_seed), Reach::new(eval_seed))?;
     let fin = RunDir::new(out.join(algo.to_string())).train_run(run, &mut Quiet)?;
     Ok(fin.score)
 }

@@ -243,7 +243,10 @@ fn the_grid_runs_and_summarises_a_custom_env() {
         every_cell: false,
         progress_every: std::time::Duration::from_secs(3600),
     };
-    let make = |cfg: RunConfig| Run::with_envs(cfg, Reach::new(1), Reach::new(2));
+    let make = |cfg: RunConfig| {
+        let (train, eval) = hyar::experiment::env_seeds(cfg.seed);
+        Run::with_envs(cfg, Reach::new(train), Reach::new(eval))
+    };
     let lines = std::sync::Mutex::new(Vec::new());
     let log = |l: &str| lines.lock().unwrap().push(l.to_string());
     assert_eq!(grid.run_with(&make, &log).unwrap(), 0);

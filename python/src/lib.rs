@@ -6,12 +6,10 @@
 
 use hyar::envs::{ActionSpace, Env, EnvError, EnvId, EnvInit, EnvOptions, HybridEnv, Metric, Step, validate};
 use hyar::experiment::run_dir::{Observer, RunDir, TrainEnv};
-use hyar::experiment::{Algo, AnyAgent, EpisodeRecord, Run, RunConfig, RunView};
-use hyar::rng::Rng;
+use hyar::experiment::{Algo, AnyAgent, EpisodeRecord, Run, RunConfig, RunView, env_seeds};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
-use rand::RngCore;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::path::PathBuf;
 
@@ -445,8 +443,9 @@ fn train_python(
     };
     let algo: Algo = algo.parse().map_err(value_error)?;
     let cfg = RunConfig::for_custom(None, name, algo, seed, &overrides).map_err(value_error)?;
-    let env = PyEnv::new(py, adapter, cfg.env, metric, Rng::derive(seed, 1).next_u64())?;
-    let eval_env = PyEnv::new(py, eval_adapter, cfg.env, metric, Rng::derive(seed, 2).next_u64())?;
+    let (train_seed, eval_seed) = env_seeds(seed);
+    let env = PyEnv::new(py, adapter, cfg.env, metric, train_seed)?;
+    let eval_env = PyEnv::new(py, eval_adapter, cfg.env, metric, eval_seed)?;
     let run = Run::with_envs(cfg, env, eval_env).map_err(value_error)?;
     // Other Python threads run between the env's calls (each takes the GIL back).
     finish(py.detach(|| RunDir::new(out).train_run(run, &mut Lines::every(log_secs))))

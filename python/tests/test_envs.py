@@ -23,6 +23,19 @@ CASES = [
 ]
 
 
+def replay(hyar_bin, name, seed, lines):
+    """`hyar env replay --env NAME --seed SEED` over the JSON action lines: its records, the
+    Rust env's own steps and resets."""
+    out = subprocess.run(
+        [hyar_bin, "env", "replay", "--env", name, "--seed", str(seed)],
+        input="\n".join(lines) + "\n",
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    return [json.loads(line) for line in out.splitlines()]
+
+
 def random_action(env, rng):
     k = int(rng.integers(env.action_space[0].n))
     params = tuple(rng.uniform(-1, 1, box.shape) for box in env.action_space[1])
@@ -56,16 +69,8 @@ def test_trajectories_equal_the_rust_envs(env_id, kwargs, name, hyar_bin):
         if term or trunc:
             obs, _ = env.reset()
             ours.append(("reset", obs.tolist()))
-    out = subprocess.run(
-        [hyar_bin, "env", "replay", "--env", name, "--seed", "7"],
-        input="\n".join(lines) + "\n",
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout.splitlines()
     theirs = []
-    for line in out:
-        rec = json.loads(line)
+    for rec in replay(hyar_bin, name, 7, lines):
         if rec.get("reset"):
             theirs.append(("reset", rec["obs"]))
         else:
@@ -184,14 +189,7 @@ def test_raw_units_equal_the_rust_envs_raw_steps(env_id, kwargs, name, hyar_bin)
         if term or trunc:
             obs, _ = env.reset()
             ours.append(obs)
-    out = subprocess.run(
-        [hyar_bin, "env", "replay", "--env", name, "--seed", "11"],
-        input="\n".join(lines) + "\n",
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout.splitlines()
-    theirs = [np.array(json.loads(line)["obs"]) for line in out]
+    theirs = [np.array(rec["obs"]) for rec in replay(hyar_bin, name, 11, lines)]
     assert len(ours) == len(theirs)
     for a, b in zip(ours, theirs):
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9)

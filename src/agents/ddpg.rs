@@ -77,6 +77,11 @@ impl DdpgConfig {
         k.size("hidden", self.hidden)?;
         k.require(
             "twin_critic",
+            !self.twin_critic || section == "ddpg",
+            "is HyAR-DDPG's option (ddpg.twin_critic); PADDPG keeps the CODE's single critic",
+        )?;
+        k.require(
+            "twin_critic",
             !self.twin_critic || self.tau_actor == self.tau_critic,
             format_args!(
                 "takes one soft-update rate: tau_actor ({}) and tau_critic ({}) differ",

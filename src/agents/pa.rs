@@ -14,7 +14,7 @@ use crate::agents::replay::StoreRows;
 use crate::agents::{
     Ddpg, DdpgConfig, LatentBatch, LatentDims, LatentReplay, LatentTransition, Td3, Td3Config, TrainStats,
 };
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::rng::Rng;
 use crate::validate::Keys;
 use ndarray::{Array1, Array2};
@@ -127,12 +127,8 @@ impl PaAgent {
         param_sizes: Vec<usize>,
         seed: u64,
     ) -> Result<Self> {
-        if ddpg.twin_critic {
-            return Err(Error::config(
-                "paddpg.twin_critic",
-                "is HyAR-DDPG's option (ddpg.twin_critic); PADDPG keeps the CODE's single critic",
-            ));
-        }
+        // Its own section's rules first (Ddpg::new checks the shared ones as `ddpg`).
+        ddpg.check("paddpg")?;
         let (k, p) = (param_sizes.len(), param_sizes.iter().sum::<usize>().max(1));
         let mut init = Rng::derive(seed, 3);
         let learner = Learner::Ddpg(Ddpg::new(ddpg, state_dim, k, p, &mut init)?);

@@ -409,12 +409,6 @@ impl RunConfig {
         self.ddpg.check("ddpg")?;
         self.baseline.check()?;
         self.paddpg.check("paddpg")?;
-        if self.paddpg.twin_critic {
-            return Err(Error::config(
-                "paddpg.twin_critic",
-                "is HyAR-DDPG's option (ddpg.twin_critic); PADDPG keeps the CODE's single critic",
-            ));
-        }
         self.patd3.check("patd3")?;
         self.hhqn.check()?;
         self.hppo.check()

@@ -11,5 +11,5 @@ pub mod run_lock;
 pub mod tensorboard;
 
 pub use config::{Algo, EvalEnv, ReprConfig, RunConfig, TrainSettings};
-pub use run::{AnyAgent, EpisodeRecord, EvalRecord, Run, RunView};
+pub use run::{AnyAgent, EpisodeRecord, EvalRecord, Run, RunView, env_seeds};
 pub use run_dir::TrainEnv;

@@ -23,6 +23,13 @@ use rand::RngCore;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
+/// The noise seeds of a run's training and evaluation envs, streams 1 and 2 of the run seed
+/// (what [`Run::new`] gives the built-in envs; a custom env's run should seed its two
+/// instances with them too, so each run seed gets its own env streams).
+pub fn env_seeds(seed: u64) -> (u64, u64) {
+    (Rng::derive(seed, 1).next_u64(), Rng::derive(seed, 2).next_u64())
+}
+
 /// The env steps of a run's random warm-up (HyAR's; the baselines have none), which the RL
 /// budget does not count: the same episodes [`Run::prepare`] plays, replayed on a fresh env
 /// without an agent.
@@ -30,7 +37,7 @@ pub fn warmup_steps(cfg: &RunConfig) -> Result<u64> {
     if !cfg.algo.is_hyar() {
         return Ok(0);
     }
-    let mut env = Env::new(cfg.env, &cfg.env_options, Rng::derive(cfg.seed, 1).next_u64())?;
+    let mut env = Env::new(cfg.env, &cfg.env_options, env_seeds(cfg.seed).0)?;
     random_episodes(
         &mut env,
         cfg.seed,
@@ -202,8 +209,9 @@ impl Run<Env> {
     /// stream 2.
     pub fn new(cfg: RunConfig) -> Result<Self> {
         cfg.check()?;
-        let env = Env::new(cfg.env, &cfg.env_options, Rng::derive(cfg.seed, 1).next_u64())?;
-        let eval_env = Env::new(cfg.env, &cfg.env_options, Rng::derive(cfg.seed, 2).next_u64())?;
+        let (train_seed, eval_seed) = env_seeds(cfg.seed);
+        let env = Env::new(cfg.env, &cfg.env_options, train_seed)?;
+        let eval_env = Env::new(cfg.env, &cfg.env_options, eval_seed)?;
         Self::with_envs(cfg, env, eval_env)
     }
 
