@@ -3,6 +3,10 @@
 //! 5000 samples (after every representation update) at its chunk size against the whole batch
 //! at once. Each `pair` iteration runs two training calls, i.e. one critic-only and one critic +
 //! actor call.
+//!
+//! On 1 and 2 threads (a rayon pool, as `hyar train --threads`): the HyAR-TD3 pair, and a
+//! Platform HyAR-TD3 run's training loop (env steps, acting, updates, episode hooks) timed per
+//! 100 env steps after the CODE's warm-up and pre-training.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use hyar::agents::LatentBatch;
@@ -28,6 +32,23 @@ fn update(c: &mut Criterion) {
                 black_box(fx.agent.nets.iterations)
             })
         });
+    }
+    for threads in [1, 2] {
+        let pool = hyar::nn::par::pool(threads).unwrap();
+        for shape in [Shape::PLATFORM, Shape::HARD_MOVE_10] {
+            let mut fx = UpdateFixture::<f32>::new(shape, 128, 0);
+            fx.step();
+            fx.step();
+            group.bench_function(format!("hyar_td3_pair_{}_threads{threads}", shape.name), |b| {
+                b.iter(|| {
+                    hyar::nn::par::install(&pool, || {
+                        fx.step();
+                        fx.step();
+                    });
+                    black_box(fx.agent.nets.iterations)
+                })
+            });
+        }
     }
     for shape in [Shape::PLATFORM, Shape::HARD_MOVE_10] {
         let mut fx = UpdateFixture::<f32>::new(shape, 64, 1);
@@ -57,5 +78,47 @@ fn update(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, update);
+/// A Platform HyAR-TD3 run at the CODE's settings, prepared (5000 warm-up episodes, the
+/// representation pre-trained) and trained past its learning start, timed per 100 env steps of
+/// its training loop on 1 and 2 threads.
+fn run_loop(c: &mut Criterion) {
+    use hyar::envs::EnvId;
+    use hyar::experiment::run::Run;
+    use hyar::experiment::{Algo, RunConfig};
+    let mut group = c.benchmark_group("run");
+    common::sgemm_baseline(&mut group);
+    // About 0.3 s per iteration: flat sampling, 20 samples.
+    group.sampling_mode(criterion::SamplingMode::Flat).sample_size(20);
+    group.throughput(criterion::Throughput::Elements(100));
+    let set = [
+        "train.total_steps=100000000".to_string(),
+        "train.eval_every=100000000".to_string(),
+    ];
+    let cfg = RunConfig::load_from(None, EnvId::Platform, Algo::HyarTd3, 0, &set).expect("config");
+    let mut run = Run::new(cfg).expect("run");
+    run.prepare(&mut |_, _, _| ()).expect("warm-up");
+    while run.total_steps < 2000 {
+        run.train_episode().expect("episode");
+    }
+    // Each thread count starts from the same state (a clone), so both time the same steps.
+    let base = run;
+    for threads in [1, 2] {
+        let mut run = base.clone();
+        run.set_threads(threads).expect("pool");
+        group.bench_function(format!("platform_hyar_td3_100_steps_threads{threads}"), |b| {
+            b.iter_custom(|iters| {
+                // Whole episodes, so the time is scaled to exactly 100 steps per iteration.
+                let (t0, start) = (run.total_steps, std::time::Instant::now());
+                while run.total_steps < t0 + 100 * iters {
+                    run.train_episode().expect("episode");
+                }
+                let steps = (run.total_steps - t0) as f64;
+                start.elapsed().mul_f64(100.0 * iters as f64 / steps)
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, update, run_loop);
 criterion_main!(benches);

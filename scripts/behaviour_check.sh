@@ -2,6 +2,7 @@
 # Refactor check: short runs of all ten algorithms on Platform (and HyAR-TD3 on Hard Move 4) with the
 # binary built from REV and with the working tree's, compared row by row (wall-clock column dropped).
 # usage: scripts/behaviour_check.sh REV [STEPS]
+# THREADS=N runs the working tree's side with --threads N (the old side on one thread).
 set -euo pipefail
 rev=${1:?usage: scripts/behaviour_check.sh REV [STEPS]}
 steps=${2:-2000}
@@ -28,8 +29,9 @@ for c in $cases; do
   [ "$env" = hard-move-4 ] && extra="--set hyar.warmup_episodes=200"
   for side in old new; do
     bin=$oldbin; cfg=$old/data/configs
-    [ $side = new ] && { bin=$newbin; cfg=$root/data/configs; }
-    "$bin" train --env "$env" --algo "$algo" --seed 3 --steps "$steps" --set train.eval_every=500 \
+    threads=""
+    [ $side = new ] && { bin=$newbin; cfg=$root/data/configs; [ -n "${THREADS:-}" ] && threads="--threads $THREADS"; }
+    "$bin" train $threads --env "$env" --algo "$algo" --seed 3 --steps "$steps" --set train.eval_every=500 \
       --set train.eval_episodes=5 $extra --out "$work/$side/$env-$algo" --config-dir "$cfg" --quiet >"$work/$side-$env-$algo.log" 2>&1 || { cat "$work/$side-$env-$algo.log"; exit 1; }
   done
   same=1

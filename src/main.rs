@@ -176,6 +176,10 @@ struct TrainArgs {
     /// evaluation); 0: one at every evaluation.
     #[arg(long, default_value_t = 60)]
     log_secs: u64,
+    /// Threads for the training updates (the batch's products and Adam split over them; the
+    /// same numbers for any count). Acting and the env stay on one thread.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..))]
+    threads: u16,
 }
 
 #[derive(clap::Args)]
@@ -541,7 +545,7 @@ fn train(a: &TrainArgs) -> Result<bool, hyar::Error> {
         .out
         .clone()
         .unwrap_or_else(|| format!("runs/{env}/{algo}/seed{}", a.seed).into());
-    let dir = RunDir::new(&out);
+    let dir = RunDir::new(&out).with_threads(a.threads.into())?;
     let mut obs = Bar::new(cfg.train.total_steps, a.quiet, a.log_secs);
     let fin = dir.train(cfg, &mut obs)?;
     obs.bar.finish_and_clear();

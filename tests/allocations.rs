@@ -72,6 +72,43 @@ fn hyar_td3_update_allocates_nothing_after_warm_up() {
     }
 }
 
+/// Heap allocations made by `f` run on `pool` (`nn::par::install`), on the calling thread and
+/// on every worker of the pool.
+fn count_on_pool(pool: &rayon::ThreadPool, mut f: impl FnMut() + Send) -> usize {
+    pool.broadcast(|_| {
+        ALLOCS.with(|a| a.set(0));
+        COUNTING.with(|c| c.set(true));
+    });
+    let here = count(|| hyar::nn::par::install(pool, &mut f));
+    let workers: Vec<usize> = pool.broadcast(|_| {
+        COUNTING.with(|c| c.set(false));
+        ALLOCS.with(|a| a.get())
+    });
+    here + workers.iter().sum::<usize>()
+}
+
+/// On a pool of 2 threads (`--threads 2`) the split products, Adam and the soft updates
+/// allocate nothing either, on any thread.
+#[test]
+fn hyar_td3_update_on_2_threads_allocates_nothing_after_warm_up() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let pool = hyar::nn::par::pool(2).unwrap();
+    for shape in [Shape::PLATFORM, Shape::HARD_MOVE_10] {
+        let mut fx = UpdateFixture::<f32>::new(shape, 128, 3);
+        hyar::nn::par::install(&pool, || {
+            fx.step();
+            fx.step();
+        });
+        let n = count_on_pool(&pool, || {
+            for _ in 0..6 {
+                fx.step();
+            }
+        });
+        assert_eq!(n, 0, "{}: {n} allocations in 6 training calls on 2 threads", shape.name);
+        assert_eq!(fx.agent.nets.iterations, 8);
+    }
+}
+
 #[test]
 fn vae_step_allocates_nothing_after_warm_up() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());

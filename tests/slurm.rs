@@ -115,3 +115,47 @@ fn a_small_grid_runs_as_a_slurm_array_and_its_summary_writes_the_table() {
     assert!(String::from_utf8_lossy(&out.stdout).contains("nothing to submit"));
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// A task given several CPUs (`--cpus-per-task 2`) trains on that many threads; one CPU (the
+/// default) runs `hyar train` as before. Writing the scripts needs no Slurm.
+#[test]
+fn tasks_with_several_cpus_train_on_that_many_threads() {
+    let root = std::env::temp_dir().join(format!("hyar-slurm-cpus-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    std::fs::create_dir_all(&root).unwrap();
+    for (cpus, threads) in [(None, None), (Some("2"), Some("--threads 2"))] {
+        let runs = format!("runs{}", cpus.unwrap_or("1"));
+        let mut args = vec![
+            "reproduce",
+            "--emit",
+            "slurm",
+            "--envs",
+            "platform",
+            "--algos",
+            "pdqn",
+            "--seeds",
+            "1",
+        ];
+        args.extend(["--runs", &runs, "--results", "results"]);
+        if let Some(c) = cpus {
+            args.extend(["--cpus-per-task", c]);
+        }
+        let out = Command::new(env!("CARGO_BIN_EXE_hyar"))
+            .args(&args)
+            .current_dir(&root)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let script = std::fs::read_to_string(root.join(&runs).join("slurm/grid.sbatch")).unwrap();
+        let task = script.lines().find(|l| l.trim_start().starts_with("1)")).unwrap();
+        assert!(task.contains(" train "), "{task}");
+        match threads {
+            Some(t) => assert!(
+                task.contains(t) && script.contains("#SBATCH --cpus-per-task=2\n"),
+                "{script}"
+            ),
+            None => assert!(!task.contains("--threads"), "{task}"),
+        }
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}

@@ -209,7 +209,8 @@ impl Observer for Lines {
 /// CLI's `overrides` (`key=value`, `profile=NAME`); returns final.json as a JSON string. The
 /// GIL is released while it trains.
 #[pyfunction]
-#[pyo3(signature = (env, algo, seed, out, overrides, log_secs))]
+#[pyo3(signature = (env, algo, seed, out, overrides, log_secs, threads=1))]
+#[allow(clippy::too_many_arguments)]
 fn train_builtin(
     py: Python<'_>,
     env: &str,
@@ -218,11 +219,13 @@ fn train_builtin(
     out: PathBuf,
     overrides: Vec<String>,
     log_secs: f64,
+    threads: usize,
 ) -> PyResult<String> {
     let id: EnvId = env.parse().map_err(value_error)?;
     let algo: Algo = algo.parse().map_err(value_error)?;
     let cfg = RunConfig::load_builtin(id, algo, seed, &overrides).map_err(value_error)?;
-    finish(py.detach(|| RunDir::new(out).train(cfg, &mut Lines::every(log_secs))))
+    let dir = RunDir::new(out).with_threads(threads).map_err(value_error)?;
+    finish(py.detach(|| dir.train(cfg, &mut Lines::every(log_secs))))
 }
 
 /// A user's Gymnasium env, through its `hyar.custom.Adapter` (which maps the agents' [-1, 1]
@@ -418,7 +421,7 @@ impl TrainEnv for PyEnv {}
 /// evaluation instances) under the run name `name`; returns final.json as a JSON string.
 /// `metric` is "success rate" (the adapters' `info["success"]`) or "mean return".
 #[pyfunction]
-#[pyo3(signature = (adapter, eval_adapter, name, metric, algo, seed, out, overrides, log_secs))]
+#[pyo3(signature = (adapter, eval_adapter, name, metric, algo, seed, out, overrides, log_secs, threads=1))]
 #[allow(clippy::too_many_arguments)]
 fn train_python(
     py: Python<'_>,
@@ -431,6 +434,7 @@ fn train_python(
     out: PathBuf,
     overrides: Vec<String>,
     log_secs: f64,
+    threads: usize,
 ) -> PyResult<String> {
     let metric = match metric {
         "success rate" => Metric::SuccessRate,
@@ -447,8 +451,10 @@ fn train_python(
     let env = PyEnv::new(py, adapter, cfg.env, metric, train_seed)?;
     let eval_env = PyEnv::new(py, eval_adapter, cfg.env, metric, eval_seed)?;
     let run = Run::with_envs(cfg, env, eval_env).map_err(value_error)?;
-    // Other Python threads run between the env's calls (each takes the GIL back).
-    finish(py.detach(|| RunDir::new(out).train_run(run, &mut Lines::every(log_secs))))
+    let dir = RunDir::new(out).with_threads(threads).map_err(value_error)?;
+    // Other Python threads run between the env's calls (each takes the GIL back); the env
+    // is stepped on this thread, the updates on the pool.
+    finish(py.detach(|| dir.train_run(run, &mut Lines::every(log_secs))))
 }
 
 /// A trained agent, acting greedily: `act(obs) -> (k, x)` with x in [-1, 1].

@@ -80,6 +80,26 @@ def test_hyar_td3_trains_on_a_gymnasium_env(tmp_path):
     assert (tmp_path / "td3" / "events.out.tfevents.hyar").exists()
 
 
+def test_a_gymnasium_env_run_is_the_same_on_2_threads(tmp_path):
+    # The env is stepped on the calling thread, the updates on the pool: the same run.
+    cut = lambda p: [l.rsplit(",", 1)[0] for l in p.read_text().splitlines()]
+    rows = []
+    for threads in (1, 2):
+        out = tmp_path / f"t{threads}"
+        hyar.train(
+            Reach(),
+            "hyar-td3",
+            seed=2,
+            steps=600,
+            out=out,
+            set=EVALS + ["hyar.warmup_episodes=50", "repr.pretrain_steps=50", "repr.lsc_samples=200", "td3.hidden=64"],
+            log_secs=0,
+            threads=threads,
+        )
+        rows.append((cut(out / "eval.csv"), cut(out / "progress.csv")))
+    assert rows[0] == rows[1]
+
+
 RUN = textwrap.dedent(
     """
     import sys

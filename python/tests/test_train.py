@@ -33,6 +33,17 @@ def test_the_same_seed_gives_the_same_run(tmp_path):
     assert a["score"] == b["score"]
 
 
+def test_threads_give_the_same_run(tmp_path):
+    cut = lambda p: [l.rsplit(",", 1)[0] for l in p.read_text().splitlines()]
+    small = SMALL + ["hyar.warmup_episodes=20", "repr.pretrain_steps=20", "repr.lsc_samples=100", "td3.hidden=64"]
+    runs = []
+    for threads in (1, 2):
+        out = tmp_path / f"t{threads}"
+        final = hyar.train("goal", "hyar-td3", seed=4, steps=400, out=out, set=small, log_secs=0, threads=threads)
+        runs.append((cut(out / "eval.csv"), cut(out / "progress.csv"), final["score"]))
+    assert runs[0] == runs[1]
+
+
 def test_profiles_and_overrides_reach_the_config(tmp_path):
     out = tmp_path / "paper"
     hyar.train("platform", "hppo", steps=400, out=out, profile="paper", set=SMALL + ["hppo.hidden=16"], log_secs=0)
@@ -52,6 +63,8 @@ def test_profiles_and_overrides_reach_the_config(tmp_path):
         ({"env": "platform", "seed": -1}, ValueError, "seed=-1"),
         ({"env": "platform", "set": "train.total_steps=5"}, TypeError, "list"),
         ({"env": "hyar/HardMove-v0"}, ValueError, "hard-move-4"),
+        ({"env": "platform", "threads": 0}, ValueError, "threads=0"),
+        ({"env": "platform", "threads": True}, ValueError, "threads=True"),
     ],
 )
 def test_bad_arguments_are_refused_before_anything_is_written(tmp_path, kwargs, error, message):

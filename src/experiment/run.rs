@@ -12,6 +12,11 @@
 //! A run holds its envs by type, `Run<E>`: the built-in benchmarks (`Run<Env>`, from the
 //! config alone) or any [`HybridEnv`] of the user's (`Run::with_envs`), with no cost for the
 //! built-in ones' dispatch.
+//!
+//! The agent's training work (its updates and episode hooks) can run on a rayon pool of several
+//! threads ([`Run::set_threads`]): the products split over the batch, Adam over its elements,
+//! with the same bits for any thread count. Acting and the envs stay on the caller's thread
+//! (a Python env is stepped where Python called from).
 
 use super::config::{EvalEnv, RunConfig};
 pub use crate::agents::registry::AnyAgent;
@@ -22,6 +27,7 @@ use crate::rng::Rng;
 use rand::RngCore;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
+use std::sync::Arc;
 
 /// The noise seeds of a run's training and evaluation envs, streams 1 and 2 of the run seed
 /// (what [`Run::new`] gives the built-in envs; a custom env's run should seed its two
@@ -188,6 +194,10 @@ pub struct Run<E = Env> {
     recent: VecDeque<f64>,
     /// Warm-up and preparation done.
     pub prepared: bool,
+    /// Where the agent's training work runs (none: on the caller's thread). Not part of the
+    /// run's state: the numbers are the same for any thread count.
+    #[serde(skip)]
+    pool: Option<Arc<rayon::ThreadPool>>,
 }
 
 /// What an observer sees of a run after each episode, whatever its env type.
@@ -285,6 +295,7 @@ impl<E: HybridEnv> Run<E> {
             evals: Vec::new(),
             recent: VecDeque::new(),
             prepared: false,
+            pool: None,
         })
     }
 
@@ -300,6 +311,37 @@ impl<E: HybridEnv> Run<E> {
             total_steps: self.total_steps,
             episodes: self.episodes,
             evals: &self.evals,
+        }
+    }
+
+    /// Run the agent's training work (updates, episode hooks) on `threads` threads: 1 (the
+    /// default) keeps it on the caller's thread; more start a rayon pool of that size. Every
+    /// thread count gives the same numbers. The representation pre-training after the warm-up
+    /// stays on the caller's thread (it reports progress there; about 10 s of a run).
+    pub fn set_threads(&mut self, threads: usize) -> Result<()> {
+        self.pool = match threads {
+            0 => return Err(Error::config("threads", "must be at least 1, got 0")),
+            1 => None,
+            n => {
+                let pool = crate::nn::par::pool(n)
+                    .map_err(|e| Error::config("threads", format!("could not start {n} threads: {e}")))?;
+                Some(Arc::new(pool))
+            }
+        };
+        Ok(())
+    }
+
+    /// The thread count its training work runs on.
+    pub fn threads(&self) -> usize {
+        self.pool.as_ref().map_or(1, |p| p.current_num_threads())
+    }
+
+    /// `f` on the agent, on the run's pool if it has one.
+    fn train_on_pool<R: Send>(&mut self, f: impl FnOnce(&mut AnyAgent) -> R + Send) -> R {
+        let agent = &mut self.agent;
+        match &self.pool {
+            Some(pool) => crate::nn::par::install(pool, || f(agent)),
+            None => f(agent),
         }
     }
 
@@ -365,7 +407,8 @@ impl<E: HybridEnv> Run<E> {
         let agent = self.agent.inner();
         let (mut k, x) = agent.act(&s, true)?;
         let mut x = x.to_vec();
-        rec.add(agent.episode_start(self.total_steps)?, relabel_batch);
+        let t = self.total_steps;
+        rec.add(self.train_on_pool(|a| a.inner().episode_start(t))?, relabel_batch);
         loop {
             self.total_steps += 1;
             let step = self.env.step(k, &x)?;
@@ -392,7 +435,8 @@ impl<E: HybridEnv> Run<E> {
                 x.clear();
                 x.extend_from_slice(x2);
             }
-            rec.add(agent.update(self.total_steps)?, relabel_batch);
+            let t = self.total_steps;
+            rec.add(self.train_on_pool(|a| a.inner().update(t))?, relabel_batch);
             let shared_eval = self.evaluate_if_due(&mut rec, step.done())?;
             if shared_eval || step.done() || self.finished() {
                 break;
@@ -434,7 +478,8 @@ impl<E: HybridEnv> Run<E> {
             rec.rsc_discrete /= u;
             rec.rsc_continuous /= u;
         }
-        rec.repr_loss = self.agent.inner().episode_end(self.episodes)?;
+        let episodes = self.episodes;
+        rec.repr_loss = self.train_on_pool(|a| a.inner().episode_end(episodes))?;
         Ok(rec)
     }
 

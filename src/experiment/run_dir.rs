@@ -142,6 +142,7 @@ impl Observer for Quiet {}
 pub struct RunDir {
     /// The directory.
     pub dir: PathBuf,
+    threads: usize,
 }
 
 fn f(v: f64) -> String {
@@ -155,7 +156,20 @@ fn f(v: f64) -> String {
 impl RunDir {
     /// The run directory at `dir` (nothing is read or written yet).
     pub fn new(dir: impl Into<PathBuf>) -> Self {
-        RunDir { dir: dir.into() }
+        RunDir {
+            dir: dir.into(),
+            threads: 1,
+        }
+    }
+
+    /// Train on `threads` threads ([`Run::set_threads`]: the same numbers for any count);
+    /// 0 is refused here, before anything is written.
+    pub fn with_threads(mut self, threads: usize) -> Result<Self> {
+        if threads == 0 {
+            return Err(Error::config("threads", "must be at least 1, got 0"));
+        }
+        self.threads = threads;
+        Ok(self)
     }
 
     fn path(&self, name: &str) -> PathBuf {
@@ -379,6 +393,7 @@ impl RunDir {
         fs::create_dir_all(&self.dir).map_err(|e| io(&self.dir, e))?;
         let _lock = RunLock::acquire(&self.dir)?;
         let (mut run, progress_bytes, eval_bytes, wall0) = self.open(cfg, fresh)?;
+        run.set_threads(self.threads)?;
         if progress_bytes > 0 {
             let steps: Vec<u64> = run.evals.iter().map(|e| e.total_steps).collect();
             self.check_log(

@@ -25,6 +25,7 @@
 
 use super::error::{NnError as Error, Result};
 use crate::float::Float;
+use crate::nn::par;
 use crate::nn::param::Module;
 use ndarray::Array2;
 use serde::{Deserialize, Serialize};
@@ -164,7 +165,9 @@ impl<T: Float> Adam<T> {
             let g = p.grad.as_slice_memory_order().expect("gradients are contiguous");
             let m = ms[i].as_slice_memory_order_mut().expect("moments are contiguous");
             let v = vs[i].as_slice_memory_order_mut().expect("moments are contiguous");
-            update::<T, DECAY>(w, g, m, v, k);
+            // Elementwise: split over the caller's rayon pool (if any) with the same bits.
+            let blocks = par::blocks(w.len(), par::MIN_ELEMENTS, w.len(), 16);
+            par::for_ranges4(w, g, m, v, blocks, &|w, g, m, v| update::<T, DECAY>(w, g, m, v, k));
             i += 1;
         });
     }
@@ -424,6 +427,36 @@ mod tests {
             assert!(stalled > 0.0 && stalled < floor, "weight {j}: {stalled:e}");
             assert_eq!(p.value[[0, j]], 0.0, "weight {j}");
             assert_eq!(target.value[[0, j]], 0.0, "target of weight {j}");
+        }
+    }
+
+    /// Inside pools of 2 and 3 threads a large tensor's step is split into element ranges
+    /// (`nn::par`); the weights and moments keep the one-thread bits, with and without decay.
+    #[test]
+    fn split_steps_give_the_one_thread_bits() {
+        let run = |threads: usize| {
+            let mut rng = Rng::new(12);
+            let n = 3 * par::MIN_ELEMENTS + 37;
+            let init: Vec<f32> = (0..n).map(|_| rng.normal() as f32 * 0.05).collect();
+            let mut p = Param::new("p", Array2::from_shape_vec((1, n), init).unwrap());
+            let mut opt = Adam::<f32>::new(1e-3).unwrap();
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            for t in 0..5 {
+                p.grad.mapv_inplace(|_| (rng.normal() * 1e-2) as f32);
+                pool.install(|| {
+                    assert_eq!(par::threads(), threads);
+                    if t % 2 == 0 {
+                        opt.step(&mut p)
+                    } else {
+                        opt.step_with_weight_decay(&mut p, 3e-4)
+                    }
+                });
+            }
+            (p.value, opt.m, opt.v)
+        };
+        let one = run(1);
+        for threads in [2, 3] {
+            assert!(run(threads) == one, "{threads} threads");
         }
     }
 }

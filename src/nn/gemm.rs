@@ -33,13 +33,16 @@ std::thread_local! {
     static PACK: RefCell<(Vec<Line>, Vec<Line>)> = const { RefCell::new((Vec::new(), Vec::new())) };
 }
 
-/// A `len`-element slice of `T` over `store`, growing it if needed (the only allocation here).
-fn scratch<T: Float>(store: &mut Vec<Line>, len: usize) -> &mut [T] {
+/// A `len`-element slice of `T` over `store`, growing it if needed to `cap` elements, the
+/// most any call asks for (the only allocation here: one per thread and buffer, so a thread
+/// that first multiplies a small block and later a large one allocates nothing then either;
+/// the threads of a pool take blocks of any size).
+fn scratch<T: Float>(store: &mut Vec<Line>, len: usize, cap: usize) -> &mut [T] {
     // Float is implemented for f32 and f64 only: plain bit patterns, no drop, alignment <= 64.
-    debug_assert!(std::mem::align_of::<T>() <= 64);
+    debug_assert!(std::mem::align_of::<T>() <= 64 && len <= cap);
     let lines = (len * std::mem::size_of::<T>()).div_ceil(64);
     if store.len() < lines {
-        store.resize(lines, Line([0; 64]));
+        store.resize((cap * std::mem::size_of::<T>()).div_ceil(64), Line([0; 64]));
     }
     // SAFETY: the storage holds at least `len` elements of T, is suitably aligned, and every
     // bit pattern is a valid f32 / f64; the packing writes each element before it is read.
@@ -422,6 +425,17 @@ impl Isa {
     }
 }
 
+/// Size this thread's packing storage for the largest product of `T` now, so that its first
+/// product allocates nothing (the workers of a training pool call it when they start).
+pub fn reserve<T: Float>() {
+    PACK.with(|pack| {
+        let mut pack = pack.borrow_mut();
+        let (astore, bstore) = &mut *pack;
+        scratch::<T>(astore, 8 * KC, 8 * KC);
+        scratch::<T>(bstore, NC * KC, NC * KC);
+    });
+}
+
 /// c = a b + beta c (beta = 0: c is overwritten, not read). Panics on mismatched shapes.
 pub fn gemm<T: Float>(a: &ArrayView2<T>, b: &ArrayView2<T>, beta: T, c: &mut ArrayViewMut2<T>) {
     gemm_with(Isa::best(), a, b, beta, c)
@@ -465,8 +479,8 @@ pub fn gemm_with<T: Float>(isa: Isa, a: &ArrayView2<T>, b: &ArrayView2<T>, beta:
     PACK.with(|pack| {
         let mut pack = pack.borrow_mut();
         let (astore, bstore) = &mut *pack;
-        let abuf = scratch::<T>(astore, 8 * kc);
-        let bbuf = scratch::<T>(bstore, blen);
+        let abuf = scratch::<T>(astore, 8 * kc, 8 * KC);
+        let bbuf = scratch::<T>(bstore, blen, NC * KC);
         // SAFETY: the views' pointers and strides address exactly their (checked) shapes; c is
         // borrowed uniquely; a T that is f32 is reinterpreted as f32; the CPU has the features
         // each kernel was compiled for.

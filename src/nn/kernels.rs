@@ -11,16 +11,55 @@
 
 use crate::float::Float;
 use crate::nn::activation::Activation;
+use crate::nn::par;
 use ndarray::linalg::general_mat_mul;
-use ndarray::{ArrayView2, ArrayViewMut2};
+use ndarray::{ArrayView2, ArrayViewMut2, Axis, s};
 
 /// The general product: our blocked GEMM (thread-owned packing buffers, no allocation once
-/// warmed up) or, for `Path::General`, matrixmultiply as the independent reference.
+/// warmed up), split over the caller's rayon pool, or, for `Path::General`, matrixmultiply as
+/// the independent reference (always on one thread).
 fn gemm<T: Float>(a: &ArrayView2<T>, b: &ArrayView2<T>, beta: T, c: &mut ArrayViewMut2<T>, path: Path) {
     match path {
-        Path::Auto => super::gemm::gemm(a, b, beta, c),
+        Path::Auto => par_gemm(a, b, beta, c, &|_, _| {}),
         Path::General => general_mat_mul(T::one(), a, b, beta, c),
     }
+}
+
+/// c = a b + beta c, then `epilogue(first column, block)` on each block of c, with c cut into
+/// one block per thread of the caller's pool (`nn::par`) along its longer side: rows of a for
+/// a tall c, columns of b for a wide one, so each thread packs only its own part of b. Each
+/// element still sums over the whole of k in the undivided product's order; for beta 0 or 1
+/// (the only values the layers use) a block's edge tiles and orientation give the same bits
+/// as the whole product's (gemm.rs tests both), so the result does not depend on the split.
+/// Any other beta, and products too small to share, run undivided.
+fn par_gemm<T: Float>(
+    a: &ArrayView2<T>,
+    b: &ArrayView2<T>,
+    beta: T,
+    c: &mut ArrayViewMut2<T>,
+    epilogue: &(impl Fn(usize, &mut ArrayViewMut2<T>) + Sync),
+) {
+    let (m, n) = c.dim();
+    let (axis, align) = if n >= m { (Axis(1), 32) } else { (Axis(0), 24) };
+    let blocks = if beta == T::zero() || beta == T::one() {
+        par::blocks(m * n * a.ncols(), par::MIN_MULADDS, c.len_of(axis), align)
+    } else {
+        1
+    };
+    if blocks <= 1 {
+        super::gemm::gemm(a, b, beta, c);
+        return epilogue(0, c);
+    }
+    par::for_blocks(c.view_mut(), axis, blocks, align, &|off, mut block| {
+        let len = block.len_of(axis);
+        if axis == Axis(0) {
+            super::gemm::gemm(&a.slice(s![off..off + len, ..]), b, beta, &mut block);
+            epilogue(0, &mut block);
+        } else {
+            super::gemm::gemm(a, &b.slice(s![.., off..off + len]), beta, &mut block);
+            epilogue(off, &mut block);
+        }
+    });
 }
 
 /// At or below this many rows the row-by-row kernels beat packing for a GEMM.
@@ -320,9 +359,20 @@ pub fn dense<T: Float>(
         }
         return;
     }
-    gemm(&x, &w, T::zero(), &mut y, path);
-    for r in 0..y.nrows() {
-        act.apply_slice_with_bias(row_mut(&mut y, r), b);
+    let bias_act = |col: usize, y: &mut ArrayViewMut2<T>| {
+        let b = &b[col..col + y.ncols()];
+        for r in 0..y.nrows() {
+            act.apply_slice_with_bias(row_mut(y, r), b);
+        }
+    };
+    match path {
+        // The bias and activation pass runs on each block right after its product, while the
+        // block is in that thread's cache.
+        Path::Auto => par_gemm(&x, &w, T::zero(), &mut y, &bias_act),
+        Path::General => {
+            gemm(&x, &w, T::zero(), &mut y, path);
+            bias_act(0, &mut y);
+        }
     }
 }
 
@@ -471,6 +521,64 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// (dense, input_grad, weight_grad) of one product's operands, as f32 from f64 draws.
+    fn products<T: Float>(r: &mut Rng, b: usize, k: usize, n: usize) -> [Array2<T>; 3] {
+        let f = |a: Array2<f64>| a.mapv(T::from_f64);
+        let (x, w, bias, dy, g0) = (
+            f(rand(r, b, k)),
+            f(rand(r, k, n)),
+            f(rand(r, 1, n)),
+            f(rand(r, b, n)),
+            f(rand(r, k, n)),
+        );
+        let mut y = Array2::zeros((b, n));
+        dense(
+            x.view(),
+            w.view(),
+            bias.view(),
+            Activation::Tanh,
+            y.view_mut(),
+            Path::Auto,
+        );
+        let mut dx = Array2::zeros((b, k));
+        input_grad(dy.view(), w.view(), dx.view_mut(), Path::Auto);
+        let mut gw = g0;
+        weight_grad(x.view(), dy.view(), gw.view_mut(), Path::Auto);
+        [y, dx, gw]
+    }
+
+    /// Inside pools of 2 and 3 threads the products are split into blocks of rows or columns
+    /// (`par_gemm`); every element must keep the undivided product's bits, in f32 (this CPU's
+    /// SIMD kernel) and f64, on the layers' shapes (batch 128, 256 wide, narrow heads, a
+    /// 9-wide input) and on odd ones that leave partial tiles in each block.
+    #[test]
+    fn split_products_give_the_undivided_bits() {
+        let shapes = [
+            (128, 256, 256),
+            (128, 9, 256),
+            (128, 256, 6),
+            (130, 300, 520),
+            (64, 70, 33),
+            (5, 300, 300),
+        ];
+        fn check<T: Float>(shapes: &[(usize, usize, usize)]) {
+            for &(b, k, n) in shapes {
+                let one = products::<T>(&mut Rng::new(4), b, k, n);
+                for threads in [2, 3] {
+                    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                    let many = pool.install(|| products::<T>(&mut Rng::new(4), b, k, n));
+                    for (name, (a, m)) in ["dense", "input_grad", "weight_grad"].iter().zip(one.iter().zip(&many)) {
+                        assert!(a == m, "{name} {b}x{k}x{n} on {threads} threads");
+                    }
+                }
+            }
+        }
+        check::<f32>(&shapes);
+        check::<f64>(&shapes);
+        // The products above are large enough to split.
+        const { assert!(par::MIN_MULADDS * 2 <= 128 * 9 * 256) };
     }
 
     #[test]

@@ -9,6 +9,7 @@ use crate::float::Float;
 use crate::nn::activation::Activation;
 use crate::nn::buf::Buf;
 use crate::nn::kernels::{self, Path};
+use crate::nn::par;
 use crate::nn::param::Param;
 use crate::rng::Rng;
 use ndarray::{Array2, ArrayView2, Axis};
@@ -156,27 +157,33 @@ impl<T: Float> Linear<T> {
                 format!("{} x {}", dy.nrows(), dy.ncols()),
             ));
         }
-        // dL/d(pre-activation), row by row; the bias gradient is its column sum.
-        let mut dpre = self.dpre.rows(expected.0, expected.1);
+        // dL/d(pre-activation), row by row; the bias gradient is its column sum. Split into
+        // blocks of columns over the caller's rayon pool (`nn::par`): each column's sum keeps
+        // its order over the rows.
+        let dpre = self.dpre.rows(expected.0, expected.1);
         let y = self.y.view();
         let gb = self.b.grad.as_slice_mut().expect("bias is contiguous");
-        for (r, mut d) in dpre.axis_iter_mut(Axis(0)).enumerate() {
-            let d = d.as_slice_mut().expect("buffer rows are contiguous");
-            let yr = y.row(r);
-            let yr = yr.as_slice().expect("buffer rows are contiguous");
-            match dy.row(r).as_slice() {
-                Some(g) => self.act.backward_slice(g, yr, d),
-                None => {
-                    // Strided dL/dy rows: element by element.
-                    for (j, o) in d.iter_mut().enumerate() {
-                        *o = dy[[r, j]] * self.act.derivative(yr[j]);
+        let act = self.act;
+        let blocks = par::blocks(expected.0 * expected.1, par::MIN_ELEMENTS, expected.1, 16);
+        par::for_column_blocks(dpre, gb, blocks, &|off, mut dpre, gb| {
+            let cols = off..off + dpre.ncols();
+            for (r, mut d) in dpre.axis_iter_mut(Axis(0)).enumerate() {
+                let d = d.as_slice_mut().expect("buffer rows are contiguous");
+                let yr = &y.row(r).to_slice().expect("buffer rows are contiguous")[cols.clone()];
+                match dy.row(r).to_slice() {
+                    Some(g) => act.backward_slice(&g[cols.clone()], yr, d),
+                    None => {
+                        // Strided dL/dy rows: element by element.
+                        for (j, o) in d.iter_mut().enumerate() {
+                            *o = dy[[r, off + j]] * act.derivative(yr[j]);
+                        }
                     }
                 }
+                if params {
+                    kernels::axpy(T::one(), d, gb);
+                }
             }
-            if params {
-                kernels::axpy(T::one(), d, gb);
-            }
-        }
+        });
         if params {
             let x = x.unwrap_or_else(|| self.x.view());
             if x.dim() != (expected.0, self.inputs()) {

@@ -11,6 +11,7 @@ pub mod kernels;
 pub mod linear;
 pub mod loss;
 pub mod mlp;
+pub mod par;
 pub mod param;
 
 pub use activation::Activation;

@@ -66,6 +66,7 @@ def train(
     eval_env: Optional["gym.Env"] = None,
     name: Optional[str] = None,
     metric: str = "success",
+    threads: int = 1,
 ) -> dict:
     """Train ``algo`` on ``env`` and return the run's final.json as a dict.
 
@@ -89,6 +90,9 @@ def train(
         name: a Gymnasium env's name in the run (default: its registered id, made plain).
         metric: a Gymnasium env's score: ``"success"`` (the fraction of evaluation episodes
             whose last ``info["success"]`` is true) or ``"return"`` (the mean return).
+        threads: threads for the training updates (the batch's products and Adam split over
+            them, with the same numbers for any count); the env is stepped on the calling
+            thread.
     """
     custom = not isinstance(env, str)
     if custom:
@@ -119,6 +123,8 @@ def train(
         out = Path("runs") / name / algo / f"seed{seed}"
     if int(seed) < 0:
         raise ValueError(f"seed={seed} must be non-negative")
+    if isinstance(threads, bool) or int(threads) < 1:
+        raise ValueError(f"threads={threads!r} must be a positive int")
     if custom:
         final = _hyar.train_python(
             Adapter(env),
@@ -130,9 +136,10 @@ def train(
             os.fspath(out),
             overrides,
             float(log_secs),
+            int(threads),
         )
     else:
-        final = _hyar.train_builtin(name, algo, int(seed), os.fspath(out), overrides, float(log_secs))
+        final = _hyar.train_builtin(name, algo, int(seed), os.fspath(out), overrides, float(log_secs), int(threads))
     return json.loads(final)
 
 

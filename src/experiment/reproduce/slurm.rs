@@ -18,7 +18,8 @@ pub struct SlurmOptions {
     pub partition: Option<String>,
     /// `--time` of each array task and of the summary job (e.g. `12:00:00`).
     pub time: String,
-    /// `--cpus-per-task` of each array task.
+    /// `--cpus-per-task` of each array task; above 1, each task's `hyar train` gets
+    /// `--threads` of that many.
     pub cpus_per_task: usize,
     /// `--mem` of each array task (none: the cluster's default).
     pub mem: Option<String>,
@@ -152,6 +153,10 @@ impl Grid {
         for (i, j) in out.tasks.iter().enumerate() {
             let mut words = vec![bin.clone()];
             words.extend(self.train_args(j)?);
+            // A task given several CPUs trains on all of them (the same numbers as on one).
+            if opts.cpus_per_task > 1 {
+                words.extend(["--threads".to_string(), opts.cpus_per_task.to_string()]);
+            }
             array.push_str(&format!("  {}) exec {} ;;\n", i + 1, command(&words)));
         }
         array.push_str("  *) echo \"no task $SLURM_ARRAY_TASK_ID in this array\" >&2; exit 2 ;;\nesac\n");

@@ -1,0 +1,255 @@
+//! Data parallelism for the batch-parallel work of a training call, over the rayon pool the
+//! caller runs in (`ThreadPool::install`); outside any pool everything runs on the calling
+//! thread, exactly as before.
+//!
+//! Every split here leaves each output element's arithmetic unchanged: a product is cut into
+//! blocks of its output (rows or columns of C), each block summing over the whole inner
+//! dimension in the same order as the undivided product; Adam is cut into ranges of elements.
+//! So the bits do not depend on the thread count, nor on which thread runs which block.
+
+use ndarray::{ArrayViewMut2, Axis};
+
+/// Below this many multiply-adds a block is not worth a thread: a `rayon::join` costs about a
+/// microsecond when the other worker is awake, and 2^16 multiply-adds take one to two.
+pub const MIN_MULADDS: usize = 1 << 16;
+
+/// Below this many elements per block Adam's pass (memory-bound, ~1 ns per element) stays on
+/// one thread.
+pub const MIN_ELEMENTS: usize = 1 << 13;
+
+/// A pool of `threads` workers for [`install`], each with its f32 packing storage sized when
+/// it starts (`gemm::reserve`), so a worker's first block allocates nothing either.
+pub fn pool(threads: usize) -> Result<rayon::ThreadPool, rayon::ThreadPoolBuildError> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|i| format!("hyar-train-{i}"))
+        .start_handler(|_| super::gemm::reserve::<f32>())
+        .build()
+}
+
+/// `f` on `pool`, with the pool's other workers kept awake until it returns: each spins on the
+/// pool's queues, taking the blocks `f`'s splits offer as soon as they appear. Left to rayon, a
+/// worker sleeps after about 30 µs without work, and the serial stretches between a training
+/// call's products are longer than that, so most splits would first wait for a futex wake-up
+/// (measured: 1.4x on 2 threads against 1.7x kept awake). Nothing is allocated.
+pub fn install<R: Send>(pool: &rayon::ThreadPool, f: impl FnOnce() -> R + Send) -> R {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    pool.install(|| {
+        let done = AtomicBool::new(false);
+        let home = rayon::current_thread_index();
+        let helpers = rayon::current_num_threads() - 1;
+        let (r, ()) = rayon::join(
+            || {
+                let r = f();
+                done.store(true, Ordering::Release);
+                r
+            },
+            || keep_busy(&done, home, helpers),
+        );
+        r
+    })
+}
+
+/// `helpers` spinners (one per stolen job), each taking pool work until `done`. One that runs
+/// on `home`, the thread running `f` (which pops it while waiting inside one of `f`'s joins),
+/// returns at once: spinning there would never let `f` finish.
+fn keep_busy(done: &std::sync::atomic::AtomicBool, home: Option<usize>, helpers: usize) {
+    use std::sync::atomic::Ordering;
+    match helpers {
+        0 => {}
+        1 => {
+            if rayon::current_thread_index() == home {
+                return;
+            }
+            while !done.load(Ordering::Acquire) {
+                if rayon::yield_now() != Some(rayon::Yield::Executed) {
+                    std::hint::spin_loop();
+                }
+            }
+        }
+        n => {
+            rayon::join(|| keep_busy(done, home, 1), || keep_busy(done, home, n - 1));
+        }
+    }
+}
+
+/// Threads available to split over: the size of the rayon pool the caller runs in, or 1 when it
+/// runs in none (so code outside a pool, the grid's workers included, never fans out).
+pub fn threads() -> usize {
+    if rayon::current_thread_index().is_some() {
+        rayon::current_num_threads()
+    } else {
+        1
+    }
+}
+
+/// How many blocks `work` units split into: at most one per thread, each at least `min` units,
+/// and no more than `len / align` so every block holds at least one aligned piece.
+pub fn blocks(work: usize, min: usize, len: usize, align: usize) -> usize {
+    threads().min(work / min.max(1)).min(len / align.max(1)).max(1)
+}
+
+/// Cut `c` along `axis` into `blocks` pieces (cut points at multiples of `align` where the length
+/// allows) and run `f(offset, piece)` for each, in parallel by recursive `rayon::join` (which
+/// allocates nothing). One block runs `f(0, c)` on the calling thread.
+pub fn for_blocks<T, F>(c: ArrayViewMut2<'_, T>, axis: Axis, blocks: usize, align: usize, f: &F)
+where
+    T: Send,
+    F: Fn(usize, ArrayViewMut2<'_, T>) + Sync,
+{
+    split(c, 0, axis, blocks, align, f)
+}
+
+fn split<T, F>(c: ArrayViewMut2<'_, T>, offset: usize, axis: Axis, blocks: usize, align: usize, f: &F)
+where
+    T: Send,
+    F: Fn(usize, ArrayViewMut2<'_, T>) + Sync,
+{
+    let len = c.len_of(axis);
+    let cut = cut_point(len, blocks, align);
+    if blocks <= 1 || cut == 0 || cut >= len {
+        return f(offset, c);
+    }
+    let left = blocks / 2;
+    let (a, b) = c.split_at(axis, cut);
+    rayon::join(
+        || split(a, offset, axis, left, align, f),
+        || split(b, offset + cut, axis, blocks - left, align, f),
+    );
+}
+
+/// Where to cut `len` for `blocks` blocks, the left part taking `blocks / 2` of them: the even
+/// share rounded to a multiple of `align` (or not rounded, if that leaves a side empty).
+fn cut_point(len: usize, blocks: usize, align: usize) -> usize {
+    let even = len * (blocks / 2) / blocks.max(1);
+    let aligned = (even + align / 2) / align.max(1) * align.max(1);
+    if aligned > 0 && aligned < len { aligned } else { even }
+}
+
+/// Run `f` on `blocks` disjoint element ranges of four equal-length slices (three written, one
+/// read), in parallel; cut points at multiples of 16 elements (a 64-byte line of f32).
+pub fn for_ranges4<T, F>(w: &mut [T], g: &[T], m: &mut [T], v: &mut [T], blocks: usize, f: &F)
+where
+    T: Send + Sync,
+    F: Fn(&mut [T], &[T], &mut [T], &mut [T]) + Sync,
+{
+    let len = w.len();
+    let cut = cut_point(len, blocks, 16);
+    if blocks <= 1 || cut == 0 || cut >= len {
+        return f(w, g, m, v);
+    }
+    let left = blocks / 2;
+    let (w0, w1) = w.split_at_mut(cut);
+    let (g0, g1) = g.split_at(cut);
+    let (m0, m1) = m.split_at_mut(cut);
+    let (v0, v1) = v.split_at_mut(cut);
+    rayon::join(
+        || for_ranges4(w0, g0, m0, v0, left, f),
+        || for_ranges4(w1, g1, m1, v1, blocks - left, f),
+    );
+}
+
+/// [`for_ranges4`] for one written slice.
+pub fn for_ranges1<T, F>(a: &mut [T], blocks: usize, f: &F)
+where
+    T: Send,
+    F: Fn(&mut [T]) + Sync,
+{
+    let cut = cut_point(a.len(), blocks, 16);
+    if blocks <= 1 || cut == 0 || cut >= a.len() {
+        return f(a);
+    }
+    let left = blocks / 2;
+    let (a0, a1) = a.split_at_mut(cut);
+    rayon::join(|| for_ranges1(a0, left, f), || for_ranges1(a1, blocks - left, f));
+}
+
+/// [`for_ranges4`] for one written slice and one read beside it (of the same length).
+pub fn for_ranges2<T, F>(a: &mut [T], b: &[T], blocks: usize, f: &F)
+where
+    T: Send + Sync,
+    F: Fn(&mut [T], &[T]) + Sync,
+{
+    let cut = cut_point(a.len(), blocks, 16);
+    if blocks <= 1 || cut == 0 || cut >= a.len() {
+        return f(a, b);
+    }
+    let left = blocks / 2;
+    let (a0, a1) = a.split_at_mut(cut);
+    let (b0, b1) = b.split_at(cut);
+    rayon::join(
+        || for_ranges2(a0, b0, left, f),
+        || for_ranges2(a1, b1, blocks - left, f),
+    );
+}
+
+/// Cut the columns of `c` and the matching elements of `v` (one per column) into `blocks`
+/// pieces (cut points at multiples of 16 columns) and run `f(first column, c piece, v piece)`
+/// for each, in parallel.
+pub fn for_column_blocks<T, F>(c: ArrayViewMut2<'_, T>, v: &mut [T], blocks: usize, f: &F)
+where
+    T: Send,
+    F: Fn(usize, ArrayViewMut2<'_, T>, &mut [T]) + Sync,
+{
+    column_split(c, v, 0, blocks, f)
+}
+
+fn column_split<T, F>(c: ArrayViewMut2<'_, T>, v: &mut [T], offset: usize, blocks: usize, f: &F)
+where
+    T: Send,
+    F: Fn(usize, ArrayViewMut2<'_, T>, &mut [T]) + Sync,
+{
+    let len = c.ncols();
+    assert_eq!(v.len(), len, "one element of v per column");
+    let cut = cut_point(len, blocks, 16);
+    if blocks <= 1 || cut == 0 || cut >= len {
+        return f(offset, c, v);
+    }
+    let left = blocks / 2;
+    let (c0, c1) = c.split_at(Axis(1), cut);
+    let (v0, v1) = v.split_at_mut(cut);
+    rayon::join(
+        || column_split(c0, v0, offset, left, f),
+        || column_split(c1, v1, offset + cut, blocks - left, f),
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::Array2;
+
+    #[test]
+    fn cut_points_are_aligned_inside_and_fall_back_to_even() {
+        assert_eq!(cut_point(256, 2, 32), 128);
+        assert_eq!(cut_point(128, 3, 24), 48);
+        assert_eq!(cut_point(130, 2, 24), 72);
+        // Too short to align: the even share.
+        assert_eq!(cut_point(20, 2, 24), 10);
+    }
+
+    /// Every element is visited exactly once, with its own offset, for any block count and
+    /// on either axis, inside a pool of three threads.
+    #[test]
+    fn blocks_cover_every_element_once() {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
+        pool.install(|| {
+            assert_eq!(threads(), 3);
+            for axis in [Axis(0), Axis(1)] {
+                for blocks in 1..=5 {
+                    let mut c = Array2::<u32>::zeros((37, 70));
+                    for_blocks(c.view_mut(), axis, blocks, 8, &|off, mut piece| {
+                        for ((i, j), x) in piece.indexed_iter_mut() {
+                            let (gi, gj) = if axis == Axis(0) { (i + off, j) } else { (i, j + off) };
+                            *x += (gi * 100 + gj) as u32 + 1;
+                        }
+                    });
+                    for ((i, j), &x) in c.indexed_iter() {
+                        assert_eq!(x, (i * 100 + j) as u32 + 1, "{axis:?} {blocks} at ({i}, {j})");
+                    }
+                }
+            }
+        });
+        assert_eq!(threads(), 1, "outside a pool");
+    }
+}
