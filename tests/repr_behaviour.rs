@@ -706,3 +706,35 @@ fn dims(state_dim: usize, num_actions: usize, param_dim: usize) -> ReprDims {
         param_dim,
     }
 }
+
+/// Values of every tensor of a module, in its visiting order.
+fn tensors<M: Module<f64>>(m: &M) -> Vec<Array2<f64>> {
+    let mut out = Vec::new();
+    m.visit(&mut |p| out.push(p.value.clone()));
+    out
+}
+
+/// With `tau_actor` set (a twin-critic HyAR-DDPG on Goal or Hard Goal, whose CODE rates
+/// differ), the actor's target follows the actor at that rate and the critics' targets follow
+/// the critics at `tau`: target' = rate online' + (1 - rate) target, tensor by tensor.
+#[test]
+fn td3_soft_updates_the_actor_target_at_its_own_rate() {
+    let mut fx = UpdateFixture::<f64>::new(Shape::PLATFORM, 32, 5);
+    fx.agent.cfg.policy_freq = 1;
+    fx.agent.cfg.tau = 0.25;
+    fx.agent.cfg.tau_actor = Some(0.5);
+    let (actor_t, critic_t) = (tensors(&fx.agent.nets.actor_target), tensors(&fx.agent.nets.critic_target));
+    fx.step();
+    let nets = &fx.agent.nets;
+    for (name, rate, old, online, new) in [
+        ("actor", 0.5, actor_t, tensors(&nets.actor), tensors(&nets.actor_target)),
+        ("critic", 0.25, critic_t, tensors(&nets.critic), tensors(&nets.critic_target)),
+    ] {
+        for ((o, w), n) in old.iter().zip(&online).zip(&new) {
+            let want = w * rate + o * (1.0 - rate);
+            let err = (&want - n).iter().fold(0.0f64, |e, v| e.max(v.abs()));
+            assert!(err < 1e-15, "{name} target: {err}");
+            assert!((n - o).iter().any(|v| v.abs() > 1e-6), "{name} target moved");
+        }
+    }
+}

@@ -368,10 +368,10 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
     let pdqn_b = small(EnvId::CatchPoint, Algo::Pdqn, 0, &["pdqn.hidden=8", "td3.tau=0.01"]);
     assert_eq!(pdqn_a.differences(&pdqn_b), vec!["pdqn.hidden".to_string()]);
     let ck = dir.join("checkpoint.bin");
-    // Older formats load where only another family's state changed since: format 8 changed
-    // the DDPG learners', 6 and 7 HyAR's, 4 and 5 the PDQN family's, so HyAR-TD3's format-6
-    // checkpoints are refused, HyAR-DDPG's and PADDPG's format-7 ones, PDQN's load from 5
-    // only, and the others' from 3 on.
+    // Older formats load where only another family's state changed since: format 9 changed
+    // the TD3 learners', 8 the DDPG learners', 6 and 7 HyAR's, 4 and 5 the PDQN family's, so
+    // HyAR-TD3's, HyAR-DDPG's and PATD3's format-8 checkpoints are refused, PADDPG's format-7
+    // ones, PDQN's load from 5 only, and the others' from 3 on.
     // The older formats were written before checkpoints were sealed: the payload alone.
     let as_format = |path: &Path, from: u8, to: u8| {
         let file = std::fs::read(path).unwrap();
@@ -392,23 +392,22 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
         let want = format!("format \"hyar-checkpoint-{}\" ({})", format as char, cfg.algo);
         assert!(e.contains(&want), "{e}");
     };
-    as_format(&ck, b'8', b'7');
-    assert!(RunDir::new(&dir).load_checkpoint(Some(&cfg)).is_ok());
-    as_format(&ck, b'7', b'6');
-    refused(&dir, &cfg, b'6');
-    as_format(&ck, b'6', b'7');
+    as_format(&ck, b'9', b'8');
+    refused(&dir, &cfg, b'8');
+    as_format(&ck, b'8', b'9');
     assert!(RunDir::new(&dir).load_checkpoint(Some(&cfg)).is_ok());
     for (algo, loads_from) in [
         (Algo::Pdqn, b'5'),
         (Algo::Hppo, b'3'),
-        (Algo::HyarDdpg, b'8'),
+        (Algo::HyarDdpg, b'9'),
         (Algo::Paddpg, b'8'),
+        (Algo::Patd3, b'9'),
     ] {
         let other_dir = tmp(&format!("format-{algo}"));
         let other = small(EnvId::CatchPoint, algo, 0, &["pdqn.hidden=16"]);
         RunDir::new(&other_dir).train(other.clone(), &mut Quiet).unwrap();
         let ck_other = other_dir.join("checkpoint.bin");
-        for (from, to) in [(b'8', b'7'), (b'7', b'6'), (b'6', b'5'), (b'5', b'4'), (b'4', b'3')] {
+        for (from, to) in [(b'9', b'8'), (b'8', b'7'), (b'7', b'6'), (b'6', b'5'), (b'5', b'4'), (b'4', b'3')] {
             as_format(&ck_other, from, to);
             if to >= loads_from {
                 assert!(
@@ -1275,19 +1274,15 @@ fn hyar_ddpg_twin_critic_is_the_latent_td3_with_ddpg_settings() {
         let td3 = RunConfig::load_builtin(env, Algo::HyarTd3, 0, &lanes).unwrap().td3;
         assert_eq!(ddpg.as_twin_td3(), td3, "{env}");
     }
-    // One soft-update rate, and HyAR-DDPG's alone.
-    let e = RunConfig::load_builtin(
-        EnvId::Platform,
-        Algo::HyarDdpg,
-        0,
-        &["ddpg.twin_critic=true".into(), "ddpg.tau_actor=0.001".into()],
-    )
-    .unwrap_err()
-    .to_string();
-    assert!(
-        e.contains("ddpg.twin_critic") && e.contains("tau_actor (0.001) and tau_critic (0.005) differ"),
-        "{e}"
-    );
+    // Goal's and Hard Goal's two CODE rates (actor 1e-4 and 1e-3, critic 1e-3 and 5e-3) carry
+    // over: the critics' as TD3's tau, the actor's as its own tau_actor.
+    for (env, actor, critic) in [(EnvId::Goal, 1e-4, 1e-3), (EnvId::HardGoal, 1e-3, 5e-3)] {
+        let cfg = RunConfig::load_builtin(env, Algo::HyarDdpg, 0, &["profile=twin-critic".into()]).unwrap();
+        assert_eq!((cfg.ddpg.tau_actor, cfg.ddpg.tau_critic), (actor, critic), "{env}");
+        let td3 = cfg.ddpg.as_twin_td3();
+        assert_eq!((td3.tau, td3.tau_actor), (critic, Some(actor)), "{env}");
+    }
+    // HyAR-DDPG's option alone.
     let e = RunConfig::load_builtin(EnvId::Platform, Algo::Paddpg, 0, &["paddpg.twin_critic=true".into()])
         .unwrap_err()
         .to_string();

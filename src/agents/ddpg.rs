@@ -41,8 +41,8 @@ pub struct DdpgConfig {
     /// HyAR-DDPG only (off in the CODE): two critics and the smaller of their targets, the
     /// remedy for the single critic's overestimation (results/README.md, Catch Point and Hard
     /// Move). Everything else stays DDPG's: no target smoothing, the actor stepped every
-    /// update, one soft-update rate (`tau_actor` must equal `tau_critic`). Built as the latent
-    /// TD3 with those settings ([`DdpgConfig::as_twin_td3`]).
+    /// update, the actor's and the critics' own soft-update rates. Built as the latent TD3
+    /// with those settings ([`DdpgConfig::as_twin_td3`]).
     pub twin_critic: bool,
 }
 
@@ -80,14 +80,6 @@ impl DdpgConfig {
             !self.twin_critic || section == "ddpg",
             "is HyAR-DDPG's option (ddpg.twin_critic); PADDPG keeps the CODE's single critic",
         )?;
-        k.require(
-            "twin_critic",
-            !self.twin_critic || self.tau_actor == self.tau_critic,
-            format_args!(
-                "takes one soft-update rate: tau_actor ({}) and tau_critic ({}) differ",
-                self.tau_actor, self.tau_critic
-            ),
-        )?;
         self.rsc.check(&k.nested("rsc"))
     }
 
@@ -101,7 +93,9 @@ impl DdpgConfig {
             actor_lr: self.actor_lr,
             critic_lr: self.critic_lr,
             gamma: self.gamma,
-            tau: self.tau_actor,
+            tau: self.tau_critic,
+            // One rate where the two agree, so the config is a plain TD3 section's.
+            tau_actor: (self.tau_actor != self.tau_critic).then_some(self.tau_actor),
             policy_noise: 0.0,
             noise_clip: Td3Config::default().noise_clip,
             policy_freq: 1,

@@ -38,6 +38,10 @@ pub struct Td3Config {
     pub gamma: f64,
     /// Soft-update rate of the targets.
     pub tau: f64,
+    /// The actor target's own soft-update rate, where it differs from the critics' `tau`
+    /// (unset: `tau`). HyAR-DDPG's twin critic needs it on Goal and Hard Goal, whose CODE
+    /// rates are 1e-4 for the actor and 1e-3 for the critic.
+    pub tau_actor: Option<f64>,
     /// Std of the target smoothing noise (CODE 0.1, sfujim 0.2).
     pub policy_noise: f64,
     /// The smoothing noise is clipped to [-noise_clip, noise_clip].
@@ -60,6 +64,7 @@ impl Default for Td3Config {
             critic_lr: 3e-4,
             gamma: 0.99,
             tau: 0.005,
+            tau_actor: None,
             policy_noise: 0.1,
             noise_clip: 0.5,
             policy_freq: 2,
@@ -79,6 +84,9 @@ impl Td3Config {
         k.positive("actor_clip_norm", self.actor_clip_norm)?;
         k.fraction("gamma", self.gamma)?;
         k.fraction("tau", self.tau)?;
+        if let Some(t) = self.tau_actor {
+            k.fraction("tau_actor", t)?;
+        }
         k.non_negative("policy_noise", self.policy_noise)?;
         k.non_negative("noise_clip", self.noise_clip)?;
         k.at_least_one("policy_freq", self.policy_freq)?;
@@ -171,7 +179,8 @@ impl<T: Float> Td3<T> {
                 self.nets.iterations,
             )?);
             soft_update(&mut self.nets.critic_target, &self.nets.critic, self.cfg.tau);
-            soft_update(&mut self.nets.actor_target, &self.nets.actor, self.cfg.tau);
+            let tau_actor = self.cfg.tau_actor.unwrap_or(self.cfg.tau);
+            soft_update(&mut self.nets.actor_target, &self.nets.actor, tau_actor);
         }
         Ok(stats)
     }
