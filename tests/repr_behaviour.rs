@@ -723,12 +723,21 @@ fn td3_soft_updates_the_actor_target_at_its_own_rate() {
     fx.agent.cfg.policy_freq = 1;
     fx.agent.cfg.tau = 0.25;
     fx.agent.cfg.tau_actor = Some(0.5);
-    let (actor_t, critic_t) = (tensors(&fx.agent.nets.actor_target), tensors(&fx.agent.nets.critic_target));
+    let (actor_t, critic_t) = (
+        tensors(&fx.agent.nets.actor_target),
+        tensors(&fx.agent.nets.critic_target),
+    );
     fx.step();
     let nets = &fx.agent.nets;
     for (name, rate, old, online, new) in [
         ("actor", 0.5, actor_t, tensors(&nets.actor), tensors(&nets.actor_target)),
-        ("critic", 0.25, critic_t, tensors(&nets.critic), tensors(&nets.critic_target)),
+        (
+            "critic",
+            0.25,
+            critic_t,
+            tensors(&nets.critic),
+            tensors(&nets.critic_target),
+        ),
     ] {
         for ((o, w), n) in old.iter().zip(&online).zip(&new) {
             let want = w * rate + o * (1.0 - rate);

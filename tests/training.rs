@@ -407,7 +407,14 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
         let other = small(EnvId::CatchPoint, algo, 0, &["pdqn.hidden=16"]);
         RunDir::new(&other_dir).train(other.clone(), &mut Quiet).unwrap();
         let ck_other = other_dir.join("checkpoint.bin");
-        for (from, to) in [(b'9', b'8'), (b'8', b'7'), (b'7', b'6'), (b'6', b'5'), (b'5', b'4'), (b'4', b'3')] {
+        for (from, to) in [
+            (b'9', b'8'),
+            (b'8', b'7'),
+            (b'7', b'6'),
+            (b'6', b'5'),
+            (b'5', b'4'),
+            (b'4', b'3'),
+        ] {
             as_format(&ck_other, from, to);
             if to >= loads_from {
                 assert!(
