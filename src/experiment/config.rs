@@ -696,14 +696,6 @@ mod tests {
                     Some("twin-critic"),
                 ] {
                     let set: Vec<String> = profile.map(|p| format!("profile={p}")).into_iter().collect();
-                    // Goal's CODE DDPG soft-updates actor and critic at different rates, which
-                    // the twin critic (one rate) does not take: refused, naming why.
-                    let goal_like = matches!(env, EnvId::Goal | EnvId::HardGoal);
-                    if profile == Some("twin-critic") && algo == Algo::HyarDdpg && goal_like {
-                        let e = RunConfig::load_builtin(env, algo, 3, &set).unwrap_err().to_string();
-                        assert!(e.contains("takes one soft-update rate"), "{e}");
-                        continue;
-                    }
                     let dir = RunConfig::load(&root, env, algo, 3, &set).unwrap();
                     let built = RunConfig::load_builtin(env, algo, 3, &set).unwrap();
                     let no_profiles = RunConfig::load(&bare, env, algo, 3, &set).unwrap();
