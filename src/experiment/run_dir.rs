@@ -40,8 +40,8 @@ fn readable(format: &str, algo: Algo) -> bool {
         FORMAT => true,
         "hyar-checkpoint-8" => !td3,
         "hyar-checkpoint-7" => !ddpg && !td3,
-        "hyar-checkpoint-6" | "hyar-checkpoint-5" => !algo.is_hyar() && !ddpg,
-        "hyar-checkpoint-3" | "hyar-checkpoint-4" => !algo.is_hyar() && !algo.is_pdqn_family() && !ddpg,
+        "hyar-checkpoint-6" | "hyar-checkpoint-5" => !algo.is_hyar() && !ddpg && !td3,
+        "hyar-checkpoint-3" | "hyar-checkpoint-4" => !algo.is_hyar() && !algo.is_pdqn_family() && !ddpg && !td3,
         _ => false,
     }
 }
