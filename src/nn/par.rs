@@ -38,11 +38,18 @@ pub fn install<R: Send>(pool: &rayon::ThreadPool, f: impl FnOnce() -> R + Send) 
         let done = AtomicBool::new(false);
         let home = rayon::current_thread_index();
         let helpers = rayon::current_num_threads() - 1;
+        // Set when `f` returns or unwinds: a panic in `f` must stop the spinners too, or the
+        // join would wait for them for ever instead of passing the panic on.
+        struct Done<'a>(&'a AtomicBool);
+        impl Drop for Done<'_> {
+            fn drop(&mut self) {
+                self.0.store(true, Ordering::Release);
+            }
+        }
         let (r, ()) = rayon::join(
             || {
-                let r = f();
-                done.store(true, Ordering::Release);
-                r
+                let _done = Done(&done);
+                f()
             },
             || keep_busy(&done, home, helpers),
         );
@@ -218,6 +225,19 @@ where
 mod tests {
     use super::*;
     use ndarray::Array2;
+
+    /// `install` returns f's value with every helper stopped, and a panic in f reaches the
+    /// caller (the spinners stop) instead of hanging.
+    #[test]
+    fn install_returns_and_passes_a_panic_on() {
+        let pool = pool(3).unwrap();
+        assert_eq!(install(&pool, || threads() * 7), 21);
+        let caught = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            install(&pool, || -> usize { panic!("in the update") })
+        }));
+        assert!(caught.is_err());
+        assert_eq!(install(&pool, || 5), 5, "the pool still works");
+    }
 
     #[test]
     fn cut_points_are_aligned_inside_and_fall_back_to_even() {
