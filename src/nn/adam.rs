@@ -166,8 +166,7 @@ impl<T: Float> Adam<T> {
             let m = ms[i].as_slice_memory_order_mut().expect("moments are contiguous");
             let v = vs[i].as_slice_memory_order_mut().expect("moments are contiguous");
             // Elementwise: split over the caller's rayon pool (if any) with the same bits.
-            let blocks = par::blocks(w.len(), par::MIN_ELEMENTS, w.len(), 16);
-            par::for_ranges4(w, g, m, v, blocks, &|w, g, m, v| update::<T, DECAY>(w, g, m, v, k));
+            par::for_ranges((w, g, m, v), &|(w, g, m, v)| update::<T, DECAY>(w, g, m, v, k));
             i += 1;
         });
     }

@@ -37,8 +37,7 @@ pub fn clip_grad_norm<T: Float, M: Module<T>>(module: &mut M, max_norm: f64) -> 
         let c = T::from_f64(coef);
         module.visit_mut(&mut |p| {
             let g = p.grad.as_slice_memory_order_mut().expect("gradients are contiguous");
-            let blocks = par::blocks(g.len(), par::MIN_ELEMENTS, g.len(), 16);
-            par::for_ranges1(g, blocks, &|g| g.iter_mut().for_each(|g| *g *= c));
+            par::for_ranges(g, &|g: &mut [T]| g.iter_mut().for_each(|g| *g *= c));
         });
     }
     norm
@@ -61,8 +60,7 @@ pub fn soft_update_with_floor<T: Float, M: Module<T>>(target: &mut M, online: &M
         let t = t.value.as_slice_memory_order_mut().expect("parameters are contiguous");
         let o = o.value.as_slice_memory_order().expect("parameters are contiguous");
         assert_eq!(t.len(), o.len());
-        let blocks = par::blocks(t.len(), par::MIN_ELEMENTS, t.len(), 16);
-        par::for_ranges2(t, o, blocks, &|t, o| {
+        par::for_ranges((t, o), &|(t, o): (&mut [T], &[T])| {
             t.iter_mut().zip(o).for_each(|(t, &o)| {
                 let new = a * o + b * *t;
                 *t = if new.abs() < floor { T::zero() } else { new };

@@ -133,61 +133,69 @@ fn cut_point(len: usize, blocks: usize, align: usize) -> usize {
     if aligned > 0 && aligned < len { aligned } else { even }
 }
 
-/// Run `f` on `blocks` disjoint element ranges of four equal-length slices (three written, one
-/// read), in parallel; cut points at multiples of 16 elements (a 64-byte line of f32).
-pub fn for_ranges4<T, F>(w: &mut [T], g: &[T], m: &mut [T], v: &mut [T], blocks: usize, f: &F)
-where
-    T: Send + Sync,
-    F: Fn(&mut [T], &[T], &mut [T], &mut [T]) + Sync,
-{
-    let len = w.len();
+/// Equal-length slices walked element by element together (some written, some read), which
+/// [`for_ranges`] cuts at the same points.
+pub trait Slices: Send + Sized {
+    /// Their common length.
+    fn elements(&self) -> usize;
+    /// The parts before and after element `cut` of every slice.
+    fn split_at(self, cut: usize) -> (Self, Self);
+}
+
+impl<T: Send> Slices for &mut [T] {
+    fn elements(&self) -> usize {
+        self.len()
+    }
+    fn split_at(self, cut: usize) -> (Self, Self) {
+        self.split_at_mut(cut)
+    }
+}
+
+impl<T: Send + Sync> Slices for (&mut [T], &[T]) {
+    fn elements(&self) -> usize {
+        assert_eq!(self.0.len(), self.1.len(), "equal-length slices");
+        self.0.len()
+    }
+    fn split_at(self, cut: usize) -> (Self, Self) {
+        let ((a0, a1), (b0, b1)) = (self.0.split_at_mut(cut), self.1.split_at(cut));
+        ((a0, b0), (a1, b1))
+    }
+}
+
+impl<T: Send + Sync> Slices for (&mut [T], &[T], &mut [T], &mut [T]) {
+    fn elements(&self) -> usize {
+        let n = self.0.len();
+        assert!(
+            self.1.len() == n && self.2.len() == n && self.3.len() == n,
+            "equal-length slices"
+        );
+        n
+    }
+    fn split_at(self, cut: usize) -> (Self, Self) {
+        let (w, g, m, v) = self;
+        let ((w0, w1), (g0, g1)) = (w.split_at_mut(cut), g.split_at(cut));
+        let ((m0, m1), (v0, v1)) = (m.split_at_mut(cut), v.split_at_mut(cut));
+        ((w0, g0, m0, v0), (w1, g1, m1, v1))
+    }
+}
+
+/// Run `f` on disjoint element ranges of `parts`, one per thread of the caller's pool and each
+/// at least [`MIN_ELEMENTS`] long (so one, on the calling thread, outside a pool or for short
+/// slices); cut points at multiples of 16 elements (a 64-byte line of f32).
+pub fn for_ranges<P: Slices>(parts: P, f: &(impl Fn(P) + Sync)) {
+    let len = parts.elements();
+    ranges(parts, blocks(len, MIN_ELEMENTS, len, 16), f)
+}
+
+fn ranges<P: Slices>(parts: P, blocks: usize, f: &(impl Fn(P) + Sync)) {
+    let len = parts.elements();
     let cut = cut_point(len, blocks, 16);
     if blocks <= 1 || cut == 0 || cut >= len {
-        return f(w, g, m, v);
+        return f(parts);
     }
     let left = blocks / 2;
-    let (w0, w1) = w.split_at_mut(cut);
-    let (g0, g1) = g.split_at(cut);
-    let (m0, m1) = m.split_at_mut(cut);
-    let (v0, v1) = v.split_at_mut(cut);
-    rayon::join(
-        || for_ranges4(w0, g0, m0, v0, left, f),
-        || for_ranges4(w1, g1, m1, v1, blocks - left, f),
-    );
-}
-
-/// [`for_ranges4`] for one written slice.
-pub fn for_ranges1<T, F>(a: &mut [T], blocks: usize, f: &F)
-where
-    T: Send,
-    F: Fn(&mut [T]) + Sync,
-{
-    let cut = cut_point(a.len(), blocks, 16);
-    if blocks <= 1 || cut == 0 || cut >= a.len() {
-        return f(a);
-    }
-    let left = blocks / 2;
-    let (a0, a1) = a.split_at_mut(cut);
-    rayon::join(|| for_ranges1(a0, left, f), || for_ranges1(a1, blocks - left, f));
-}
-
-/// [`for_ranges4`] for one written slice and one read beside it (of the same length).
-pub fn for_ranges2<T, F>(a: &mut [T], b: &[T], blocks: usize, f: &F)
-where
-    T: Send + Sync,
-    F: Fn(&mut [T], &[T]) + Sync,
-{
-    let cut = cut_point(a.len(), blocks, 16);
-    if blocks <= 1 || cut == 0 || cut >= a.len() {
-        return f(a, b);
-    }
-    let left = blocks / 2;
-    let (a0, a1) = a.split_at_mut(cut);
-    let (b0, b1) = b.split_at(cut);
-    rayon::join(
-        || for_ranges2(a0, b0, left, f),
-        || for_ranges2(a1, b1, blocks - left, f),
-    );
+    let (a, b) = parts.split_at(cut);
+    rayon::join(|| ranges(a, left, f), || ranges(b, blocks - left, f));
 }
 
 /// Cut the columns of `c` and the matching elements of `v` (one per column) into `blocks`

@@ -127,8 +127,7 @@ pub trait Module<T: Float> {
     fn zero_grad(&mut self) {
         self.visit_mut(&mut |p| {
             let g = p.grad.as_slice_memory_order_mut().expect("gradients are contiguous");
-            let blocks = crate::nn::par::blocks(g.len(), crate::nn::par::MIN_ELEMENTS, g.len(), 16);
-            crate::nn::par::for_ranges1(g, blocks, &|g| g.fill(T::zero()));
+            crate::nn::par::for_ranges(g, &|g: &mut [T]| g.fill(T::zero()));
         });
     }
 
