@@ -53,6 +53,39 @@ enum Command {
     /// skipping finished runs and runs another process is training, resuming interrupted ones,
     /// then write results/table2.md, results/curves.{png,svg} and results/scaling.{png,svg}.
     Reproduce(ReproduceArgs),
+    /// The paper's t-SNE views of a trained HyAR run's latent actions (App. C, Figs. 8-9) over
+    /// states its greedy policy visits: tsne-z (z_x, coloured by discrete action) and tsne-ez
+    /// ((e, z_x), coloured by a 1-D t-SNE of the predicted s' - s) as PNG and SVG, with
+    /// tsne.csv (every point and map coordinate) and tsne.json (neighbour purity and spread).
+    Tsne(TsneArgs),
+}
+
+#[derive(clap::Args)]
+struct TsneArgs {
+    /// A HyAR-TD3 or HyAR-DDPG run directory written by `hyar train`; its checkpoint is read.
+    #[arg(long)]
+    run: std::path::PathBuf,
+    /// A new folder for the files, or one without a tsne.json (default: RUN/tsne).
+    #[arg(long)]
+    out: Option<std::path::PathBuf>,
+    /// Greedy env steps on the run's evaluation env, one point each.
+    #[arg(long, default_value_t = 2000)]
+    samples: usize,
+    /// t-SNE perplexity of every map; at most (samples - 1) / 3.
+    #[arg(long, default_value_t = 30.0)]
+    perplexity: f64,
+    /// Optimisation iterations of each map.
+    #[arg(long, default_value_t = 1000)]
+    epochs: usize,
+    /// Barnes-Hut accuracy of the 2-D maps (smaller: closer to exact); 0 for the exact gradient.
+    #[arg(long, default_value_t = 0.5)]
+    theta: f64,
+    /// Seeds the maps' initial points.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Neighbours per point for tsne.json's purity and spread figures.
+    #[arg(long, default_value_t = 10)]
+    neighbours: usize,
 }
 
 #[derive(clap::Args)]
@@ -623,6 +656,60 @@ fn eval(a: &EvalArgs) -> Result<bool, hyar::Error> {
     Ok(true)
 }
 
+fn tsne(a: &TsneArgs) -> Result<bool, hyar::Error> {
+    use hyar::experiment::tsne::{TsneSettings, views};
+    let s = TsneSettings {
+        samples: a.samples,
+        perplexity: a.perplexity,
+        epochs: a.epochs,
+        theta: a.theta,
+        seed: a.seed,
+        neighbours: a.neighbours,
+    };
+    s.check()?;
+    let out = a.out.clone().unwrap_or_else(|| a.run.join("tsne"));
+    let json = out.join("tsne.json");
+    if json.exists() {
+        return Err(hyar::Error::config(
+            "--out",
+            format!("{} exists: an earlier t-SNE; give another --out", json.display()),
+        ));
+    }
+    let (mut run, ..) = RunDir::new(&a.run).load_checkpoint(None)?;
+    let name = a.run.display().to_string();
+    let v = views(&mut run, &name, &s, &mut |what| eprintln!("tsne: {what}"))?;
+    v.write(&out)?;
+    let r = &v.report;
+    say!(
+        "{} {} seed {} after {} steps: {} points, {} of {} actions used",
+        r.env,
+        r.algo,
+        r.seed,
+        r.total_steps,
+        v.samples.len(),
+        r.actions_used,
+        r.num_actions
+    );
+    say!(
+        "  (a) z_x by discrete action: {}-NN purity {:.3} in the map, {:.3} in z_x, chance {:.3}",
+        s.neighbours,
+        r.purity_map,
+        r.purity_latent,
+        r.purity_chance
+    );
+    say!(
+        "  (b) (e, z_x) by impact: {}-NN spread of predicted s' - s {:.3}, of observed {:.3} (1 = random)",
+        s.neighbours,
+        r.delta_hat_spread_map,
+        r.delta_spread_map
+    );
+    say!(
+        "wrote {}/tsne-z.{{png,svg}}, tsne-ez.{{png,svg}}, tsne.csv, tsne.json",
+        out.display()
+    );
+    Ok(true)
+}
+
 fn quick_steps(env: EnvId) -> u64 {
     match env {
         EnvId::Platform | EnvId::Goal | EnvId::HardGoal => 20_000,
@@ -988,6 +1075,7 @@ fn main() -> ExitCode {
         Command::Train(a) => train(a),
         Command::Eval(a) => eval(a),
         Command::Reproduce(a) => reproduce(a),
+        Command::Tsne(a) => tsne(a),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,

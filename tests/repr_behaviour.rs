@@ -463,6 +463,48 @@ fn decode_maps_latents_through_lsc_and_nearest_embedding() {
 }
 
 #[test]
+fn predicted_dynamics_are_the_dynamics_head_at_the_decoded_action() {
+    // The t-SNE's colouring: delta_hat at (LSC map of z_actor, s, tanh(E[k])). A prediction
+    // at the unmapped z, or at another action's embedding, differs.
+    let mut rng = Rng::new(11);
+    let mut repr = separated_repr(&mut rng);
+    let s = array![[0.1, -0.2], [0.3, 0.4]];
+    let za = array![[1.0, -1.0], [0.5, 0.25]];
+    let bounds = LatentBounds::new(vec![-2.0, -1.0], vec![2.0, 3.0]).unwrap();
+    let k = [1, 2];
+    let got = repr
+        .predict_dynamics(s.view(), &k, za.view(), &bounds)
+        .unwrap()
+        .to_owned();
+    assert_eq!(got.dim(), (2, 2));
+    let z = array![[2.0, -1.0], [1.0, 1.5]];
+    let mut e_tab = Array2::zeros((2, 2));
+    repr.embedding.gather(&k, e_tab.view_mut());
+    repr.decoder.forward(z.view(), s.view(), e_tab.view()).unwrap();
+    assert_eq!(got, repr.decoder.dynamics().to_owned());
+    let unmapped = repr
+        .predict_dynamics(s.view(), &k, za.view(), &LatentBounds::identity(2))
+        .unwrap()
+        .to_owned();
+    assert_ne!(got, unmapped);
+    let other = repr
+        .predict_dynamics(s.view(), &[0, 0], za.view(), &bounds)
+        .unwrap()
+        .to_owned();
+    assert_ne!(got, other);
+    let e = repr
+        .predict_dynamics(s.view(), &[1], za.view(), &bounds)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("k of length 2"), "{e}");
+    let e = repr
+        .predict_dynamics(s.view(), &k, array![[1.0], [0.0]].view(), &bounds)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("predict_dynamics"), "{e}");
+}
+
+#[test]
 fn same_seed_same_updates_different_seed_differs() {
     let run = |seed| {
         let mut fx = UpdateFixture::<f32>::new(Shape::PLATFORM, 32, seed);

@@ -483,7 +483,41 @@ impl HybridAgent for HyarAgent {
     }
 }
 
+/// What the greedy latent policy chose on one observation, and what the representation makes
+/// of it: the paper's t-SNE material (App. C).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LatentAction {
+    /// The actor's discrete latent e (d1 values in [-1, 1]).
+    pub e: Vec<f32>,
+    /// The actor's continuous latent z_x in actor space (d2 values in [-1, 1], before LSC).
+    pub z: Vec<f32>,
+    /// The discrete action e decodes to.
+    pub k: usize,
+    /// Its decoded parameters (P_k values in [-1, 1]), as `act` returns them.
+    pub x: Vec<f64>,
+    /// The dynamics head's predicted s' - s for that hybrid action.
+    pub delta_hat: Vec<f32>,
+}
+
 impl HyarAgent {
+    /// The greedy action on `obs` with its latents and predicted state change. Acts like
+    /// `act(obs, false)`: no noise is drawn and nothing a training step reads changes.
+    pub fn latent_action(&mut self, obs: &[f64]) -> Result<LatentAction> {
+        let (k, x) = self.act(obs, false)?;
+        let x = x.to_vec();
+        let sc = &self.sc;
+        let delta = self
+            .repr
+            .predict_dynamics(sc.s.view(), &sc.k, sc.z.view(), &self.bounds)?;
+        Ok(LatentAction {
+            e: sc.e.iter().copied().collect(),
+            z: sc.z.iter().copied().collect(),
+            k,
+            x,
+            delta_hat: delta.iter().copied().collect(),
+        })
+    }
+
     fn push_embed_k(&mut self, k: usize) -> Result<()> {
         let empty = Array1::<f32>::zeros(0);
         let sc = &self.sc;

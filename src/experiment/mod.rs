@@ -4,11 +4,13 @@
 pub mod config;
 pub mod files;
 pub mod paper;
+pub(crate) mod plot;
 pub mod reproduce;
 pub mod run;
 pub mod run_dir;
 pub mod run_lock;
 pub mod tensorboard;
+pub mod tsne;
 
 pub use config::{Algo, EvalEnv, ReprConfig, RunConfig, TrainSettings};
 pub use run::{AnyAgent, EpisodeRecord, EvalRecord, Run, RunView, env_seeds};

@@ -365,6 +365,13 @@ impl<E: HybridEnv> Run<E> {
         &self.agent
     }
 
+    /// The agent and the evaluation env together, for analyses that drive the trained agent
+    /// themselves (`experiment::tsne`). Playing moves the eval env's stream: a run trained on
+    /// after it would not be the run its checkpoint continues.
+    pub fn agent_and_eval_env(&mut self) -> (&mut AnyAgent, &mut E) {
+        (&mut self.agent, &mut self.eval_env)
+    }
+
     /// The training env, for inspection.
     pub fn env(&self) -> &E {
         &self.env

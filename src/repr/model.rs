@@ -37,7 +37,6 @@ pub struct ReprBatch<'a, T> {
 pub struct ActionRepr<T: Float> {
     /// The sizes it was built for (from the env).
     pub dims: ReprDims,
-    /// One Adam over every tensor.
     /// Its `[repr]` settings.
     pub cfg: ReprConfig,
     /// E_zeta, one row per discrete action.
@@ -228,6 +227,30 @@ impl<T: Float> ActionRepr<T> {
         self.embedding.gather(k_out, sc.e.rows(n, self.cfg.embed_dim));
         bounds.to_latent(z_actor, sc.z.rows(n, self.cfg.latent_dim));
         self.decoder.forward_recon(sc.z.view(), s, sc.e.view())
+    }
+
+    /// The dynamics head's delta_hat (predicted s' - s, B x state) for the hybrid actions that
+    /// latent actions decode to: the decoder at `(LSC map of z_actor, s, tanh(E[k]))`, with k as
+    /// [`decode`](Self::decode) chose it. What the paper's t-SNE colours latent actions by (App. C).
+    pub fn predict_dynamics(
+        &mut self,
+        s: ArrayView2<T>,
+        k: &[usize],
+        z_actor: ArrayView2<T>,
+        bounds: &LatentBounds<T>,
+    ) -> Result<ArrayView2<'_, T>> {
+        let n = s.nrows();
+        if z_actor.dim() != (n, self.cfg.latent_dim) {
+            return Err(Error::shape(
+                "predict_dynamics",
+                format!("z B x {}", self.cfg.latent_dim),
+                format!("z {:?}", z_actor.dim()),
+            ));
+        }
+        self.gather_conditions(n, k)?;
+        let sc = &mut self.scratch;
+        bounds.to_latent(z_actor, sc.z.rows(n, self.cfg.latent_dim));
+        self.decoder.forward_dynamics(sc.z.view(), s, sc.e.view())
     }
 
     /// Encode hybrid actions into latent z = mu + std * eps (z-space, before any LSC map), with

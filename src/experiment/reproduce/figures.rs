@@ -4,11 +4,10 @@
 use super::table::{Cell, mean_std, read_curve, results_io, trailing_mean};
 use super::{Grid, Job};
 use crate::envs::EnvId;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::experiment::config::{Algo, RunConfig, TrainSettings};
-use crate::experiment::files;
 use crate::experiment::paper;
-use plotters::coord::types::RangedCoordf64;
+use crate::experiment::plot::{Chart, both_formats, font, plot_err};
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -74,7 +73,7 @@ impl Grid {
         }
         font();
         let write = |name: &Path, size: (u32, u32), panels: &[Panel]| -> Result<()> {
-            both_formats(name, |svg, png| {
+            both_formats(name, "results", |svg, png| {
                 draw(SVGBackend::new(svg, size).into_drawing_area(), panels)?;
                 draw(BitMapBackend::new(png, size).into_drawing_area(), panels)
             })
@@ -127,30 +126,11 @@ impl Grid {
         }
         font();
         let size = (1200, 520);
-        both_formats(&self.results_dir.join("scaling"), |svg, png| {
+        both_formats(&self.results_dir.join("scaling"), "results", |svg, png| {
             draw_scaling(SVGBackend::new(svg, size).into_drawing_area(), &lines)?;
             draw_scaling(BitMapBackend::new(png, size).into_drawing_area(), &lines)
         })
     }
-}
-
-/// Draws `name`.svg and `name`.png through `draw(svg, png)` onto staging files beside them,
-/// then moves both into place ([`files::commit`]): a reader never sees a half-drawn figure.
-fn both_formats(name: &Path, draw: impl FnOnce(&Path, &Path) -> Result<()>) -> Result<()> {
-    let (svg, png) = (name.with_extension("svg"), name.with_extension("png"));
-    let (svg_tmp, png_tmp) = (files::staging_path(&svg), files::staging_path(&png));
-    let drawn = draw(&svg_tmp, &png_tmp);
-    let committed = drawn.and_then(|()| {
-        for (tmp, path) in [(&svg_tmp, &svg), (&png_tmp, &png)] {
-            files::commit(tmp, path).map_err(|e| results_io(path, e))?;
-        }
-        Ok(())
-    });
-    if committed.is_err() {
-        std::fs::remove_file(&svg_tmp).ok();
-        std::fs::remove_file(&png_tmp).ok();
-    }
-    committed
 }
 
 /// The Hard Move sizes of the paper's Table 2.
@@ -165,14 +145,6 @@ struct ScalingLine {
 
 /// Width in pixels of the scaling figure's legend column.
 const SCALING_LEGEND_W: u32 = 190;
-
-/// The error of a failed drawing call in figure `what`.
-fn plot_err<E: std::fmt::Display>(what: &'static str) -> impl Fn(E) -> Error {
-    move |e| Error::config(what, e.to_string())
-}
-
-/// A chart with both axes in f64, as every figure here draws.
-type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 fn draw_scaling<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>, lines: &[ScalingLine]) -> Result<()>
 where
@@ -357,17 +329,6 @@ fn band(curves: &[Vec<(u64, f64)>]) -> Option<Band> {
             })
             .collect(),
     )
-}
-
-fn font() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        // DejaVu Sans (Bitstream Vera licence, data/fonts/LICENSE-DejaVu.txt): text rendering
-        // must not depend on the machine's fonts.
-        let bytes: &'static [u8] = include_bytes!("../../../data/fonts/DejaVuSans.ttf");
-        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
-            .unwrap_or_else(|_| panic!("the bundled font parses"));
-    });
 }
 
 /// (steps, mean, std) points of a curve over seeds.

@@ -1,0 +1,326 @@
+//! `hyar tsne` and its parts: t-SNE separates what is separate (a neighbour-purity figure, not
+//! a picture), the purity and spread figures on hand-made points, bad settings as typed
+//! errors, and the command end to end on a trained HyAR run: its files, its determinism,
+//! and that it never overwrites an earlier analysis.
+
+use hyar::envs::EnvId;
+use hyar::experiment::run_dir::{Quiet, RunDir};
+use hyar::experiment::tsne::{TsneSettings, chance_purity, embed, knn_purity, nearest, neighbour_spread};
+use hyar::experiment::{Algo, RunConfig};
+use hyar::rng::Rng;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const CONFIGS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/configs");
+
+/// `per` points around each of `centres` centres in `dim` dimensions (std 1, centres 20
+/// apart), with their cluster labels.
+fn clusters(centres: usize, per: usize, dim: usize, seed: u64) -> (Vec<Vec<f32>>, Vec<usize>) {
+    let mut rng = Rng::new(seed);
+    let mut rows = Vec::new();
+    let mut labels = Vec::new();
+    for c in 0..centres {
+        for _ in 0..per {
+            rows.push(
+                (0..dim)
+                    .map(|j| (if j == c % dim { 20.0 * (1 + c / dim) as f64 } else { 0.0 } + rng.normal()) as f32)
+                    .collect(),
+            );
+            labels.push(c);
+        }
+    }
+    (rows, labels)
+}
+
+fn settings(samples: usize) -> TsneSettings {
+    TsneSettings {
+        samples,
+        perplexity: 15.0,
+        epochs: 500,
+        ..TsneSettings::default()
+    }
+}
+
+#[test]
+fn tsne_keeps_well_separated_clusters_apart_in_2d_and_1d() {
+    let (rows, labels) = clusters(4, 40, 10, 1);
+    let refs: Vec<&[f32]> = rows.iter().map(Vec::as_slice).collect();
+    let s = settings(rows.len());
+    // Before t-SNE the clusters are separate in 10-D; a random 2-D placement is not.
+    let flat: Vec<f64> = rows.iter().flatten().map(|&v| v as f64).collect();
+    assert_eq!(knn_purity(&flat, 10, &labels, 10), 1.0);
+    let mut rng = Rng::new(2);
+    let noise: Vec<f64> = (0..rows.len() * 2).map(|_| rng.normal()).collect();
+    let random = knn_purity(&noise, 2, &labels, 10);
+    assert!(random < 0.5, "random map purity {random}");
+    for theta in [0.5, 0.0] {
+        let map = embed::<2>(&refs, &TsneSettings { theta, ..s }).unwrap();
+        assert_eq!(map.len(), rows.len() * 2);
+        let p = knn_purity(&map, 2, &labels, 10);
+        assert!(p >= 0.95, "2-D t-SNE (theta {theta}) purity {p}");
+    }
+    let line = embed::<1>(&refs, &s).unwrap();
+    assert_eq!(line.len(), rows.len());
+    let p = knn_purity(&line, 1, &labels, 10);
+    assert!(p >= 0.95, "1-D t-SNE purity {p}");
+}
+
+#[test]
+fn tsne_gives_the_same_bits_for_a_seed_on_any_thread_count() {
+    let (rows, _) = clusters(3, 20, 5, 3);
+    let refs: Vec<&[f32]> = rows.iter().map(Vec::as_slice).collect();
+    let s = TsneSettings {
+        epochs: 300,
+        ..settings(rows.len())
+    };
+    let a = embed::<2>(&refs, &s).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
+    let b = pool.install(|| embed::<2>(&refs, &s).unwrap());
+    assert_eq!(a, b);
+    let c = embed::<2>(&refs, &TsneSettings { seed: 1, ..s }).unwrap();
+    assert_ne!(a, c);
+}
+
+#[test]
+fn purity_and_spread_on_hand_made_points() {
+    // Six points on a line: 0, 1, 2 | 10, 11, 12.
+    let pts = [0.0, 1.0, 2.0, 10.0, 11.0, 12.0];
+    assert_eq!(nearest(&pts, 1, 2)[0], vec![1, 2]);
+    assert_eq!(nearest(&pts, 1, 2)[1], vec![0, 2]);
+    assert_eq!(nearest(&pts, 1, 1)[2], vec![1]);
+    // Labels that follow the groups: pure. Alternating labels: point 0's neighbours 1, 2 have
+    // labels 1, 0 (1/2), point 1's 0, 2 have 0, 0 (0/2), ...
+    assert_eq!(knn_purity(&pts, 1, &[0, 0, 0, 1, 1, 1], 2), 1.0);
+    let alt = [0, 1, 0, 1, 0, 1];
+    let want = (0.5 + 0.0 + 0.5 + 0.5 + 0.0 + 0.5) / 6.0;
+    assert!((knn_purity(&pts, 1, &alt, 2) - want).abs() < 1e-12);
+    // Chance: two labels of three points each, 2 * 3 * 2 / (6 * 5) = 0.4.
+    assert!((chance_purity(&alt) - 0.4).abs() < 1e-12);
+    assert_eq!(chance_purity(&[7, 7, 7]), 1.0);
+    // Values equal to the positions, 1-NN: every point's nearest is 1 away; the 15 pairs'
+    // distances sum to 4 + 4 within the groups and 33 + 30 + 27 across: ratio 1 / (98 / 15).
+    assert!((neighbour_spread(&pts, 1, &pts, 1, 1) - 15.0 / 98.0).abs() < 1e-12);
+    // Values that ignore the map (the group's order reversed in one half) score higher.
+    let vals = [0.0, 11.0, 2.0, 10.0, 1.0, 12.0];
+    assert!(neighbour_spread(&pts, 1, &vals, 1, 1) > 0.5);
+}
+
+#[test]
+fn bad_settings_are_typed_errors_naming_the_option() {
+    let ok = TsneSettings::default();
+    ok.check().unwrap();
+    let cases = [
+        (TsneSettings { samples: 3, ..ok }, "--samples"),
+        (TsneSettings { perplexity: 0.0, ..ok }, "--perplexity"),
+        (
+            TsneSettings {
+                perplexity: f64::NAN,
+                ..ok
+            },
+            "--perplexity",
+        ),
+        (
+            TsneSettings {
+                samples: 60,
+                perplexity: 20.0,
+                ..ok
+            },
+            "--perplexity",
+        ),
+        (TsneSettings { epochs: 0, ..ok }, "--epochs"),
+        (TsneSettings { theta: -0.1, ..ok }, "--theta"),
+        (TsneSettings { neighbours: 0, ..ok }, "--neighbours"),
+        (
+            TsneSettings {
+                samples: 100,
+                perplexity: 5.0,
+                neighbours: 100,
+                ..ok
+            },
+            "--neighbours",
+        ),
+    ];
+    for (s, name) in cases {
+        let e = s.check().unwrap_err().to_string();
+        assert!(e.contains(name), "{s:?}: {e}");
+    }
+    // The largest perplexity for 61 samples is 20 (3 x 20 neighbours).
+    TsneSettings {
+        samples: 61,
+        perplexity: 20.0,
+        ..ok
+    }
+    .check()
+    .unwrap();
+    let rows: Vec<Vec<f32>> = vec![vec![0.0, 1.0]; 10];
+    let mut bad = rows.clone();
+    bad[3] = vec![f32::NAN, 0.0];
+    let refs: Vec<&[f32]> = bad.iter().map(Vec::as_slice).collect();
+    let s = TsneSettings {
+        perplexity: 2.0,
+        neighbours: 3,
+        ..ok
+    };
+    assert!(embed::<2>(&refs, &s).unwrap_err().to_string().contains("finite"));
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hyar-tsne-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// A small trained run of `algo` on Goal.
+fn trained(algo: Algo, name: &str) -> PathBuf {
+    let set: Vec<String> = [
+        "hyar.warmup_episodes=40",
+        "repr.pretrain_steps=40",
+        "repr.lsc_samples=200",
+        "train.total_steps=300",
+        "train.eval_every=150",
+        "train.eval_episodes=3",
+        "train.checkpoint_secs=0",
+        "hyar.rl_buffer=3000",
+        "hyar.rl_buffer_ddpg=3000",
+        "hyar.embed_buffer=3000",
+        "td3.hidden=32",
+        "repr.hidden=32",
+        "repr.update_start_episode=10",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let cfg = RunConfig::load(Path::new(CONFIGS), EnvId::Goal, algo, 0, &set).unwrap();
+    let dir = tmp(name);
+    RunDir::new(&dir).train(cfg, &mut Quiet).unwrap();
+    dir
+}
+
+fn hyar(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_hyar")).args(args).output().unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn tsne_command_writes_both_views_deterministically_and_never_overwrites() {
+    let run = trained(Algo::HyarTd3, "run");
+    let r = run.to_str().unwrap();
+    let opts = [
+        "--samples",
+        "90",
+        "--perplexity",
+        "8",
+        "--epochs",
+        "300",
+        "--neighbours",
+        "5",
+    ];
+    let mut args = vec!["tsne", "--run", r];
+    args.extend(opts);
+    let (ok, stdout, stderr) = hyar(&args);
+    assert!(ok, "{stdout}{stderr}");
+    assert!(stdout.contains("purity") && stdout.contains("spread"), "{stdout}");
+    assert!(stderr.contains("tsne: 90 greedy steps"), "{stderr}");
+    let out = run.join("tsne");
+    for f in [
+        "tsne-z.png",
+        "tsne-z.svg",
+        "tsne-ez.png",
+        "tsne-ez.svg",
+        "tsne.csv",
+        "tsne.json",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let csv = std::fs::read_to_string(out.join("tsne.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 91);
+    // Goal: 17 observations, d1 = 6 and d2 = 6 by the CODE's defaults.
+    let head: Vec<&str> = lines[0].split(',').collect();
+    assert_eq!(head[..2], ["sample", "k"]);
+    assert!(head.contains(&"e5") && head.contains(&"z5") && head.contains(&"delta_hat16") && head.contains(&"delta16"));
+    assert_eq!(
+        head[head.len() - 5..],
+        ["z_map_x", "z_map_y", "ez_map_x", "ez_map_y", "delta_hat_map"]
+    );
+    assert!(lines[1..].iter().all(|l| l.split(',').count() == head.len()));
+    let k_col: Vec<usize> = lines[1..]
+        .iter()
+        .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
+        .collect();
+    assert!(k_col.iter().all(|&k| k < 3), "Goal has 3 discrete actions: {k_col:?}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("tsne.json")).unwrap()).unwrap();
+    assert_eq!(json["env"], "goal");
+    assert_eq!(json["algo"], "hyar-td3");
+    assert_eq!(json["total_steps"], 300);
+    assert_eq!(json["num_actions"], 3);
+    for key in ["purity_latent", "purity_map", "purity_chance"] {
+        let v = json[key].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&v), "{key} = {v}");
+    }
+    assert!(json["delta_hat_spread_map"].as_f64().unwrap() > 0.0);
+    // Again into another folder: the same numbers, byte for byte.
+    let again = tmp("again");
+    let mut args2 = vec!["tsne", "--run", r, "--out", again.to_str().unwrap()];
+    args2.extend(opts);
+    let (ok, ..) = hyar(&args2);
+    assert!(ok);
+    assert_eq!(std::fs::read(again.join("tsne.csv")).unwrap(), csv.as_bytes());
+    // The first folder again: refused by name, and nothing in it changed.
+    let before = std::fs::read(out.join("tsne-z.png")).unwrap();
+    let (ok, _, stderr) = hyar(&args);
+    assert!(!ok);
+    assert!(stderr.contains("--out") && stderr.contains("tsne.json"), "{stderr}");
+    assert_eq!(std::fs::read(out.join("tsne-z.png")).unwrap(), before);
+    assert_eq!(std::fs::read_to_string(out.join("tsne.csv")).unwrap(), csv);
+    // A perplexity too large for the samples: refused before the checkpoint is read.
+    let third = tmp("third");
+    let (ok, _, stderr) = hyar(&[
+        "tsne",
+        "--run",
+        r,
+        "--out",
+        third.to_str().unwrap(),
+        "--samples",
+        "30",
+        "--perplexity",
+        "30",
+    ]);
+    assert!(
+        !ok && stderr.contains("--perplexity") && stderr.contains("at most 9"),
+        "{stderr}"
+    );
+    assert!(!third.exists());
+    for d in [run, again] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn tsne_refuses_a_run_without_latent_actions_and_a_folder_without_a_run() {
+    let run = trained(Algo::Pdqn, "pdqn");
+    let (ok, _, stderr) = hyar(&[
+        "tsne",
+        "--run",
+        run.to_str().unwrap(),
+        "--samples",
+        "40",
+        "--perplexity",
+        "5",
+    ]);
+    assert!(!ok);
+    assert!(stderr.contains("--run") && stderr.contains("pdqn"), "{stderr}");
+    assert!(!run.join("tsne").exists(), "nothing is written for a refused run");
+    let none = tmp("none");
+    std::fs::create_dir_all(&none).unwrap();
+    let (ok, _, stderr) = hyar(&["tsne", "--run", none.to_str().unwrap()]);
+    assert!(!ok && stderr.contains("checkpoint"), "{stderr}");
+    for d in [run, none] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
