@@ -1,5 +1,5 @@
 # hyar: the commands a user runs.
-.PHONY: test python-test venv cluster bench build fmt reproduce reproduce-status reproduce-quick
+.PHONY: test python-test venv cluster bench build fmt reproduce reproduce-status reproduce-quick ablations ablations-status
 
 JOBS ?= $(shell nproc)
 
@@ -53,3 +53,14 @@ reproduce-status: build
 # A reduced grid (4 envs, 1 seed, short budgets) in about 11 minutes on 2 cores (655 s measured).
 reproduce-quick: build
 	./target/release/hyar reproduce --quick --jobs $(JOBS) $(if $(ALGOS),--algos $(ALGOS))
+
+# The paper's Table 8: HyAR-TD3 and its nine ablations (built-in profiles ablation-*, runs under
+# runs/<profile>/; the first row is Table 2's HyAR-TD3 runs, shared) on Goal and Hard Move 8,
+# 5 seeds, into results/ablations.md and results/ablations/<env>.{png,svg}. The same ENVS=,
+# SEEDS=, JOBS=, PROFILE= and resume as `make reproduce`.
+ablations: build
+	./target/release/hyar reproduce --ablations --jobs $(JOBS) $(if $(ENVS),--envs $(ENVS)) $(if $(SEEDS),--seeds $(SEEDS)) $(if $(PROFILE),--profile $(PROFILE))
+
+# Where Table 8's runs stand; runs nothing.
+ablations-status: build
+	./target/release/hyar reproduce --ablations --status $(if $(ENVS),--envs $(ENVS)) $(if $(SEEDS),--seeds $(SEEDS)) $(if $(PROFILE),--profile $(PROFILE))

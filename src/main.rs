@@ -125,6 +125,12 @@ struct ReproduceArgs {
     /// started) and how many env steps are left; runs nothing, writes nothing.
     #[arg(long, conflicts_with = "summarise_only")]
     status: bool,
+    /// The paper's Table 8 instead of Table 2: HyAR-TD3 and its nine ablations (each a built-in
+    /// `ablation-*` profile, runs under RUNS/<profile>/; the first row is Table 2's HyAR-TD3
+    /// runs, shared) on Goal and Hard Move 8 unless --envs; writes RESULTS/ablations.md and
+    /// RESULTS/ablations/<env>.{png,svg}.
+    #[arg(long, conflicts_with_all = ["algos", "emit"])]
+    ablations: bool,
     #[arg(long, default_value = "runs")]
     runs: std::path::PathBuf,
     #[arg(long, default_value = "results")]
@@ -842,6 +848,9 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
         return Err(hyar::Error::config(*flag, "is an option of --emit slurm"));
     }
     let grid = reproduce_grid(a)?;
+    if a.ablations {
+        return ablations(a, &grid);
+    }
     if a.status {
         print_status(&grid)?;
         return Ok(true);
@@ -857,6 +866,36 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
         "wrote {} and, beside it, curves.{{png,svg}}, curves/<env>.{{png,svg}} and scaling.{{png,svg}}",
         table.display()
     );
+    if failed > 0 {
+        eprintln!("error: {failed} run(s) failed; their directories keep the last good checkpoint");
+    }
+    Ok(failed == 0)
+}
+
+/// `reproduce --ablations`: Table 8's rows over the grid's envs and seeds, in one pool.
+fn ablations(a: &ReproduceArgs, grid: &Grid) -> Result<bool, hyar::Error> {
+    let rows = grid.ablations();
+    if a.status {
+        for g in &rows {
+            print_status(g)?;
+        }
+        return Ok(true);
+    }
+    let mut failed = 0;
+    if !a.summarise_only {
+        let n: usize = rows.iter().map(|g| g.jobs().len()).sum();
+        eprintln!(
+            "{n} runs of Table 8's {} rows ({} parallel) under {}",
+            rows.len(),
+            grid.jobs,
+            grid.runs_dir.display()
+        );
+        let t0 = std::time::Instant::now();
+        let log = |line: &str| eprintln!("[{:>6.0} s] {line}", t0.elapsed().as_secs_f64());
+        failed = Grid::run_all(&rows, &hyar::experiment::Run::new, &log)?;
+    }
+    let table = grid.summarise_ablations()?;
+    say!("wrote {} and, beside it, ablations/<env>.{{png,svg}}", table.display());
     if failed > 0 {
         eprintln!("error: {failed} run(s) failed; their directories keep the last good checkpoint");
     }
@@ -934,6 +973,7 @@ fn reproduce_grid(a: &ReproduceArgs) -> Result<Grid, hyar::Error> {
     let mut grid = Grid {
         envs: match &a.envs {
             Some(e) => list(e)?,
+            None if a.ablations => hyar::experiment::reproduce::ABLATION_ENVS.to_vec(),
             None => EnvId::TABLE2.to_vec(),
         },
         algos,
@@ -962,7 +1002,7 @@ fn reproduce_grid(a: &ReproduceArgs) -> Result<Grid, hyar::Error> {
         grid.results_dir = a.results.join(p);
     }
     if a.quick {
-        if a.envs.is_none() {
+        if a.envs.is_none() && !a.ablations {
             grid.envs = vec![EnvId::Platform, EnvId::Goal, EnvId::CatchPoint, EnvId::HardMove(4)];
         }
         grid.steps = Some(quick_steps);
@@ -1056,7 +1096,7 @@ fn print_status(grid: &Grid) -> Result<(), hyar::Error> {
                 format!("not started ({total} steps)")
             }
         };
-        say!("{} {} seed {}: {what}", j.env, j.algo, j.seed);
+        say!("{}: {what}", grid.label(&j));
     }
     say!(
         "{finished} finished ({stale} under another config than the current one), {started} started, {other} \

@@ -9,7 +9,9 @@ use hyar::experiment::tsne::{TsneSettings, chance_purity, embed, knn_purity, nea
 use hyar::experiment::{Algo, RunConfig};
 use hyar::rng::Rng;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+#[path = "common/cli.rs"]
+mod cli;
+use cli::hyar;
 
 const CONFIGS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/configs");
 
@@ -194,15 +196,6 @@ fn trained(algo: Algo, name: &str) -> PathBuf {
     let dir = tmp(name);
     RunDir::new(&dir).train(cfg, &mut Quiet).unwrap();
     dir
-}
-
-fn hyar(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_hyar")).args(args).output().unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
 }
 
 #[test]

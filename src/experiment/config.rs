@@ -442,6 +442,15 @@ pub fn shipped_config(env: EnvId) -> &'static str {
 /// The profiles built into the binary: (profile, file name, text), every file of
 /// `data/configs/profiles/` (a test checks the list against the directory).
 pub const BUILTIN_PROFILES: &[(&str, &str, &str)] = &[
+    builtin_profile!("ablation-concat", "hyar-td3.toml"),
+    builtin_profile!("ablation-dim-12", "hyar-td3.toml"),
+    builtin_profile!("ablation-dim-3", "hyar-td3.toml"),
+    builtin_profile!("ablation-lsc-100", "hyar-td3.toml"),
+    builtin_profile!("ablation-lsc-80", "hyar-td3.toml"),
+    builtin_profile!("ablation-lsc-90", "hyar-td3.toml"),
+    builtin_profile!("ablation-no-dynamics", "hyar-td3.toml"),
+    builtin_profile!("ablation-no-rsc", "hyar-td3.toml"),
+    builtin_profile!("ablation-parallel-head", "hyar-td3.toml"),
     builtin_profile!("paper", "hhqn.toml"),
     builtin_profile!("paper", "hppo.toml"),
     builtin_profile!("paper", "hyar-ddpg.toml"),

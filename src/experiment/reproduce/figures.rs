@@ -315,7 +315,7 @@ where
 }
 
 /// Mean and std over seeds at the evaluation points all seeds reached.
-fn band(curves: &[Vec<(u64, f64)>]) -> Option<Band> {
+pub(super) fn band(curves: &[Vec<(u64, f64)>]) -> Option<Band> {
     let n = curves.iter().map(Vec::len).min()?;
     if n == 0 {
         return None;
@@ -332,7 +332,7 @@ fn band(curves: &[Vec<(u64, f64)>]) -> Option<Band> {
 }
 
 /// (steps, mean, std) points of a curve over seeds.
-type Band = Vec<(f64, f64, f64)>;
+pub(super) type Band = Vec<(f64, f64, f64)>;
 
 /// One algorithm's curve in a panel: its (steps, mean, std) points over `seeds` runs.
 #[derive(Clone)]
@@ -378,7 +378,7 @@ fn seed_counts(lines: &[Line]) -> String {
 }
 
 /// An env-step tick: 0, 300, 250k, 1M, 1.5M.
-fn steps_label(v: f64) -> String {
+pub(super) fn steps_label(v: f64) -> String {
     let trim = |x: f64| {
         let t = format!("{x:.2}");
         t.trim_end_matches('0').trim_end_matches('.').to_string()
@@ -494,28 +494,57 @@ where
         .draw()
         .map_err(&err)?;
     if lines.is_empty() {
-        chart
-            .draw_series(std::iter::once(Text::new(
-                "no runs yet",
-                (x_max * 0.38, 0.52),
-                ("sans-serif", 16).into_font().color(&BLACK),
-            )))
-            .map_err(&err)?;
+        no_runs_yet(&mut chart, x_max)?;
     }
     for Line { algo, band: pts, .. } in lines {
-        let c = color(*algo);
-        // The band stays within the metric's range [0, 1], not the axes' margin.
-        let upper: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, (p.1 + p.2).min(1.0))).collect();
-        let lower: Vec<(f64, f64)> = pts.iter().rev().map(|p| (p.0, (p.1 - p.2).max(0.0))).collect();
-        let poly: Vec<(f64, f64)> = upper.into_iter().chain(lower).collect();
-        chart
-            .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.2).filled())))
-            .map_err(&err)?;
-        // One pixel wide: plotters joins wider polylines with miters, which shoot far out of
-        // the panel at the sharp turns of a noisy evaluation curve.
-        chart
-            .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), c.stroke_width(1)))
-            .map_err(&err)?;
+        draw_band(&mut chart, pts, color(*algo), 0.2, None)?;
+    }
+    Ok(())
+}
+
+/// "no runs yet" in the middle of an empty curves panel (x from 0 to `x_max`, y in [0, 1]).
+pub(super) fn no_runs_yet<DB: DrawingBackend>(chart: &mut Chart<'_, DB>, x_max: f64) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .draw_series(std::iter::once(Text::new(
+            "no runs yet",
+            (x_max * 0.38, 0.52),
+            ("sans-serif", 16).into_font().color(&BLACK),
+        )))
+        .map_err(plot_err("curves"))?;
+    Ok(())
+}
+
+/// A curve over seeds: the mean as a line in colour `c`, over its +-1 std band (`alpha` of
+/// `c`); with a `label`, also its entry in the chart's series labels.
+pub(super) fn draw_band<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    pts: &Band,
+    c: RGBColor,
+    alpha: f64,
+    label: Option<String>,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = plot_err("curves");
+    // The band stays within the metric's range [0, 1], not the axes' margin.
+    let upper = pts.iter().map(|p| (p.0, (p.1 + p.2).min(1.0)));
+    let lower = pts.iter().rev().map(|p| (p.0, (p.1 - p.2).max(0.0)));
+    let poly: Vec<(f64, f64)> = upper.chain(lower).collect();
+    chart
+        .draw_series(std::iter::once(Polygon::new(poly, c.mix(alpha).filled())))
+        .map_err(&err)?;
+    // One pixel wide: plotters joins wider polylines with miters, which shoot far out of
+    // the panel at the sharp turns of a noisy evaluation curve.
+    let line = chart
+        .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), c.stroke_width(1)))
+        .map_err(&err)?;
+    if let Some(l) = label {
+        line.label(l)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3)));
     }
     Ok(())
 }

@@ -3,11 +3,13 @@
 //! are skipped, interrupted ones resume from their checkpoints), then summarised as
 //! `results/table2.md`, `results/curves.{png,svg}` and `results/scaling.{png,svg}`.
 
+mod ablations;
 mod figures;
 mod slurm;
 mod status;
 mod table;
 
+pub use ablations::{ABLATION_ENVS, Ablation, TABLE8};
 pub use slurm::{SlurmOptions, SlurmScripts, absolute, shell_word};
 pub use status::{Progress, another_config, another_run};
 pub use table::{read_curve, trailing_mean};
@@ -143,83 +145,85 @@ impl Grid {
         make: &(dyn Fn(RunConfig) -> Result<Run<E>> + Sync),
         log: &(dyn Fn(&str) + Sync),
     ) -> Result<usize> {
+        Grid::run_all(std::slice::from_ref(self), make, log)
+    }
+
+    /// The unfinished jobs of several grids (Table 8's rows) in one pool of the first grid's
+    /// `jobs` threads, longest first, with [`Grid::run_with`]'s skips, resumes and failures.
+    pub fn run_all<E: TrainEnv>(
+        grids: &[Grid],
+        make: &(dyn Fn(RunConfig) -> Result<Run<E>> + Sync),
+        log: &(dyn Fn(&str) + Sync),
+    ) -> Result<usize> {
         let mut todo = Vec::new();
-        for j in self.jobs() {
-            let cfg = self.config(&j)?;
-            let dir = RunDir::new(self.run_dir(&j));
-            match finished(&dir, &cfg)? {
-                Some((f, differs)) => {
-                    // A finished run is never overwritten; say when the configs have moved on.
-                    let note =
-                        another_config(&differs).map_or_else(String::new, |n| format!(", {n}: move it away to rerun"));
-                    log(&format!(
-                        "skip {} {} seed {} (finished: {:.4}{note})",
-                        j.env, j.algo, j.seed, f.score
-                    ))
+        for g in grids {
+            for j in g.jobs() {
+                let cfg = g.config(&j)?;
+                let dir = RunDir::new(g.run_dir(&j));
+                match finished(&dir, &cfg)? {
+                    Some((f, differs)) => {
+                        // A finished run is never overwritten; say when the configs have moved on.
+                        let note = another_config(&differs)
+                            .map_or_else(String::new, |n| format!(", {n}: move it away to rerun"));
+                        log(&format!("skip {} (finished: {:.4}{note})", g.label(&j), f.score))
+                    }
+                    None => todo.push((g, j, cfg)),
                 }
-                None => todo.push((j, cfg)),
             }
         }
         // A directory of another run (a `hyar train` of other settings into the grid's folder)
         // is never resumed or overwritten: each is a failure of the grid, named as `--status`
         // names it.
         let mut refused = 0;
-        todo.retain(|(j, cfg)| {
-            let dir = RunDir::new(self.run_dir(j));
+        todo.retain(|(g, j, cfg)| {
+            let dir = RunDir::new(g.run_dir(j));
             match holds_another(&dir, cfg) {
                 Some(differs) => {
                     refused += 1;
-                    log(&format!(
-                        "FAILED {} {} seed {}: {}",
-                        j.env,
-                        j.algo,
-                        j.seed,
-                        another_run(&dir.dir, &differs)
-                    ));
+                    log(&format!("FAILED {}: {}", g.label(j), another_run(&dir.dir, &differs)));
                     false
                 }
                 None => true,
             }
         });
         // Longest runs first, so the pool drains evenly.
-        todo.sort_by_key(|(_, c)| std::cmp::Reverse(c.train.total_steps));
+        todo.sort_by_key(|(_, _, c)| std::cmp::Reverse(c.train.total_steps));
         let queue = Mutex::new(std::collections::VecDeque::from(todo));
         let failures = Mutex::new(refused);
+        let (threads, every) = grids
+            .first()
+            .map_or((1, std::time::Duration::MAX), |g| (g.jobs.max(1), g.progress_every));
         std::thread::scope(|scope| {
-            for _ in 0..self.jobs.max(1) {
+            for _ in 0..threads {
                 scope.spawn(|| {
                     loop {
-                        let Some((j, cfg)) = queue.lock().unwrap().pop_front() else {
+                        let Some((g, j, cfg)) = queue.lock().unwrap().pop_front() else {
                             break;
                         };
-                        let dir = RunDir::new(self.run_dir(&j));
+                        let dir = RunDir::new(g.run_dir(&j));
                         let resumed = dir.checkpoint_path().exists();
+                        let label = g.label(&j);
                         log(&format!(
-                            "{} {} {} seed {} ({} steps)",
+                            "{} {label} ({} steps)",
                             if resumed { "resume" } else { "start" },
-                            j.env,
-                            j.algo,
-                            j.seed,
                             cfg.train.total_steps
                         ));
                         let mut progress = Progressing {
-                            label: format!("{} {} seed {}", j.env, j.algo, j.seed),
-                            every: self.progress_every,
+                            label: label.clone(),
+                            every,
                             last: std::time::Instant::now(),
                             log,
                         };
                         match make(cfg).and_then(|run| dir.train_run(run, &mut progress)) {
                             Ok(f) => log(&format!(
-                                "done {} {} seed {}: {} {:.4} in {:.0} s",
-                                j.env, j.algo, j.seed, f.metric, f.score, f.wall_s
+                                "done {label}: {} {:.4} in {:.0} s",
+                                f.metric, f.score, f.wall_s
                             )),
                             // The other process finishes it; not a failure of this grid.
-                            Err(e @ Error::Busy { .. }) => {
-                                log(&format!("skip {} {} seed {}: {e}", j.env, j.algo, j.seed))
-                            }
+                            Err(e @ Error::Busy { .. }) => log(&format!("skip {label}: {e}")),
                             Err(e) => {
                                 *failures.lock().unwrap() += 1;
-                                log(&format!("FAILED {} {} seed {}: {e}", j.env, j.algo, j.seed));
+                                log(&format!("FAILED {label}: {e}"));
                             }
                         }
                     }
@@ -227,6 +231,24 @@ impl Grid {
             }
         });
         Ok(failures.into_inner().unwrap())
+    }
+
+    /// A job as the log names it: "goal hyar-td3 seed 0", with the grid's profile, if any, in
+    /// brackets after it.
+    pub fn label(&self, j: &Job) -> String {
+        let profile = self
+            .overrides
+            .iter()
+            .filter_map(|o| o.trim_start().strip_prefix("profile="))
+            .map(str::trim)
+            .collect::<Vec<_>>()
+            .join(", ");
+        let tag = if profile.is_empty() {
+            String::new()
+        } else {
+            format!(" [{profile}]")
+        };
+        format!("{} {} seed {}{tag}", j.env, j.algo, j.seed)
     }
 
     /// This grid extended by every env, algorithm and seed that has a run directory under
