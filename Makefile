@@ -1,5 +1,5 @@
 # hyar: the commands a user runs.
-.PHONY: test python-test venv cluster bench build fmt reproduce reproduce-status reproduce-quick ablations ablations-status
+.PHONY: test python-test venv cluster bench build fmt reproduce reproduce-status reproduce-quick ablations ablations-status mutants
 
 JOBS ?= $(shell nproc)
 
@@ -64,3 +64,15 @@ ablations: build
 # Where Table 8's runs stand; runs nothing.
 ablations-status: build
 	./target/release/hyar reproduce --ablations --status $(if $(ENVS),--envs $(ENVS)) $(if $(SEEDS),--seeds $(SEEDS)) $(if $(PROFILE),--profile $(PROFILE))
+
+# Mutation testing (cargo-mutants, installed if missing) of the numerics, the representation and
+# the latent learners' updates, against the tests that pin them (docs/mutation-testing.md).
+# SHARD=k/n runs every n-th mutant from the k-th (round-robin), so a long pass splits across
+# sessions or machines; without it, every mutant. Outcomes in target/mutants/<shard>/mutants.out.
+MUTANT_FILES = --file 'src/nn/**' --file 'src/repr/**' --file src/agents/td3.rs --file src/agents/ddpg.rs --file src/agents/networks.rs
+MUTANT_TESTS = --lib --test gradient_audit --test repr_behaviour --test properties
+mutants:
+	command -v cargo-mutants >/dev/null 2>&1 || cargo install --locked cargo-mutants
+	cargo mutants --profile mutants --no-shuffle $(MUTANT_FILES) \
+		$(if $(SHARD),--shard $(SHARD) --sharding round-robin) \
+		--output target/mutants/$(if $(SHARD),$(subst /,-of-,$(SHARD)),all) -- $(MUTANT_TESTS)

@@ -129,7 +129,7 @@ struct ReproduceArgs {
     /// `ablation-*` profile, runs under RUNS/<profile>/; the first row is Table 2's HyAR-TD3
     /// runs, shared) on Goal and Hard Move 8 unless --envs; writes RESULTS/ablations.md and
     /// RESULTS/ablations/<env>.{png,svg}.
-    #[arg(long, conflicts_with_all = ["algos", "emit"])]
+    #[arg(long, conflicts_with = "algos")]
     ablations: bool,
     #[arg(long, default_value = "runs")]
     runs: std::path::PathBuf,
@@ -141,7 +141,8 @@ struct ReproduceArgs {
     config_dir: Option<std::path::PathBuf>,
     /// Run nothing; write the grid's unfinished runs as a scheduler's jobs instead: `slurm`
     /// writes <runs>/slurm/{grid.sbatch, summary.sbatch, submit.sh} (a job array with one
-    /// `hyar train` per run into the shared runs folder, and the table and figures after it).
+    /// `hyar train` per run into the shared runs folder, and the table and figures after it);
+    /// with --ablations, every row's runs in one array under <runs>/slurm-ablations/.
     #[arg(long, value_enum, conflicts_with_all = ["status", "summarise_only"])]
     emit: Option<Emit>,
     /// With --emit slurm: the partition (default: the cluster's).
@@ -848,7 +849,7 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
         return Err(hyar::Error::config(*flag, "is an option of --emit slurm"));
     }
     let grid = reproduce_grid(a)?;
-    if a.ablations {
+    if a.ablations && a.emit.is_none() {
         return ablations(a, &grid);
     }
     if a.status {
@@ -940,9 +941,14 @@ fn emit_slurm(a: &ReproduceArgs, grid: &Grid) -> Result<bool, hyar::Error> {
         extra: a.sbatch.clone(),
     };
     let bin = std::env::current_exe().map_err(|e| hyar::Error::config("--emit", format!("this binary's path: {e}")))?;
-    let out = grid.emit_slurm(&bin, &summary, &opts)?;
-    for (j, why) in &out.left_out {
-        eprintln!("left out {} {} seed {}: {why}", j.env, j.algo, j.seed);
+    let out = if a.ablations {
+        summary.push("--ablations".into());
+        Grid::emit_slurm(&grid.ablations(), "slurm-ablations", &bin, &summary, &opts)?
+    } else {
+        Grid::emit_slurm(std::slice::from_ref(grid), "slurm", &bin, &summary, &opts)?
+    };
+    for (label, why) in &out.left_out {
+        eprintln!("left out {label}: {why}");
     }
     if out.tasks.is_empty() {
         say!(

@@ -102,6 +102,24 @@ fn ablations_run_every_row_into_its_folder_and_write_table_8() {
         "--config-dir",
         configs.to_str().unwrap(),
     ];
+    // As a Slurm array first: one task per row, each training into the row's folder.
+    let mut emit: Vec<&str> = args.to_vec();
+    emit.extend(["--emit", "slurm"]);
+    let (ok, stdout, stderr) = hyar(&emit);
+    assert!(ok && stdout.contains("10 runs as a job array"), "{stdout}{stderr}");
+    let array = std::fs::read_to_string(runs.join("slurm-ablations/grid.sbatch")).unwrap();
+    let tasks: Vec<&str> = array.lines().filter(|l| l.contains(") exec ")).collect();
+    assert_eq!(tasks.len(), 10, "{array}");
+    for a in TABLE8.iter().filter_map(|a| a.profile) {
+        let out = runs.join(a).join("goal/hyar-td3/seed0");
+        let want = format!("--out {} --set profile={a} ", out.display());
+        assert_eq!(tasks.iter().filter(|t| t.contains(&want)).count(), 1, "{a}: {array}");
+    }
+    let summary = std::fs::read_to_string(runs.join("slurm-ablations/summary.sbatch")).unwrap();
+    assert!(
+        summary.contains("--summarise-only") && summary.contains("--ablations"),
+        "{summary}"
+    );
     let (ok, stdout, stderr) = hyar(&args);
     assert!(ok, "{stdout}{stderr}");
     assert!(stderr.contains("10 runs of Table 8's 10 rows"), "{stderr}");
@@ -141,6 +159,13 @@ fn ablations_run_every_row_into_its_folder_and_write_table_8() {
     assert_eq!(
         std::fs::read(runs.join("ablation-concat/goal/hyar-td3/seed0/eval.csv")).unwrap(),
         before
+    );
+    // Nothing is left for an array either; every run is named with its row.
+    let (ok, stdout, stderr) = hyar(&emit);
+    assert!(ok && stdout.contains("nothing to submit"), "{stdout}{stderr}");
+    assert!(
+        stderr.contains("left out goal hyar-td3 seed 0 [ablation-no-rsc]: finished"),
+        "{stderr}"
     );
     // --status names every row's run by its profile.
     let mut status: Vec<&str> = args.to_vec();

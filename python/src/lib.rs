@@ -477,6 +477,30 @@ struct Policy {
 impl Policy {
     /// The greedy action for `obs`: (k, its parameters in [-1, 1]).
     fn act(&mut self, obs: Vec<f64>) -> PyResult<(usize, Vec<f64>)> {
+        self.check_obs(&obs)?;
+        let (k, x) = self.agent.inner().act(&obs, false).map_err(value_error)?;
+        Ok((k, x.to_vec()))
+    }
+
+    /// HyAR's latent action for `obs` (greedy): (k, e, z_x, predicted s' - s), e and z_x as
+    /// the actor outputs them, the prediction from the representation's dynamics head.
+    #[allow(clippy::type_complexity)]
+    fn latent(&mut self, obs: Vec<f64>) -> PyResult<(usize, Vec<f32>, Vec<f32>, Vec<f32>)> {
+        self.check_obs(&obs)?;
+        let AnyAgent::Hyar(agent) = &mut self.agent else {
+            return Err(value_error(format!(
+                "{} has no latent actions: latent() is for hyar-td3 and hyar-ddpg runs",
+                self.algo
+            )));
+        };
+        let la = agent.latent_action(&obs).map_err(value_error)?;
+        Ok((la.k, la.e, la.z, la.delta_hat))
+    }
+}
+
+impl Policy {
+    /// A ValueError unless `obs` is `obs_dim` finite values.
+    fn check_obs(&self, obs: &[f64]) -> PyResult<()> {
         if obs.len() != self.obs_dim || obs.iter().any(|v| !v.is_finite()) {
             return Err(value_error(format!(
                 "{}: an observation is {} finite values; got {}",
@@ -485,8 +509,7 @@ impl Policy {
                 obs.len()
             )));
         }
-        let (k, x) = self.agent.inner().act(&obs, false).map_err(value_error)?;
-        Ok((k, x.to_vec()))
+        Ok(())
     }
 }
 

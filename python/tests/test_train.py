@@ -3,6 +3,7 @@ and typed errors for what it cannot take."""
 
 import json
 
+import numpy as np
 import pytest
 
 import hyar
@@ -101,3 +102,28 @@ def test_ctrl_c_stops_a_run_with_its_checkpoint_and_train_resumes_it(tmp_path):
     assert final["total_steps"] == 20000
     episodes = [int(line.split(",")[0]) for line in progress.read_text().splitlines()[1:]]
     assert episodes == list(range(1, len(episodes) + 1)), "the resumed log repeats or skips episodes"
+
+
+def test_a_hyar_policy_gives_its_latent_action_and_others_refuse(tmp_path):
+    small = SMALL + ["hyar.warmup_episodes=20", "repr.pretrain_steps=20", "repr.lsc_samples=100"]
+    out = tmp_path / "hyar"
+    hyar.train("goal", "hyar-td3", seed=0, steps=300, out=out, set=small, log_secs=0)
+    policy = hyar.load(out)
+    obs = [0.1 * i for i in range(17)]
+    lat = policy.latent(obs)
+    assert set(lat) == {"k", "e", "z", "delta_hat"}
+    # Goal: d1 = d2 = 6 (the CODE's), 17 observations, 3 discrete actions.
+    assert lat["e"].shape == (6,) and lat["z"].shape == (6,) and lat["delta_hat"].shape == (17,)
+    assert lat["e"].dtype == np.float32 and np.all(np.abs(lat["e"]) <= 1) and np.all(np.abs(lat["z"]) <= 1)
+    assert np.all(np.isfinite(lat["delta_hat"]))
+    k, _ = policy.act(obs)
+    assert lat["k"] == k
+    # Greedy and side-effect free: asking again gives the same latent action.
+    again = policy.latent(obs)
+    assert again["k"] == lat["k"] and np.array_equal(again["z"], lat["z"])
+    with pytest.raises(ValueError, match="17 finite values"):
+        policy.latent(obs[:5])
+    base = tmp_path / "pdqn"
+    hyar.train("goal", "pdqn", seed=0, steps=200, out=base, set=SMALL, log_secs=0)
+    with pytest.raises(ValueError, match="no latent actions"):
+        hyar.load(base).latent(obs)

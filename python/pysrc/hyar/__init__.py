@@ -163,6 +163,16 @@ class Policy:
         params[k][:] = x
         return k, params
 
+    def latent(self, obs) -> dict:
+        """A HyAR run's latent action for ``obs`` under the greedy policy, as the paper's t-SNE
+        (App. C) reads it: ``{"k": int, "e": array, "z": array, "delta_hat": array}``, the
+        discrete action the actor's ``e`` decodes to, the actor's discrete and continuous latents
+        (in [-1, 1]) and the representation's predicted state change s' - s for that action.
+        A ValueError for a run without latent actions (any algorithm but hyar-td3 / hyar-ddpg)."""
+        k, e, z, d = self._inner.latent(np.asarray(obs, dtype=np.float64).reshape(-1).tolist())
+        f = lambda v: np.asarray(v, dtype=np.float32)
+        return {"k": k, "e": f(e), "z": f(z), "delta_hat": f(d)}
+
 
 def load(run_dir: Union[str, os.PathLike], env: Optional["gym.Env"] = None) -> Policy:
     """The policy of the run in ``run_dir`` (its last checkpoint). For a run on a Gymnasium

@@ -32,14 +32,15 @@ pub struct SlurmOptions {
 /// What [`Grid::emit_slurm`] wrote.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SlurmScripts {
-    /// The folder of the scripts (`<runs>/slurm`).
+    /// The folder of the scripts (`<runs>/slurm`, or the folder name given).
     pub dir: PathBuf,
     /// `submit.sh`: submits the array, then the summary after it.
     pub submit: PathBuf,
-    /// The array's tasks, in order.
-    pub tasks: Vec<Job>,
-    /// Jobs left out: finished ones, and folders holding another run (with why).
-    pub left_out: Vec<(Job, String)>,
+    /// The array's tasks in order, each named as the log names a job ([`Grid::label`]).
+    pub tasks: Vec<String>,
+    /// Jobs left out, named the same way: finished ones, and folders holding another run (with
+    /// why).
+    pub left_out: Vec<(String, String)>,
 }
 
 /// `s` as one word of a POSIX shell: itself if it needs no quoting, else single-quoted.
@@ -89,29 +90,40 @@ impl Grid {
         Ok(a)
     }
 
-    /// Writes `<runs>/slurm/{grid.sbatch, summary.sbatch, submit.sh}`: the array of the grid's
-    /// unfinished runs (finished ones and folders that hold another run are left out and
-    /// returned with why) calling `hyar` at `bin`, and the summary job running
-    /// `hyar <summary_args>`. Writes nothing and returns no tasks when every run is finished
-    /// or refused.
-    pub fn emit_slurm(&self, bin: &Path, summary_args: &[String], opts: &SlurmOptions) -> Result<SlurmScripts> {
+    /// Writes `<runs>/<folder>/{grid.sbatch, summary.sbatch, submit.sh}` (`<runs>` the first
+    /// grid's): one array of the unfinished runs of every grid (Table 8's rows; finished ones and
+    /// folders that hold another run are left out and returned with why) calling `hyar` at
+    /// `bin`, and the summary job running `hyar <summary_args>`. Writes nothing and returns no
+    /// tasks when every run is finished or refused.
+    pub fn emit_slurm(
+        grids: &[Grid],
+        folder: &str,
+        bin: &Path,
+        summary_args: &[String],
+        opts: &SlurmOptions,
+    ) -> Result<SlurmScripts> {
         let (mut tasks, mut left_out) = (Vec::new(), Vec::new());
-        for j in self.jobs() {
-            let cfg = self.config(&j)?;
-            let dir = RunDir::new(self.run_dir(&j));
-            if let Some((f, _)) = finished(&dir, &cfg)? {
-                left_out.push((j, format!("finished, {:.4}", f.score)));
-            } else if let Some(differs) = holds_another(&dir, &cfg) {
-                left_out.push((j, super::another_run(&dir.dir, &differs)));
-            } else {
-                tasks.push(j);
+        for g in grids {
+            for j in g.jobs() {
+                let cfg = g.config(&j)?;
+                let dir = RunDir::new(g.run_dir(&j));
+                if let Some((f, _)) = finished(&dir, &cfg)? {
+                    left_out.push((g.label(&j), format!("finished, {:.4}", f.score)));
+                } else if let Some(differs) = holds_another(&dir, &cfg) {
+                    left_out.push((g.label(&j), super::another_run(&dir.dir, &differs)));
+                } else {
+                    tasks.push((g, j));
+                }
             }
         }
-        let slurm = absolute(&self.runs_dir)?.join("slurm");
+        let Some(first) = grids.first() else {
+            return Err(Error::config("--emit", "no grid to emit"));
+        };
+        let slurm = absolute(&first.runs_dir)?.join(folder);
         let out = SlurmScripts {
             submit: slurm.join("submit.sh"),
             dir: slurm.clone(),
-            tasks,
+            tasks: tasks.iter().map(|(g, j)| g.label(j)).collect(),
             left_out,
         };
         if out.tasks.is_empty() {
@@ -150,9 +162,9 @@ impl Grid {
              case \"$SLURM_ARRAY_TASK_ID\" in\n",
             logs.join("%x-%A_%a.out").display()
         ));
-        for (i, j) in out.tasks.iter().enumerate() {
+        for (i, (g, j)) in tasks.iter().enumerate() {
             let mut words = vec![bin.clone()];
-            words.extend(self.train_args(j)?);
+            words.extend(g.train_args(j)?);
             // A task given several CPUs trains on all of them (the same numbers as on one).
             if opts.cpus_per_task > 1 {
                 words.extend(["--threads".to_string(), opts.cpus_per_task.to_string()]);
