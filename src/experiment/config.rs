@@ -679,7 +679,21 @@ mod tests {
         );
         assert_eq!(
             builtin_profile_names(),
-            ["paper", "paper-ddpg-tau", "release", "twin-critic"]
+            [
+                "ablation-concat",
+                "ablation-dim-12",
+                "ablation-dim-3",
+                "ablation-lsc-100",
+                "ablation-lsc-80",
+                "ablation-lsc-90",
+                "ablation-no-dynamics",
+                "ablation-no-rsc",
+                "ablation-parallel-head",
+                "paper",
+                "paper-ddpg-tau",
+                "release",
+                "twin-critic"
+            ]
         );
 
         let bare = std::env::temp_dir().join(format!("hyar-bare-configs-{}", std::process::id()));
@@ -697,13 +711,7 @@ mod tests {
             )
             .unwrap();
             for algo in Algo::ALL {
-                for profile in [
-                    None,
-                    Some("paper"),
-                    Some("paper-ddpg-tau"),
-                    Some("release"),
-                    Some("twin-critic"),
-                ] {
+                for profile in std::iter::once(None).chain(builtin_profile_names().into_iter().map(Some)) {
                     let set: Vec<String> = profile.map(|p| format!("profile={p}")).into_iter().collect();
                     let dir = RunConfig::load(&root, env, algo, 3, &set).unwrap();
                     let built = RunConfig::load_builtin(env, algo, 3, &set).unwrap();
