@@ -3,7 +3,8 @@
 //! determinism.
 
 use hyar::Error;
-use hyar::agents::{LatentBatch, Rsc, Td3, Td3Config};
+use hyar::agents::networks::ActorCritic;
+use hyar::agents::{Ddpg, DdpgConfig, LatentBatch, Rsc, Td3, Td3Config};
 #[path = "common/fixtures.rs"]
 mod fixtures;
 use fixtures::{Shape, UpdateFixture};
@@ -770,17 +771,19 @@ fn td3_soft_updates_the_actor_target_at_its_own_rate() {
         tensors(&fx.agent.nets.critic_target),
     );
     fx.step();
-    let nets = &fx.agent.nets;
-    for (name, rate, old, online, new) in [
-        ("actor", 0.5, actor_t, tensors(&nets.actor), tensors(&nets.actor_target)),
-        (
-            "critic",
-            0.25,
-            critic_t,
-            tensors(&nets.critic),
-            tensors(&nets.critic_target),
-        ),
-    ] {
+    targets_soft_updated(&fx.agent.nets, (0.5, &actor_t), (0.25, &critic_t));
+}
+
+/// Each target tensor moved to rate online + (1 - rate) its old value (and moved at all): the
+/// actor's at the first rate from `actor`'s old tensors, the critics' at the second.
+fn targets_soft_updated<C: Module<f64>>(
+    nets: &ActorCritic<f64, C>,
+    actor: (f64, &[Array2<f64>]),
+    critic: (f64, &[Array2<f64>]),
+) {
+    let actor_now = (tensors(&nets.actor), tensors(&nets.actor_target));
+    let critic_now = (tensors(&nets.critic), tensors(&nets.critic_target));
+    for (name, (rate, old), (online, new)) in [("actor", actor, actor_now), ("critic", critic, critic_now)] {
         for ((o, w), n) in old.iter().zip(&online).zip(&new) {
             let want = w * rate + o * (1.0 - rate);
             let err = (&want - n).iter().fold(0.0f64, |e, v| e.max(v.abs()));
@@ -788,4 +791,78 @@ fn td3_soft_updates_the_actor_target_at_its_own_rate() {
             assert!((n - o).iter().any(|v| v.abs() > 1e-6), "{name} target moved");
         }
     }
+}
+
+/// HyAR-DDPG's learner over the fixture's representation and buffer (the CODE's DDPG settings).
+fn ddpg_fixture(seed: u64, batch: usize) -> (UpdateFixture<f64>, Ddpg<f64>) {
+    let fx = UpdateFixture::<f64>::new(Shape::PLATFORM, batch, seed);
+    let s = Shape::PLATFORM;
+    let ddpg = Ddpg::new(
+        DdpgConfig::default(),
+        s.state_dim,
+        s.embed_dim,
+        s.latent_dim,
+        &mut Rng::new(seed + 100),
+    )
+    .unwrap();
+    (fx, ddpg)
+}
+
+/// `n` DDPG training calls on one fixed batch (reward 0.5, terminal next states): each call's
+/// critic loss and the actor's mean Q(s, mu(s)).
+fn ddpg_fit(fx: &mut UpdateFixture<f64>, ddpg: &mut Ddpg<f64>, n: usize) -> (Vec<f64>, Vec<f64>) {
+    fx.replay.sample(&mut fx.rng, &mut fx.batch).unwrap();
+    fx.batch.r.fill(0.5);
+    fx.batch.not_done.fill(0.0);
+    let batch = fx.batch.clone();
+    let (mut losses, mut qs) = (Vec::new(), Vec::new());
+    for _ in 0..n {
+        let rsc = Rsc {
+            repr: &mut fx.repr,
+            bounds: &fx.bounds,
+            e_bounds: None,
+            d_ref: fx.d_ref,
+        };
+        let st = ddpg.train(&batch, Some(rsc), &mut fx.rng).unwrap();
+        losses.push(st.critic_loss);
+        qs.push(-st.actor_loss.expect("DDPG steps its actor at every update"));
+    }
+    (losses, qs)
+}
+
+#[test]
+fn ddpg_update_moves_the_critic_towards_its_targets_and_the_actor_up_its_q() {
+    // Reward 0.5 with terminal next states: the critic's loss falls towards 0.
+    let (mut fx, mut ddpg) = ddpg_fixture(6, 64);
+    let (losses, _) = ddpg_fit(&mut fx, &mut ddpg, 300);
+    assert!(losses[299] < 0.01 * losses[0], "{} -> {}", losses[0], losses[299]);
+    assert_eq!(ddpg.nets.iterations, 300);
+    // With the critic frozen (a learning rate of 1e-12), only the actor moves: its Q(s, mu(s))
+    // under the fixed critic must rise.
+    let (mut fx, mut ddpg) = ddpg_fixture(6, 64);
+    ddpg.nets.critic_opt = hyar::nn::Adam::new(1e-12).unwrap();
+    let (_, qs) = ddpg_fit(&mut fx, &mut ddpg, 300);
+    assert!(
+        qs[299] > qs[0] + 0.05,
+        "the actor climbs its critic: {} -> {}",
+        qs[0],
+        qs[299]
+    );
+}
+
+#[test]
+fn ddpg_soft_updates_actor_and_critic_targets_at_their_own_rates() {
+    let (mut fx, mut ddpg) = ddpg_fixture(7, 32);
+    ddpg.cfg.tau_actor = 0.5;
+    ddpg.cfg.tau_critic = 0.25;
+    let (actor_t, critic_t) = (tensors(&ddpg.nets.actor_target), tensors(&ddpg.nets.critic_target));
+    fx.replay.sample(&mut fx.rng, &mut fx.batch).unwrap();
+    let rsc = Rsc {
+        repr: &mut fx.repr,
+        bounds: &fx.bounds,
+        e_bounds: None,
+        d_ref: fx.d_ref,
+    };
+    ddpg.train(&fx.batch, Some(rsc), &mut fx.rng).unwrap();
+    targets_soft_updated(&ddpg.nets, (0.5, &actor_t), (0.25, &critic_t));
 }
