@@ -866,3 +866,77 @@ fn ddpg_soft_updates_actor_and_critic_targets_at_their_own_rates() {
     ddpg.train(&fx.batch, Some(rsc), &mut fx.rng).unwrap();
     targets_soft_updated(&ddpg.nets, (0.5, &actor_t), (0.25, &critic_t));
 }
+
+#[test]
+fn td3_critic_loss_is_the_clipped_double_q_target_by_hand() {
+    // Eq. 7 without smoothing noise: y = r + gamma (1 - done) min(Q1', Q2')(s', clip(actor'(s'), -1, 1)),
+    // loss = MSE(Q1(s, a), y) + MSE(Q2(s, a), y) on the stored a = [e | z] (no RSC), recomputed
+    // from copies of the networks taken before the update.
+    let mut fx = UpdateFixture::<f64>::new(Shape::PLATFORM, 32, 8);
+    fx.agent.cfg.policy_noise = 0.0;
+    fx.replay.sample(&mut fx.rng, &mut fx.batch).unwrap();
+    let b = fx.batch.clone();
+    let mut nets = fx.agent.nets.clone();
+    let a_next = nets
+        .actor_target
+        .forward(b.s_next.view())
+        .unwrap()
+        .mapv(|v| v.clamp(-1.0, 1.0));
+    assert!(
+        a_next.iter().any(|v| v.abs() < 0.9),
+        "the actor's targets are not all at the bounds"
+    );
+    let q1n = nets
+        .critic_target
+        .q1
+        .forward(b.s_next.view(), a_next.view())
+        .unwrap()
+        .to_owned();
+    let q2n = nets
+        .critic_target
+        .q2
+        .forward(b.s_next.view(), a_next.view())
+        .unwrap()
+        .to_owned();
+    let gamma = fx.agent.cfg.gamma;
+    let y = Array2::from_shape_fn((b.len(), 1), |(i, _)| {
+        b.r[[i, 0]] + b.not_done[[i, 0]] * gamma * q1n[[i, 0]].min(q2n[[i, 0]])
+    });
+    let a = ndarray::concatenate(ndarray::Axis(1), &[b.e.view(), b.z.view()]).unwrap();
+    let mse = |q: ndarray::ArrayView2<f64>| (&q - &y).mapv(|d| d * d).mean().unwrap();
+    let q1 = nets.critic.q1.forward(b.s.view(), a.view()).unwrap().to_owned();
+    let q2 = nets.critic.q2.forward(b.s.view(), a.view()).unwrap().to_owned();
+    let want = mse(q1.view()) + mse(q2.view());
+    let got = fx.agent.train(&b, None, &mut fx.rng).unwrap().critic_loss;
+    assert!(
+        (got - want).abs() <= 1e-12 * (1.0 + want),
+        "critic loss {got}, by hand {want}"
+    );
+}
+
+#[test]
+fn decoder_refuses_any_one_input_of_another_batch_size() {
+    // z, s and e must share B; each one off alone is a shape error naming the decoder.
+    let mut rng = Rng::new(12);
+    let mut repr = separated_repr(&mut rng);
+    let (z, s, e) = (
+        Array2::<f64>::zeros((2, 2)),
+        Array2::<f64>::zeros((2, 2)),
+        Array2::<f64>::zeros((2, 2)),
+    );
+    repr.decoder.forward(z.view(), s.view(), e.view()).unwrap();
+    let three = Array2::<f64>::zeros((3, 2));
+    for (zz, ss, ee) in [(&z, &three, &e), (&z, &s, &three), (&three, &s, &e)] {
+        let err = repr
+            .decoder
+            .forward(zz.view(), ss.view(), ee.view())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("decoder"), "{err}");
+    }
+    let wide = Array2::<f64>::zeros((2, 3));
+    assert!(
+        repr.decoder.forward(z.view(), wide.view(), e.view()).is_err(),
+        "s of another width"
+    );
+}
