@@ -338,25 +338,7 @@ where
             .iter()
             .flat_map(|l| l.1.iter().map(|q| q.0))
             .fold(p.budget.max(1.0), f64::max);
-        let mut chart = ChartBuilder::on(&area)
-            .caption(&p.title, ("sans-serif", 16))
-            .margin(8)
-            .margin_right(20)
-            .x_label_area_size(36)
-            .y_label_area_size(44)
-            .build_cartesian_2d(0.0..x_max, -0.04..1.04)
-            .map_err(&err)?;
-        chart
-            .configure_mesh()
-            .x_labels(5)
-            .y_labels(6)
-            .x_desc("env steps")
-            .y_desc("eval success rate")
-            .x_label_formatter(&|v| super::figures::steps_label(*v))
-            .y_label_formatter(&|v| format!("{v:.1}"))
-            .label_style(("sans-serif", 11))
-            .draw()
-            .map_err(&err)?;
+        let mut chart = super::figures::curves_chart(&area, &p.title, x_max, "eval success rate")?;
         for (i, (name, band, seeds)) in p.lines.iter().enumerate() {
             let label = format!("{name} ({seeds})");
             super::figures::draw_band(&mut chart, band, COLOURS[i % COLOURS.len()], 0.15, Some(label))?;

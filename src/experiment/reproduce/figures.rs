@@ -447,7 +447,6 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, plotters::coord::Shift>
 where
     DB::ErrorType: 'static,
 {
-    let err = plot_err("curves");
     let Panel {
         title,
         env,
@@ -459,40 +458,20 @@ where
         .iter()
         .flat_map(|l| l.band.iter().map(|p| p.0))
         .fold(budget.max(1.0), f64::max);
-    // Both metrics (Platform's return, the others' success rate) lie in [0, 1]; the axes sit
-    // a little outside, so a curve at 0 or 1 stays visible.
-    let (y_lo, y_hi) = (-0.04, 1.04);
+    // Both metrics (Platform's return, the others' success rate) lie in [0, 1].
     let caption = match seed_counts(lines) {
         c if c.is_empty() => title.clone(),
         c => format!("{title} ({c})"),
     };
-    let mut chart = ChartBuilder::on(area)
-        .caption(caption, ("sans-serif", 16))
-        .margin(8)
-        // Room for the last x label, which is centred on the panel's right edge.
-        .margin_right(20)
-        .x_label_area_size(36)
-        .y_label_area_size(44)
-        .build_cartesian_2d(0.0..x_max, y_lo..y_hi)
-        .map_err(&err)?;
-    chart
-        .configure_mesh()
-        .x_labels(5)
-        .y_labels(6)
-        .x_desc("env steps")
-        .y_desc(format!(
-            "{}{smoothing}",
-            if *env == EnvId::Platform {
-                "eval return"
-            } else {
-                "eval success rate"
-            }
-        ))
-        .x_label_formatter(&|v| steps_label(*v))
-        .y_label_formatter(&|v| format!("{v:.1}"))
-        .label_style(("sans-serif", 11))
-        .draw()
-        .map_err(&err)?;
+    let y_desc = format!(
+        "{}{smoothing}",
+        if *env == EnvId::Platform {
+            "eval return"
+        } else {
+            "eval success rate"
+        }
+    );
+    let mut chart = curves_chart(area, &caption, x_max, &y_desc)?;
     if lines.is_empty() {
         no_runs_yet(&mut chart, x_max)?;
     }
@@ -500,6 +479,41 @@ where
         draw_band(&mut chart, pts, color(*algo), 0.2, None)?;
     }
     Ok(())
+}
+
+/// A curves panel: env steps from 0 to `x_max` against a score in [0, 1] (the axes a little
+/// outside, so a curve at 0 or 1 stays visible), titled `caption`, its mesh drawn.
+pub(super) fn curves_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, plotters::coord::Shift>,
+    caption: &str,
+    x_max: f64,
+    y_desc: &str,
+) -> Result<Chart<'a, DB>>
+where
+    DB::ErrorType: 'static,
+{
+    let err = plot_err("curves");
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 16))
+        .margin(8)
+        // Room for the last x label, which is centred on the panel's right edge.
+        .margin_right(20)
+        .x_label_area_size(36)
+        .y_label_area_size(44)
+        .build_cartesian_2d(0.0..x_max, -0.04..1.04)
+        .map_err(&err)?;
+    chart
+        .configure_mesh()
+        .x_labels(5)
+        .y_labels(6)
+        .x_desc("env steps")
+        .y_desc(y_desc)
+        .x_label_formatter(&|v| steps_label(*v))
+        .y_label_formatter(&|v| format!("{v:.1}"))
+        .label_style(("sans-serif", 11))
+        .draw()
+        .map_err(&err)?;
+    Ok(chart)
 }
 
 /// "no runs yet" in the middle of an empty curves panel (x from 0 to `x_max`, y in [0, 1]).
