@@ -664,7 +664,7 @@ fn eval(a: &EvalArgs) -> Result<bool, hyar::Error> {
 }
 
 fn tsne(a: &TsneArgs) -> Result<bool, hyar::Error> {
-    use hyar::experiment::tsne::{TsneSettings, views};
+    use hyar::experiment::tsne::{TsneSettings, refuse_earlier, views};
     let s = TsneSettings {
         samples: a.samples,
         perplexity: a.perplexity,
@@ -675,13 +675,8 @@ fn tsne(a: &TsneArgs) -> Result<bool, hyar::Error> {
     };
     s.check()?;
     let out = a.out.clone().unwrap_or_else(|| a.run.join("tsne"));
-    let json = out.join("tsne.json");
-    if json.exists() {
-        return Err(hyar::Error::config(
-            "--out",
-            format!("{} exists: an earlier t-SNE; give another --out", json.display()),
-        ));
-    }
+    // Refused before the checkpoint is read, and again by `write`.
+    refuse_earlier(&out)?;
     let (mut run, ..) = RunDir::new(&a.run).load_checkpoint(None)?;
     let name = a.run.display().to_string();
     let v = views(&mut run, &name, &s, &mut |what| eprintln!("tsne: {what}"))?;

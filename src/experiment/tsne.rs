@@ -308,6 +308,19 @@ pub struct TsneReport {
     pub delta_spread_map: f64,
 }
 
+/// A typed error naming `--out` if `dir` already holds an earlier analysis (its `tsne.json`),
+/// which is never overwritten.
+pub fn refuse_earlier(dir: &Path) -> Result<()> {
+    let json = dir.join("tsne.json");
+    if json.exists() {
+        return Err(Error::config(
+            "--out",
+            format!("{} exists: an earlier t-SNE; give another --out", json.display()),
+        ));
+    }
+    Ok(())
+}
+
 /// Everything `hyar tsne` computes for a run: the samples, the three maps and the report.
 pub struct TsneViews {
     /// The greedy steps, one point each.
@@ -388,13 +401,8 @@ impl TsneViews {
     /// anything is written: an earlier analysis is never overwritten.
     pub fn write(&self, dir: &Path) -> Result<()> {
         let io = |p: &Path, e: std::io::Error| Error::config("--out", format!("{}: {e}", p.display()));
+        refuse_earlier(dir)?;
         let json = dir.join("tsne.json");
-        if json.exists() {
-            return Err(Error::config(
-                "--out",
-                format!("{} exists: an earlier t-SNE; give another --out", json.display()),
-            ));
-        }
         std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
         let csv = dir.join("tsne.csv");
         files::write_atomic(&csv, self.csv().as_bytes()).map_err(|e| io(&csv, e))?;
