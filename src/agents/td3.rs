@@ -7,7 +7,7 @@ use crate::agents::networks::{ActorCritic, Critic, LatentActor, TwinCritic};
 use crate::agents::replay::LatentBatch;
 use crate::error::{Error, Result};
 use crate::float::Float;
-use crate::nn::{Adam, Buf, Module, clip_grad_norm, invert_gradients, mse, soft_update};
+use crate::nn::{Adam, Buf, Module, clip_grad_norm, invert_gradients, mse, par, soft_update};
 use crate::repr::{Relabeler, Rsc, RscBatch, RscConfig};
 use crate::rng::Rng;
 use crate::validate::Keys;
@@ -100,7 +100,6 @@ struct Scratch<T> {
     a_used: Buf<T>,
     a_next: Buf<T>,
     a_pi: Buf<T>,
-    q_next: Buf<T>,
     y: Buf<T>,
     dq1: Buf<T>,
     dq2: Buf<T>,
@@ -146,16 +145,21 @@ impl<T: Float> Td3<T> {
         let n = batch.len();
         let (d1, d2) = (self.nets.actor.embed_dim, self.nets.actor.latent_dim);
 
-        // Representation Shift Correction of the stored latents (App. A).
-        critic_actions(
-            &mut self.relabeler,
-            &self.cfg.rsc,
-            rsc,
-            batch,
-            self.scratch.a_used.rows(n, d1 + d2),
-            rng,
-        )?;
-        self.target_q(batch, rng)?;
+        // Representation Shift Correction of the stored latents (App. A), beside the target
+        // actor's pass on s', which does not depend on it (the smoothing noise is drawn after
+        // RSC's, in the stream's order).
+        let Td3 {
+            cfg,
+            nets,
+            relabeler,
+            scratch,
+        } = self;
+        let (relabelled, a_next) = par::join(
+            || critic_actions(relabeler, &cfg.rsc, rsc, batch, scratch.a_used.rows(n, d1 + d2), rng),
+            || nets.actor_target.forward(batch.s_next.view()),
+        );
+        relabelled?;
+        target_q(cfg, &mut nets.critic_target, scratch, a_next?, batch, rng)?;
         let critic_loss = self.critic_step(batch)?;
 
         let mut stats = TrainStats {
@@ -178,71 +182,73 @@ impl<T: Float> Td3<T> {
                 self.cfg.actor_clip_norm,
                 self.nets.iterations,
             )?);
-            soft_update(&mut self.nets.critic_target, &self.nets.critic, self.cfg.tau);
             let tau_actor = self.cfg.tau_actor.unwrap_or(self.cfg.tau);
-            soft_update(&mut self.nets.actor_target, &self.nets.actor, tau_actor);
+            let n = &mut self.nets;
+            par::join(
+                || soft_update(&mut n.critic_target, &n.critic, self.cfg.tau),
+                || soft_update(&mut n.actor_target, &n.actor, tau_actor),
+            );
         }
         Ok(stats)
     }
 
-    /// The regression target y = r + gamma (1 - done) min(Q1', Q2')(s', actor'(s') + clipped
-    /// noise) (Eq. 7: target policy smoothing and clipped double Q), written to the scratch.
-    fn target_q(&mut self, batch: &LatentBatch<T>, rng: &mut Rng) -> Result<()> {
-        let n = batch.len();
-        let (d1, d2) = (self.nets.actor.embed_dim, self.nets.actor.latent_dim);
-        let one = T::one();
-        let sc = &mut self.scratch;
-        let a_next = self.nets.actor_target.forward(batch.s_next.view())?;
-        let mut an = sc.a_next.rows(n, d1 + d2);
-        let (sigma, clip) = (self.cfg.policy_noise, self.cfg.noise_clip);
-        Zip::from(&mut an).and(&a_next).for_each(|o, &a| {
-            let noise = T::from_f64((rng.normal() * sigma).clamp(-clip, clip));
-            *o = (a + noise).clamp_to(-one, one);
-        });
-        let q1n = self
-            .nets
-            .critic_target
-            .q1
-            .forward(batch.s_next.view(), sc.a_next.view())?;
-        sc.q_next.rows(n, 1).assign(&q1n);
-        let q2n = self
-            .nets
-            .critic_target
-            .q2
-            .forward(batch.s_next.view(), sc.a_next.view())?;
-        let gamma = T::from_f64(self.cfg.gamma);
-        let mut y = sc.y.rows(n, 1);
-        Zip::from(&mut y)
-            .and(&batch.r)
-            .and(&batch.not_done)
-            .and(&sc.q_next.view())
-            .and(&q2n)
-            .for_each(|y, &r, &nd, &q1, &q2| *y = r + nd * gamma * q1.min(q2));
-
-        Ok(())
-    }
-
     /// The critics' step on the relabelled actions: MSE(Q1, y) + MSE(Q2, y); returns the loss.
     fn critic_step(&mut self, batch: &LatentBatch<T>) -> Result<f64> {
-        let sc = &mut self.scratch;
-        let mut critic_loss = 0.0;
-        for (q, dq) in [
-            (&mut self.nets.critic.q1, &mut sc.dq1),
-            (&mut self.nets.critic.q2, &mut sc.dq2),
-        ] {
-            let qv = q.forward(batch.s.view(), sc.a_used.view())?;
-            critic_loss += mse(qv, sc.y.view(), dq);
-            // Backward right away: the second forward would overwrite this critic's caches
-            // only for itself, so each net is finished before moving on.
+        let Scratch {
+            a_used, y, dq1, dq2, ..
+        } = &mut self.scratch;
+        let (s, a, y) = (batch.s.view(), a_used.view(), y.view());
+        // Each critic's forward, loss and backward on its own net and buffers, so the two run
+        // side by side on a pool of two or more threads.
+        let step = |q: &mut Critic<T>, dq: &mut Buf<T>| -> Result<f64> {
+            let loss = mse(q.forward(s, a)?, y, dq);
             q.net.zero_grad();
             q.backward(dq.view())?;
-        }
+            Ok(loss)
+        };
+        let TwinCritic { q1, q2 } = &mut self.nets.critic;
+        let (l1, l2) = par::join(|| step(q1, dq1), || step(q2, dq2));
+        let critic_loss = l1? + l2?;
         Error::check_finite("critic loss", critic_loss, self.nets.iterations)?;
         self.nets.critic_opt.step(&mut self.nets.critic);
         self.nets.iterations += 1;
 
         Ok(critic_loss)
     }
+}
+
+/// The regression target y = r + gamma (1 - done) min(Q1', Q2')(s', a_next + clipped noise)
+/// (Eq. 7: target policy smoothing and clipped double Q), with `a_next` the target actor's
+/// action on s', written to the scratch.
+fn target_q<T: Float>(
+    cfg: &Td3Config,
+    critic_target: &mut TwinCritic<T>,
+    sc: &mut Scratch<T>,
+    a_next: ArrayView2<T>,
+    batch: &LatentBatch<T>,
+    rng: &mut Rng,
+) -> Result<()> {
+    let one = T::one();
+    let mut an = sc.a_next.rows(a_next.nrows(), a_next.ncols());
+    let (sigma, clip) = (cfg.policy_noise, cfg.noise_clip);
+    Zip::from(&mut an).and(&a_next).for_each(|o, &a| {
+        let noise = T::from_f64((rng.normal() * sigma).clamp(-clip, clip));
+        *o = (a + noise).clamp_to(-one, one);
+    });
+    // The twin targets side by side (each on its own net; the same numbers either way).
+    let TwinCritic { q1, q2 } = critic_target;
+    let (s_next, a_next) = (batch.s_next.view(), sc.a_next.view());
+    let (q1n, q2n) = par::join(|| q1.forward(s_next, a_next), || q2.forward(s_next, a_next));
+    let (q1n, q2n) = (q1n?, q2n?);
+    let gamma = T::from_f64(cfg.gamma);
+    let mut y = sc.y.rows(batch.len(), 1);
+    Zip::from(&mut y)
+        .and(&batch.r)
+        .and(&batch.not_done)
+        .and(&q1n)
+        .and(&q2n)
+        .for_each(|y, &r, &nd, &q1, &q2| *y = r + nd * gamma * q1.min(q2));
+    Ok(())
 }
 
 /// The actions the critic regresses on: the stored [e | z] relabelled by RSC against the

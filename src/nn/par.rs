@@ -90,6 +90,19 @@ pub fn threads() -> usize {
     }
 }
 
+/// `a` and `b` side by side on the caller's pool when it has more than one thread, else `a` then
+/// `b` on the calling thread (never on rayon's global pool). For work on disjoint state, such as
+/// TD3's twin critics, whose results are then the same either way; each side's own products
+/// still split over whatever worker is free.
+pub fn join<RA: Send, RB: Send>(a: impl FnOnce() -> RA + Send, b: impl FnOnce() -> RB + Send) -> (RA, RB) {
+    if threads() > 1 {
+        rayon::join(a, b)
+    } else {
+        let ra = a();
+        (ra, b())
+    }
+}
+
 /// How many blocks `work` units split into: at most one per thread, each at least `min` units,
 /// and no more than `len / align` so every block holds at least one aligned piece.
 pub fn blocks(work: usize, min: usize, len: usize, align: usize) -> usize {
@@ -245,6 +258,36 @@ mod tests {
         }));
         assert!(caught.is_err());
         assert_eq!(install(&pool, || 5), 5, "the pool still works");
+    }
+
+    /// Outside a pool `join` runs `a` then `b` on the calling thread (never on rayon's global
+    /// pool); inside one of two threads both run and return their values.
+    #[test]
+    fn join_runs_in_order_outside_a_pool_and_both_inside() {
+        use std::sync::Mutex;
+        let order = Mutex::new(Vec::new());
+        let caller = std::thread::current().id();
+        let (a, b) = join(
+            || {
+                order
+                    .lock()
+                    .unwrap()
+                    .push(("a", std::thread::current().id(), rayon::current_thread_index()));
+                1
+            },
+            || {
+                order
+                    .lock()
+                    .unwrap()
+                    .push(("b", std::thread::current().id(), rayon::current_thread_index()));
+                2
+            },
+        );
+        assert_eq!((a, b), (1, 2));
+        assert_eq!(*order.lock().unwrap(), vec![("a", caller, None), ("b", caller, None)]);
+        let pool = pool(2).unwrap();
+        let (a, b) = install(&pool, || join(|| threads() * 3, || threads() * 5));
+        assert_eq!((a, b), (6, 10));
     }
 
     #[test]
