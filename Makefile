@@ -1,5 +1,5 @@
 # hyar: the commands a user runs.
-.PHONY: test python-test venv cluster bench build fmt reproduce reproduce-status reproduce-quick ablations ablations-status mutants
+.PHONY: test python-test venv cluster bench build fmt reproduce reproduce-status reproduce-quick ablations ablations-status mutants mutants-summary
 
 JOBS ?= $(shell nproc)
 
@@ -68,11 +68,11 @@ ablations-status: build
 # Mutation testing (cargo-mutants, installed if missing) of the numerics, the representation and
 # the latent learners' updates, against the tests that pin them (docs/mutation-testing.md).
 # SHARD=k/n runs every n-th mutant from the k-th (round-robin), so a long pass splits across
-# sessions or machines; without it, every mutant. Outcomes in target/mutants/<shard>/mutants.out.
-MUTANT_FILES = --file 'src/nn/**' --file 'src/repr/**' --file src/agents/td3.rs --file src/agents/ddpg.rs --file src/agents/networks.rs
-MUTANT_TESTS = --lib --test gradient_audit --test repr_behaviour --test properties
+# sessions or machines; without it, every mutant. A pass stopped at any point resumes where it
+# stopped when run again (scripts/mutants.sh). Outcomes in target/mutants/<shard>/mutants.out;
+# `make mutants-summary [SHARD=k/n]` counts them per file.
 mutants:
-	command -v cargo-mutants >/dev/null 2>&1 || cargo install --locked cargo-mutants
-	cargo mutants --profile mutants --no-shuffle $(MUTANT_FILES) \
-		$(if $(SHARD),--shard $(SHARD) --sharding round-robin) \
-		--output target/mutants/$(if $(SHARD),$(subst /,-of-,$(SHARD)),all) -- $(MUTANT_TESTS)
+	scripts/mutants.sh $(SHARD)
+
+mutants-summary:
+	scripts/mutants.sh --summary $(SHARD)
