@@ -183,10 +183,10 @@ impl<T: Float> Td3<T> {
                 self.nets.iterations,
             )?);
             let tau_actor = self.cfg.tau_actor.unwrap_or(self.cfg.tau);
-            let n = &mut self.nets;
+            let (nets, tau) = (&mut self.nets, self.cfg.tau);
             par::join(
-                || soft_update(&mut n.critic_target, &n.critic, self.cfg.tau),
-                || soft_update(&mut n.actor_target, &n.actor, tau_actor),
+                || soft_update(&mut nets.critic_target, &nets.critic, tau),
+                || soft_update(&mut nets.actor_target, &nets.actor, tau_actor),
             );
         }
         Ok(stats)
