@@ -55,7 +55,7 @@ rev=$(git -C "$root" rev-parse HEAD)
 if [ ! -e "$tree/.git" ]; then
   mkdir -p "$(dirname "$tree")"
   git -C "$root" worktree prune # a tree deleted with target/ (cargo clean) is still registered
-  git -C "$root" worktree add --detach "$tree" "$rev" >/dev/null
+  git -C "$root" worktree add --quiet --detach "$tree" "$rev"
 fi
 git -C "$tree" checkout --quiet --force --detach "$rev"
 git -C "$tree" clean -fdq --exclude=/target
