@@ -9,7 +9,7 @@ use crate::agents::replay::LatentBatch;
 use crate::agents::td3::{ActorUpdate, Td3Config, critic_actions, latent_actor_step};
 use crate::error::{Error, Result};
 use crate::float::Float;
-use crate::nn::{Buf, Module, mse, soft_update};
+use crate::nn::{Buf, Module, mse, par, soft_update};
 use crate::repr::{Relabeler, Rsc, RscConfig};
 use crate::rng::Rng;
 use crate::validate::Keys;
@@ -152,22 +152,24 @@ impl<T: Float> Ddpg<T> {
     pub fn train(&mut self, batch: &LatentBatch<T>, rsc: Option<Rsc<'_, T>>, rng: &mut Rng) -> Result<TrainStats> {
         let n = batch.len();
         let (d1, d2) = (self.nets.actor.embed_dim, self.nets.actor.latent_dim);
-        let sc = &mut self.scratch;
+        let Ddpg {
+            cfg,
+            nets,
+            relabeler,
+            scratch: sc,
+        } = self;
 
-        // Representation Shift Correction of the stored latents (App. A).
-        critic_actions(
-            &mut self.relabeler,
-            &self.cfg.rsc,
-            rsc,
-            batch,
-            sc.a_used.rows(n, d1 + d2),
-            rng,
-        )?;
+        // Representation Shift Correction of the stored latents (App. A), beside the target
+        // actor's pass on s', which does not depend on it (on a pool of 2+ threads).
+        let (relabelled, a_next) = par::join(
+            || critic_actions(relabeler, &cfg.rsc, rsc, batch, sc.a_used.rows(n, d1 + d2), rng),
+            || nets.actor_target.forward(batch.s_next.view()),
+        );
+        relabelled?;
 
         // Compute the target Q value: y = r + gamma * not_done * Q'(s', actor'(s')).
-        let a_next = self.nets.actor_target.forward(batch.s_next.view())?;
-        let qn = self.nets.critic_target.forward(batch.s_next.view(), a_next)?;
-        let gamma = T::from_f64(self.cfg.gamma);
+        let qn = nets.critic_target.forward(batch.s_next.view(), a_next?)?;
+        let gamma = T::from_f64(cfg.gamma);
         let mut y = sc.y.rows(n, 1);
         Zip::from(&mut y)
             .and(&batch.r)
@@ -176,32 +178,34 @@ impl<T: Float> Ddpg<T> {
             .for_each(|y, &r, &nd, &q| *y = r + nd * gamma * q);
 
         // Critic step: MSE(Q, y).
-        let qv = self.nets.critic.forward(batch.s.view(), sc.a_used.view())?;
+        let qv = nets.critic.forward(batch.s.view(), sc.a_used.view())?;
         let critic_loss = mse(qv, sc.y.view(), &mut sc.dq);
-        Error::check_finite("critic loss", critic_loss, self.nets.iterations)?;
-        self.nets.critic.net.zero_grad();
-        self.nets.critic.backward(sc.dq.view())?;
-        self.nets.critic_opt.step(&mut self.nets.critic);
-        self.nets.iterations += 1;
+        Error::check_finite("critic loss", critic_loss, nets.iterations)?;
+        nets.critic.net.zero_grad();
+        nets.critic.backward(sc.dq.view())?;
+        nets.critic_opt.step(&mut nets.critic);
+        nets.iterations += 1;
 
         let actor_loss = latent_actor_step(
-            &mut self.nets.actor,
-            &mut self.nets.critic,
-            &mut self.nets.actor_opt,
+            &mut nets.actor,
+            &mut nets.critic,
+            &mut nets.actor_opt,
             batch.s.view(),
             &mut sc.a_pi,
             &mut sc.da,
-            self.cfg.actor_update,
-            self.cfg.actor_clip_norm,
-            self.nets.iterations,
+            cfg.actor_update,
+            cfg.actor_clip_norm,
+            nets.iterations,
         )?;
-        soft_update(&mut self.nets.critic_target, &self.nets.critic, self.cfg.tau_critic);
-        soft_update(&mut self.nets.actor_target, &self.nets.actor, self.cfg.tau_actor);
+        par::join(
+            || soft_update(&mut nets.critic_target, &nets.critic, cfg.tau_critic),
+            || soft_update(&mut nets.actor_target, &nets.actor, cfg.tau_actor),
+        );
         Ok(TrainStats {
             critic_loss,
             actor_loss: Some(actor_loss),
-            discrete_relabelled: self.relabeler.stats.discrete_relabelled,
-            continuous_relabelled: self.relabeler.stats.continuous_relabelled,
+            discrete_relabelled: relabeler.stats.discrete_relabelled,
+            continuous_relabelled: relabeler.stats.continuous_relabelled,
         })
     }
 }
