@@ -84,8 +84,13 @@ def test_ctrl_c_stops_a_run_with_its_checkpoint_and_train_resumes_it(tmp_path):
     import time
 
     out = tmp_path / "run"
+    # The child first reports how it inherited SIGINT, so a failure says whether the signal was
+    # ignored or blocked before hyar ever ran.
     code = (
-        "import sys, hyar; hyar.train('platform', 'pdqn', seed=1, steps=20000, out=sys.argv[1], "
+        "import signal, sys, hyar; "
+        "print('SIGINT handler', signal.getsignal(signal.SIGINT), 'blocked', "
+        "sorted(signal.pthread_sigmask(signal.SIG_BLOCK, [])), file=sys.stderr, flush=True); "
+        "hyar.train('platform', 'pdqn', seed=1, steps=20000, out=sys.argv[1], "
         "set=['train.eval_every=5000', 'train.eval_episodes=2'], log_secs=0)"
     )
     child = subprocess.Popen([sys.executable, "-c", code, str(out)], stderr=subprocess.PIPE, text=True)
@@ -93,9 +98,12 @@ def test_ctrl_c_stops_a_run_with_its_checkpoint_and_train_resumes_it(tmp_path):
     t0 = time.time()
     while time.time() - t0 < 60 and not (progress.exists() and len(progress.read_text().splitlines()) > 200):
         time.sleep(0.01)
+    lines = len(progress.read_text().splitlines()) if progress.exists() else 0
+    sent = time.time() - t0
     child.send_signal(signal.SIGINT)
     _, err = child.communicate(timeout=60)
-    assert child.returncode != 0 and "KeyboardInterrupt" in err, err
+    waited = f"SIGINT sent after {sent:.1f} s at {lines} progress lines; child stderr: {err}"
+    assert child.returncode != 0 and "KeyboardInterrupt" in err, waited
     assert (out / "checkpoint.bin").exists() and not (out / "final.json").exists()
     final = hyar.train("platform", "pdqn", seed=1, steps=20000, out=out,
                        set=["train.eval_every=5000", "train.eval_episodes=2"], log_secs=0)
