@@ -3,9 +3,9 @@
 # stopped: `make mutants [SHARD=k/n]` calls this.
 #
 # cargo-mutants mutates a git worktree of HEAD kept under target/mutants/tree (in place, so its
-# build cache survives from one call to the next and a resumed pass rebuilds only what a mutant
-# touches), and with --iterate skips every mutant an earlier call of the same pass caught or found
-# unviable. A call killed outright can leave one mutated file behind: the tree is reset to HEAD
+# built dependencies survive from one call to the next and a resumed pass rebuilds only the crate,
+# not incrementally: see Cargo.toml's [profile.mutants]), and with --iterate skips every mutant an
+# earlier call of the same pass caught or found unviable. A call killed outright can leave one mutated file behind: the tree is reset to HEAD
 # before each call. The pass tests the committed HEAD, not uncommitted edits.
 #
 # usage: scripts/mutants.sh [k/n]      (environment: MUTANTS_TREE, a worktree path to use instead)
