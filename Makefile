@@ -69,8 +69,8 @@ ablations-status: build
 # the latent learners' updates, against the tests that pin them (docs/mutation-testing.md).
 # SHARD=k/n runs every n-th mutant from the k-th (round-robin), so a long pass splits across
 # sessions or machines; without it, every mutant. A pass stopped at any point resumes where it
-# stopped when run again (scripts/mutants.sh). Outcomes in target/mutants/<shard>/mutants.out;
-# `make mutants-summary [SHARD=k/n]` counts them per file.
+# stopped when run again (scripts/mutants.sh). Outcomes of every call in target/mutants/pass;
+# `make mutants-summary [SHARD=k/n]` counts each mutant's latest outcome per file.
 mutants:
 	scripts/mutants.sh $(SHARD)
 

@@ -3,10 +3,14 @@
 # stopped: `make mutants [SHARD=k/n]` calls this.
 #
 # cargo-mutants mutates a git worktree of HEAD kept under target/mutants/tree (in place, so its
-# built dependencies survive from one call to the next and a resumed pass rebuilds only the crate,
-# not incrementally: see Cargo.toml's [profile.mutants]), and with --iterate skips every mutant an
-# earlier call of the same pass caught or found unviable. A call killed outright can leave one mutated file behind: the tree is reset to HEAD
-# before each call. The pass tests the committed HEAD, not uncommitted edits.
+# built dependencies survive from one call to the next; the crate itself rebuilds whole, see
+# Cargo.toml's [profile.mutants]), and with --iterate skips every mutant an earlier call of the same
+# pass caught or found unviable. A call killed outright can leave one mutated file behind: the tree
+# is reset to HEAD before each call. The pass tests the committed HEAD, not uncommitted edits.
+#
+# A shard is fixed once, from the whole list: cargo-mutants drops the mutants --iterate skips
+# before it shards, so `--shard k/n --iterate` would pick every n-th of what is left, a different
+# set on every call. Here the shard's names are listed without --iterate and selected by exact name.
 #
 # usage: scripts/mutants.sh [k/n]      (environment: MUTANTS_TREE, a worktree path to use instead)
 #        scripts/mutants.sh --summary [k/n]   (per-file counts of the pass so far)
@@ -23,34 +27,68 @@ if [ -n "$shard" ] && [ "${shard%/*}" -ge "${shard#*/}" ]; then
   echo "mutants: SHARD $shard: k must be below n (shards are numbered 0 to n-1)" >&2
   exit 2
 fi
-name=all
-[ -n "$shard" ] && name=${shard/\//-of-}
-out=$root/target/mutants/$name
+# One pass, whatever the shard: every call's outcomes go to the same place, so a mutant one shard
+# (or the whole set) has caught is skipped by every later call, and a summary of any selection
+# reads them all.
+out=$root/target/mutants/pass
 list=$out/mutants.out
+tree=${MUTANTS_TREE:-$root/target/mutants/tree}
+
+# What is mutated, and the tests that judge each mutant. The test targets go to every cargo call
+# (--cargo-arg), so the build step builds only them, not the other integration tests and the binary.
+files=(--file 'src/nn/**' --file 'src/repr/**' --file src/agents/td3.rs --file src/agents/ddpg.rs
+  --file src/agents/networks.rs)
+tests=(--cargo-arg=--lib --cargo-arg=--test=gradient_audit --cargo-arg=--test=repr_behaviour
+  --cargo-arg=--test=properties)
+
+# The pass's mutants by name, one per line, in cargo-mutants' order, for the source in directory $1.
+pass_names() {
+  if [ -n "$shard" ]; then
+    cargo mutants --list --no-shuffle "${files[@]}" --shard "$shard" --sharding round-robin --dir "$1"
+  else
+    cargo mutants --list --no-shuffle "${files[@]}" --dir "$1"
+  fi
+}
 
 if [ $summary = 1 ]; then
-  [ -d "$list" ] || { echo "mutants: no pass '$name' yet ($list)" >&2; exit 1; }
-  # caught / missed / unviable / timeout per file, over every call of the pass so far.
-  for f in caught previously_caught missed unviable previously_unviable timeout; do
-    [ -f "$list/$f.txt" ] && sed "s/^/${f#previously_} /" "$list/$f.txt"
-  done | awk '{ split($2, p, ":"); files[p[1]] = 1; n[p[1], $1]++; t[$1]++ }
+  [ -d "$out" ] || { echo "mutants: no outcomes yet ($out)" >&2; exit 1; }
+  src=$tree
+  [ -e "$tree/.git" ] || src=$root
+  # Each mutant's latest outcome over every call of the pass (history/ holds the earlier calls'
+  # lists, oldest first), counted per file for the mutants the source has now (a name carries its
+  # line and column, so an outcome of an older revision whose lines have moved is not counted).
+  {
+    pass_names "$src" | sed 's/^/name /'
+    for d in $(ls -d "$out"/history/* 2>/dev/null | sort) "$list"; do
+      for f in caught missed unviable timeout; do
+        [ -f "$d/$f.txt" ] && sed "s/^/$f /" "$d/$f.txt"
+      done
+    done
+  } | awk '
+    { kind = $1; m = substr($0, length(kind) + 2) }
+    kind == "name" { listed[m] = 1; order[++n] = m; next }
+    { last[m] = kind }
     END {
-      for (f in files) printf "%-28s %7d %7d %9d %8d\n", f, n[f, "caught"], n[f, "missed"], n[f, "unviable"], n[f, "timeout"]
-      printf "~total %d %d %d %d\n", t["caught"], t["missed"], t["unviable"], t["timeout"]
+      for (i = 1; i <= n; i++) {
+        m = order[i]; split(m, p, ":"); f = p[1]; files[f] = 1
+        k = (m in last) ? last[m] : "untested"
+        c[f, k]++; t[k]++
+      }
+      for (f in files) printf "%-28s %7d %7d %9d %8d %9d\n", f, c[f, "caught"], c[f, "missed"], c[f, "unviable"], c[f, "timeout"], c[f, "untested"]
+      printf "~total %d %d %d %d %d\n", t["caught"], t["missed"], t["unviable"], t["timeout"], t["untested"]
     }' | sort | awk '
+    NR == 1 { printf "%-28s %7s %7s %9s %8s %9s\n", "file", "caught", "missed", "unviable", "timeout", "untested" }
     /^~total/ {
-      printf "%-28s %7d %7d %9d %8d\n", "total", $2, $3, $4, $5
+      printf "%-28s %7d %7d %9d %8d %9d\n", "total", $2, $3, $4, $5, $6
       v = $2 + $3 + $5
       if (v > 0) printf "caught (timeouts counted as caught): %.1f %% of %d viable\n", 100 * ($2 + $5) / v, v
       next
     }
-    NR == 1 { printf "%-28s %7s %7s %9s %8s\n", "file", "caught", "missed", "unviable", "timeout" }
     { print }'
   exit 0
 fi
 
 command -v cargo-mutants >/dev/null 2>&1 || cargo install --locked cargo-mutants
-tree=${MUTANTS_TREE:-$root/target/mutants/tree}
 rev=$(git -C "$root" rev-parse HEAD)
 if [ ! -e "$tree/.git" ]; then
   mkdir -p "$(dirname "$tree")"
@@ -59,12 +97,25 @@ if [ ! -e "$tree/.git" ]; then
 fi
 git -C "$tree" checkout --quiet --force --detach "$rev"
 git -C "$tree" clean -fdq --exclude=/target
+select=()
+if [ -n "$shard" ]; then
+  # Exact names as regexes, the regex syntax's meta characters escaped. (cargo-mutants 27.1 does
+  # not filter its "delete field" mutants by name: those few join a shard's call until caught.)
+  mapfile -t select < <(pass_names "$tree" |
+    sed -e 's/[][\\.+*?(){}|^$#&~-]/\\&/g' -e 's/^/--re=^/' -e 's/$/$/')
+  [ ${#select[@]} -gt 0 ] || { echo "mutants: shard $shard is empty" >&2; exit 1; }
+fi
+# cargo-mutants keeps only the last call's lists (it moves mutants.out aside): keep each call's.
+if [ -d "$list" ] && ls "$list"/*.txt >/dev/null 2>&1; then
+  keep=$out/history/$(date +%Y%m%d-%H%M%S)
+  mkdir -p "$keep"
+  cp "$list"/*.txt "$keep"/
+fi
+# --iterate as soon as the pass has an output directory: a call killed before its first outcome
+# leaves no outcomes.json, but its previously_caught.txt must still carry over.
 iterate=()
-[ -f "$list/outcomes.json" ] && iterate=(--iterate)
+[ -d "$list" ] && iterate=(--iterate)
 mkdir -p "$out"
 cd "$tree"
-cargo mutants --in-place --profile mutants --no-shuffle \
-  --file 'src/nn/**' --file 'src/repr/**' --file src/agents/td3.rs --file src/agents/ddpg.rs \
-  --file src/agents/networks.rs \
-  ${shard:+--shard "$shard" --sharding round-robin} "${iterate[@]}" --output "$out" \
-  -- --lib --test gradient_audit --test repr_behaviour --test properties
+cargo mutants --in-place --profile mutants --no-shuffle "${files[@]}" "${select[@]}" \
+  "${iterate[@]}" --output "$out" "${tests[@]}"
