@@ -84,12 +84,12 @@ def test_ctrl_c_stops_a_run_with_its_checkpoint_and_train_resumes_it(tmp_path):
     import time
 
     out = tmp_path / "run"
-    # The child first reports how it inherited SIGINT, so a failure says whether the signal was
-    # ignored or blocked before hyar ever ran.
+    # The child first installs Python's own Ctrl-C handler, as an interactive Python has it: a
+    # suite started in the background by a non-interactive shell (`make test &`, nohup) inherits
+    # SIGINT ignored, Python then keeps it ignored, and the child trained on to exit 0.
     code = (
         "import signal, sys, hyar; "
-        "print('SIGINT handler', signal.getsignal(signal.SIGINT), 'blocked', "
-        "sorted(signal.pthread_sigmask(signal.SIG_BLOCK, [])), file=sys.stderr, flush=True); "
+        "signal.signal(signal.SIGINT, signal.default_int_handler); "
         "hyar.train('platform', 'pdqn', seed=1, steps=20000, out=sys.argv[1], "
         "set=['train.eval_every=5000', 'train.eval_episodes=2'], log_secs=0)"
     )
