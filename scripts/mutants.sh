@@ -3,10 +3,10 @@
 # stopped: `make mutants [SHARD=k/n]` calls this.
 #
 # cargo-mutants mutates a git worktree of HEAD kept under target/mutants/tree (in place, so its
-# built dependencies survive from one call to the next; the crate itself rebuilds whole, see
-# Cargo.toml's [profile.mutants]), and with --iterate skips every mutant an earlier call of the same
-# pass caught or found unviable. A call killed outright can leave one mutated file behind: the tree
-# is reset to HEAD before each call. The pass tests the committed HEAD, not uncommitted edits.
+# built dependencies and incremental state survive from one call to the next), and with --iterate
+# skips every mutant an earlier call of the pass caught or found unviable. A call killed outright
+# can leave one mutated file behind: the tree is reset to HEAD before each call. The pass tests the
+# committed HEAD, not uncommitted edits.
 #
 # A shard is fixed once, from the whole list: cargo-mutants drops the mutants --iterate skips
 # before it shards, so `--shard k/n --iterate` would pick every n-th of what is left, a different
@@ -117,5 +117,8 @@ iterate=()
 [ -d "$list" ] && iterate=(--iterate)
 mkdir -p "$out"
 cd "$tree"
-cargo mutants --in-place --profile mutants --no-shuffle "${files[@]}" "${select[@]}" \
+# Each mutant rebuilds only the codegen units it touched; a failed incremental build is retried
+# whole, so incremental state never makes a mutant unviable (scripts/rustc-whole-on-failure.sh).
+CARGO_INCREMENTAL=1 RUSTC_WORKSPACE_WRAPPER=$root/scripts/rustc-whole-on-failure.sh \
+  cargo mutants --in-place --profile mutants --no-shuffle "${files[@]}" "${select[@]}" \
   "${iterate[@]}" --output "$out" "${tests[@]}"
