@@ -5,8 +5,8 @@
 # An incremental build rebuilds only the codegen units a mutant touched (a few seconds instead of a
 # whole-crate build per mutant), but rustc's incremental mode at opt-level > 0 has failed to link
 # here ("undefined hidden symbol") after mutations were made and undone in the same tree. A build
-# that fails incrementally is retried without incremental state, and that state is removed, so a
-# mutant is unviable only if it fails to compile whole.
+# that fails incrementally is retried without incremental state, so a mutant is unviable only if it
+# fails to compile whole.
 #
 # usage (by cargo): rustc-whole-on-failure.sh RUSTC ARGS...
 set -u
@@ -38,6 +38,13 @@ if "$@" >"$tmp/out" 2>"$tmp/err"; then
   cat "$tmp/err" >&2
   exit 0
 fi
-echo "rustc-whole-on-failure: incremental build failed; building whole (state in $incremental removed)" >&2
-rm -rf "$incremental"
-exec "${whole[@]}"
+# A real compile error fails whole too, and leaves the incremental state as it was (rustc keeps
+# no state from a failed session), so the next mutant still builds incrementally. Only a failure
+# the whole build does not repeat means the state itself was bad: then it goes.
+"${whole[@]}"
+rc=$?
+if [ $rc = 0 ]; then
+  echo "rustc-whole-on-failure: the incremental build failed and the whole build passed; removed $incremental" >&2
+  rm -rf "$incremental"
+fi
+exit $rc
