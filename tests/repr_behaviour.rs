@@ -84,6 +84,79 @@ fn constructors_reject_bad_sizes_and_options() {
     assert!(LatentBounds::<f32>::from_samples(Array2::zeros((10, 2)).view(), 0.0).is_err());
 }
 
+/// The latent learners' config checks refuse each bad value under its own dotted key, and pass
+/// the defaults. (Each `check` line is a rule a user's `--set` can break; a rule that is not
+/// applied would let a run start on an unusable value.)
+#[test]
+fn latent_learner_configs_refuse_each_bad_value_by_its_key() {
+    let refused = |r: hyar::Result<()>, key: &str| {
+        let e = r.expect_err(key).to_string();
+        assert!(e.starts_with(&format!("invalid configuration: {key}: ")), "{key}: {e}");
+    };
+    let rsc_bad: [(fn(&mut RscConfig), &str); 3] = [
+        (|c| c.threshold_mult = -1.0, "threshold_mult"),
+        (|c| c.disc_noise_std = f64::NAN, "disc_noise_std"),
+        (|c| c.disc_noise_clip = -0.5, "disc_noise_clip"),
+    ];
+
+    DdpgConfig::default().check("ddpg").unwrap();
+    let ddpg_bad: [(fn(&mut DdpgConfig), &str); 7] = [
+        (|c| c.actor_lr = 0.0, "actor_lr"),
+        (|c| c.critic_lr = -1e-3, "critic_lr"),
+        (|c| c.actor_clip_norm = f64::NAN, "actor_clip_norm"),
+        (|c| c.gamma = 1.5, "gamma"),
+        (|c| c.tau_actor = -0.1, "tau_actor"),
+        (|c| c.tau_critic = 2.0, "tau_critic"),
+        (|c| c.hidden = 0, "hidden"),
+    ];
+    for (bad, key) in ddpg_bad {
+        let mut c = DdpgConfig::default();
+        bad(&mut c);
+        refused(c.check("ddpg"), &format!("ddpg.{key}"));
+    }
+    for (bad, key) in rsc_bad {
+        let mut c = DdpgConfig::default();
+        bad(&mut c.rsc);
+        refused(c.check("ddpg"), &format!("ddpg.rsc.{key}"));
+    }
+    // The twin critic is HyAR-DDPG's option: accepted under [ddpg], refused under PADDPG's section.
+    let twin = DdpgConfig {
+        twin_critic: true,
+        ..DdpgConfig::default()
+    };
+    twin.check("ddpg").unwrap();
+    refused(twin.check("paddpg"), "paddpg.twin_critic");
+
+    Td3Config::default().check("td3").unwrap();
+    let td3_bad: [(fn(&mut Td3Config), &str); 10] = [
+        (|c| c.actor_lr = f64::INFINITY, "actor_lr"),
+        (|c| c.critic_lr = 0.0, "critic_lr"),
+        (|c| c.actor_clip_norm = -10.0, "actor_clip_norm"),
+        (|c| c.gamma = -0.01, "gamma"),
+        (|c| c.tau = 1.01, "tau"),
+        (|c| c.tau_actor = Some(-1e-3), "tau_actor"),
+        (|c| c.policy_noise = -0.1, "policy_noise"),
+        (|c| c.noise_clip = f64::NAN, "noise_clip"),
+        (|c| c.policy_freq = 0, "policy_freq"),
+        (|c| c.hidden = 0, "hidden"),
+    ];
+    for (bad, key) in td3_bad {
+        let mut c = Td3Config::default();
+        bad(&mut c);
+        refused(c.check("td3"), &format!("td3.{key}"));
+    }
+    for (bad, key) in rsc_bad {
+        let mut c = Td3Config::default();
+        bad(&mut c.rsc);
+        refused(c.check("patd3"), &format!("patd3.rsc.{key}"));
+    }
+    let one_rate = Td3Config {
+        tau_actor: Some(1e-3),
+        ..Td3Config::default()
+    };
+    one_rate.check("td3").unwrap();
+}
+
 fn toy_batch(rng: &mut Rng, n: usize) -> (Array2<f32>, Vec<usize>, Array2<f32>, Array2<f32>) {
     // s' - s depends on (k, x): action k moves state dim k by 0.5 x.
     let s = Array2::from_shape_fn((n, 3), |_| rng.uniform() as f32 * 2.0 - 1.0);
