@@ -89,18 +89,20 @@ fn constructors_reject_bad_sizes_and_options() {
 /// applied would let a run start on an unusable value.)
 #[test]
 fn latent_learner_configs_refuse_each_bad_value_by_its_key() {
+    // One way to break a config, and the key it must be refused under.
+    type Break<C> = (fn(&mut C), &'static str);
     let refused = |r: hyar::Result<()>, key: &str| {
         let e = r.expect_err(key).to_string();
         assert!(e.starts_with(&format!("invalid configuration: {key}: ")), "{key}: {e}");
     };
-    let rsc_bad: [(fn(&mut RscConfig), &str); 3] = [
+    let rsc_bad: [Break<RscConfig>; 3] = [
         (|c| c.threshold_mult = -1.0, "threshold_mult"),
         (|c| c.disc_noise_std = f64::NAN, "disc_noise_std"),
         (|c| c.disc_noise_clip = -0.5, "disc_noise_clip"),
     ];
 
     DdpgConfig::default().check("ddpg").unwrap();
-    let ddpg_bad: [(fn(&mut DdpgConfig), &str); 7] = [
+    let ddpg_bad: [Break<DdpgConfig>; 7] = [
         (|c| c.actor_lr = 0.0, "actor_lr"),
         (|c| c.critic_lr = -1e-3, "critic_lr"),
         (|c| c.actor_clip_norm = f64::NAN, "actor_clip_norm"),
@@ -128,7 +130,7 @@ fn latent_learner_configs_refuse_each_bad_value_by_its_key() {
     refused(twin.check("paddpg"), "paddpg.twin_critic");
 
     Td3Config::default().check("td3").unwrap();
-    let td3_bad: [(fn(&mut Td3Config), &str); 10] = [
+    let td3_bad: [Break<Td3Config>; 10] = [
         (|c| c.actor_lr = f64::INFINITY, "actor_lr"),
         (|c| c.critic_lr = 0.0, "critic_lr"),
         (|c| c.actor_clip_norm = -10.0, "actor_clip_norm"),
