@@ -4,7 +4,7 @@
 
 use hyar::Error;
 use hyar::agents::networks::ActorCritic;
-use hyar::agents::{Ddpg, DdpgConfig, LatentBatch, Rsc, Td3, Td3Config};
+use hyar::agents::{ActorUpdate, Ddpg, DdpgConfig, LatentBatch, Rsc, Td3, Td3Config};
 #[path = "common/fixtures.rs"]
 mod fixtures;
 use fixtures::{Shape, UpdateFixture};
@@ -940,6 +940,86 @@ fn ddpg_soft_updates_actor_and_critic_targets_at_their_own_rates() {
     };
     ddpg.train(&fx.batch, Some(rsc), &mut fx.rng).unwrap();
     targets_soft_updated(&ddpg.nets, (0.5, &actor_t), (0.25, &critic_t));
+}
+
+/// The twin-critic profile's TD3 carries every DDPG setting over and turns TD3's own extras off.
+#[test]
+fn twin_critic_ddpg_is_the_latent_td3_with_its_settings() {
+    let ddpg = DdpgConfig {
+        hidden: 64,
+        actor_lr: 2e-4,
+        critic_lr: 3e-3,
+        gamma: 0.95,
+        tau_actor: 1e-3,
+        tau_critic: 5e-3,
+        actor_clip_norm: 2.0,
+        actor_update: ActorUpdate::Dpg,
+        rsc: RscConfig {
+            threshold_mult: 4.0,
+            ..RscConfig::default()
+        },
+        twin_critic: true,
+    };
+    let want = Td3Config {
+        hidden: 64,
+        actor_lr: 2e-4,
+        critic_lr: 3e-3,
+        gamma: 0.95,
+        tau: 5e-3,
+        tau_actor: Some(1e-3),
+        policy_noise: 0.0,
+        noise_clip: Td3Config::default().noise_clip,
+        policy_freq: 1,
+        actor_clip_norm: 2.0,
+        actor_update: ActorUpdate::Dpg,
+        rsc: ddpg.rsc,
+    };
+    assert_eq!(ddpg.as_twin_td3(), want);
+    // Where the two rates agree, one rate serves both, as in a plain [td3] section.
+    let one_rate = DdpgConfig {
+        tau_actor: 5e-3,
+        ..ddpg.clone()
+    };
+    assert_eq!(one_rate.as_twin_td3().tau_actor, None);
+}
+
+/// A learner read back from a checkpoint (its gradient buffers are not stored) trains on exactly
+/// as the one that was saved, once `restore_grads` has rebuilt them.
+#[test]
+fn latent_learners_restored_from_a_checkpoint_train_on_as_before() {
+    fn same(a: Vec<Array2<f64>>, b: Vec<Array2<f64>>, what: &str) {
+        assert!(!a.is_empty() && a == b, "{what} differs after the restored update");
+    }
+    let (mut fx, mut ddpg) = ddpg_fixture(9, 32);
+    ddpg_fit(&mut fx, &mut ddpg, 3);
+    let mut back: Ddpg<f64> = postcard::from_bytes(&postcard::to_allocvec(&ddpg).unwrap()).unwrap();
+    back.restore_grads();
+    fx.replay.sample(&mut fx.rng, &mut fx.batch).unwrap();
+    let (mut r1, mut r2) = (fx.rng.clone(), fx.rng.clone());
+    ddpg.train(&fx.batch, None, &mut r1).unwrap();
+    back.train(&fx.batch, None, &mut r2).unwrap();
+    same(tensors(&ddpg.nets.actor), tensors(&back.nets.actor), "DDPG actor");
+    same(tensors(&ddpg.nets.critic), tensors(&back.nets.critic), "DDPG critic");
+
+    let mut fx = UpdateFixture::<f64>::new(Shape::PLATFORM, 32, 10);
+    for _ in 0..3 {
+        fx.step();
+    }
+    let mut back: Td3<f64> = postcard::from_bytes(&postcard::to_allocvec(&fx.agent).unwrap()).unwrap();
+    back.restore_grads();
+    fx.replay.sample(&mut fx.rng, &mut fx.batch).unwrap();
+    let (mut r1, mut r2) = (fx.rng.clone(), fx.rng.clone());
+    // Two calls: the second takes TD3's delayed actor step.
+    for _ in 0..2 {
+        fx.agent.train(&fx.batch, None, &mut r1).unwrap();
+        back.train(&fx.batch, None, &mut r2).unwrap();
+    }
+    same(tensors(&fx.agent.nets.actor), tensors(&back.nets.actor), "TD3 actor");
+    same(
+        tensors(&fx.agent.nets.critic),
+        tensors(&back.nets.critic),
+        "TD3 critics",
+    );
 }
 
 #[test]
