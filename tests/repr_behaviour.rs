@@ -942,6 +942,39 @@ fn ddpg_soft_updates_actor_and_critic_targets_at_their_own_rates() {
     targets_soft_updated(&ddpg.nets, (0.5, &actor_t), (0.25, &critic_t));
 }
 
+#[test]
+fn ddpg_critic_loss_is_the_bootstrapped_target_by_hand() {
+    // y = r + gamma (1 - done) Q'(s', actor'(s')), loss = MSE(Q(s, a), y) on the stored a = [e | z]
+    // (no RSC), recomputed from copies of the networks taken before the update; the fixture's
+    // batch mixes terminal and non-terminal next states.
+    let (mut fx, mut ddpg) = ddpg_fixture(11, 32);
+    fx.replay.sample(&mut fx.rng, &mut fx.batch).unwrap();
+    let b = fx.batch.clone();
+    assert!(
+        b.not_done.iter().any(|&d| d == 1.0),
+        "some next states are not terminal"
+    );
+    let mut nets = ddpg.nets.clone();
+    let a_next = nets.actor_target.forward(b.s_next.view()).unwrap().to_owned();
+    let qn = nets
+        .critic_target
+        .forward(b.s_next.view(), a_next.view())
+        .unwrap()
+        .to_owned();
+    let gamma = ddpg.cfg.gamma;
+    let y = Array2::from_shape_fn((b.len(), 1), |(i, _)| {
+        b.r[[i, 0]] + b.not_done[[i, 0]] * gamma * qn[[i, 0]]
+    });
+    let a = ndarray::concatenate(ndarray::Axis(1), &[b.e.view(), b.z.view()]).unwrap();
+    let q = nets.critic.forward(b.s.view(), a.view()).unwrap().to_owned();
+    let want = (&q - &y).mapv(|d| d * d).mean().unwrap();
+    let got = ddpg.train(&b, None, &mut fx.rng).unwrap().critic_loss;
+    assert!(
+        (got - want).abs() <= 1e-12 * (1.0 + want),
+        "critic loss {got}, by hand {want}"
+    );
+}
+
 /// The twin-critic profile's TD3 carries every DDPG setting over and turns TD3's own extras off.
 #[test]
 fn twin_critic_ddpg_is_the_latent_td3_with_its_settings() {
