@@ -35,7 +35,8 @@ list=$out/mutants.out
 tree=${MUTANTS_TREE:-$root/target/mutants/tree}
 
 # What is mutated, and the tests that judge each mutant. The test targets go to every cargo call
-# (--cargo-arg), so the build step builds only them, not the other integration tests and the binary.
+# (--cargo-arg), so the build step builds only them (and the binary, which cargo builds for any
+# integration test), not the other 14 integration tests.
 files=(--file 'src/nn/**' --file 'src/repr/**' --file src/agents/td3.rs --file src/agents/ddpg.rs
   --file src/agents/networks.rs)
 tests=(--cargo-arg=--lib --cargo-arg=--test=gradient_audit --cargo-arg=--test=repr_behaviour
