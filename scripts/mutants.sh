@@ -67,7 +67,7 @@ if [ $summary = 1 ]; then
     done
   } | awk '
     { kind = $1; m = substr($0, length(kind) + 2) }
-    kind == "name" { listed[m] = 1; order[++n] = m; next }
+    kind == "name" { order[++n] = m; next }
     { last[m] = kind }
     END {
       for (i = 1; i <= n; i++) {

@@ -95,6 +95,21 @@ fn latent_learner_configs_refuse_each_bad_value_by_its_key() {
         let e = r.expect_err(key).to_string();
         assert!(e.starts_with(&format!("invalid configuration: {key}: ")), "{key}: {e}");
     };
+    // Each break applied alone to a default config (to the config itself or its RSC section)
+    // is refused under `<prefix>.<key>`.
+    fn each<C: Default, S>(
+        breaks: &[Break<S>],
+        part: fn(&mut C) -> &mut S,
+        check: impl Fn(&C) -> hyar::Result<()>,
+        prefix: &str,
+        refused: &dyn Fn(hyar::Result<()>, &str),
+    ) {
+        for (bad, key) in breaks {
+            let mut c = C::default();
+            bad(part(&mut c));
+            refused(check(&c), &format!("{prefix}.{key}"));
+        }
+    }
     let rsc_bad: [Break<RscConfig>; 3] = [
         (|c| c.threshold_mult = -1.0, "threshold_mult"),
         (|c| c.disc_noise_std = f64::NAN, "disc_noise_std"),
@@ -111,16 +126,15 @@ fn latent_learner_configs_refuse_each_bad_value_by_its_key() {
         (|c| c.tau_critic = 2.0, "tau_critic"),
         (|c| c.hidden = 0, "hidden"),
     ];
-    for (bad, key) in ddpg_bad {
-        let mut c = DdpgConfig::default();
-        bad(&mut c);
-        refused(c.check("ddpg"), &format!("ddpg.{key}"));
-    }
-    for (bad, key) in rsc_bad {
-        let mut c = DdpgConfig::default();
-        bad(&mut c.rsc);
-        refused(c.check("ddpg"), &format!("ddpg.rsc.{key}"));
-    }
+    let ddpg_check = |c: &DdpgConfig| c.check("ddpg");
+    each(&ddpg_bad, |c| c, ddpg_check, "ddpg", &refused);
+    each(
+        &rsc_bad,
+        |c: &mut DdpgConfig| &mut c.rsc,
+        ddpg_check,
+        "ddpg.rsc",
+        &refused,
+    );
     // The twin critic is HyAR-DDPG's option: accepted under [ddpg], refused under PADDPG's section.
     let twin = DdpgConfig {
         twin_critic: true,
@@ -142,16 +156,14 @@ fn latent_learner_configs_refuse_each_bad_value_by_its_key() {
         (|c| c.policy_freq = 0, "policy_freq"),
         (|c| c.hidden = 0, "hidden"),
     ];
-    for (bad, key) in td3_bad {
-        let mut c = Td3Config::default();
-        bad(&mut c);
-        refused(c.check("td3"), &format!("td3.{key}"));
-    }
-    for (bad, key) in rsc_bad {
-        let mut c = Td3Config::default();
-        bad(&mut c.rsc);
-        refused(c.check("patd3"), &format!("patd3.rsc.{key}"));
-    }
+    each(&td3_bad, |c| c, |c: &Td3Config| c.check("td3"), "td3", &refused);
+    each(
+        &rsc_bad,
+        |c: &mut Td3Config| &mut c.rsc,
+        |c: &Td3Config| c.check("patd3"),
+        "patd3.rsc",
+        &refused,
+    );
     let one_rate = Td3Config {
         tau_actor: Some(1e-3),
         ..Td3Config::default()
