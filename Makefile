@@ -1,5 +1,5 @@
 # hyar: the commands a user runs.
-.PHONY: test python-test venv cluster bench build fmt reproduce reproduce-status reproduce-quick ablations ablations-status mutants mutants-summary
+.PHONY: test python-test venv cluster bench build fmt reproduce reproduce-status reproduce-quick ablations ablations-status mutants mutants-summary mutants-record
 
 JOBS ?= $(shell nproc)
 
@@ -69,10 +69,15 @@ ablations-status: build
 # the latent learners' updates, against the tests that pin them (docs/mutation-testing.md).
 # SHARD=k/n runs every n-th mutant from the k-th (round-robin), so a long pass splits across
 # sessions or machines; without it, every mutant. A pass stopped at any point resumes where it
-# stopped when run again (scripts/mutants.sh). Outcomes of every call in target/mutants/pass;
+# stopped when run again (scripts/mutants.sh), on this machine or a fresh clone: every call's lists
+# go to results/mutants/ (commit them; `make mutants-record` copies a running call's there).
 # `make mutants-summary [SHARD=k/n]` counts each mutant's latest outcome per file.
+# MUTANTS_FILES='src/nn/** src/repr/**' (globs) narrows both to those files.
 mutants:
 	scripts/mutants.sh $(SHARD)
 
 mutants-summary:
 	scripts/mutants.sh --summary $(SHARD)
+
+mutants-record:
+	scripts/mutants.sh --record

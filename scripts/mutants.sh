@@ -12,12 +12,21 @@
 # before it shards, so `--shard k/n --iterate` would pick every n-th of what is left, a different
 # set on every call. Here the shard's names are listed without --iterate and selected by exact name.
 #
-# usage: scripts/mutants.sh [k/n]      (environment: MUTANTS_TREE, a worktree path to use instead)
-#        scripts/mutants.sh --summary [k/n]   (per-file counts of the pass so far)
+# Every call's lists are kept in the repository, under results/mutants/<call>/ (names only, a few
+# kB), so that the pass survives the machine: a fresh clone seeds --iterate from them and the
+# summary reads them. Commit them (`--record` copies a running call's lists there first).
+#
+# usage: scripts/mutants.sh [k/n]              run (or resume) the pass, or one shard of it
+#        scripts/mutants.sh --summary [k/n]    per-file counts of each mutant's latest outcome
+#        scripts/mutants.sh --record           copy the current call's lists to results/mutants/
+# environment: MUTANTS_TREE, a worktree path to use instead of target/mutants/tree;
+#   MUTANTS_FILES, globs (space-separated) to mutate instead of the whole set, e.g. 'src/nn/**'
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 summary=0
+record=0
 if [ "${1:-}" = --summary ]; then summary=1; shift; fi
+if [ "${1:-}" = --record ]; then record=1; shift; fi
 shard=${1:-}
 if [ -n "$shard" ] && ! [[ "$shard" =~ ^[0-9]+/[1-9][0-9]*$ ]]; then
   echo "mutants: SHARD must be k/n with 0 <= k < n (round-robin: every n-th mutant from the k-th), not '$shard'" >&2
@@ -32,13 +41,34 @@ fi
 # reads them all.
 out=$root/target/mutants/pass
 list=$out/mutants.out
+records=$root/results/mutants
 tree=${MUTANTS_TREE:-$root/target/mutants/tree}
+
+# Copy the current call's lists to its record (the call's name is the time it started).
+save_call() {
+  [ -f "$out/call" ] && ls "$list"/*.txt >/dev/null 2>&1 || return 0
+  local dest
+  dest=$records/$(cat "$out/call")
+  mkdir -p "$dest"
+  for f in caught missed unviable timeout; do
+    if [ -f "$list/$f.txt" ]; then sort "$list/$f.txt" > "$dest/$f.txt"; else : > "$dest/$f.txt"; fi
+  done
+}
+if [ $record = 1 ]; then
+  save_call
+  echo "mutants: lists of every call so far in $records"
+  exit 0
+fi
 
 # What is mutated, and the tests that judge each mutant. The test targets go to every cargo call
 # (--cargo-arg), so the build step builds only them (and the binary, which cargo builds for any
 # integration test), not the other 14 integration tests.
 files=(--file 'src/nn/**' --file 'src/repr/**' --file src/agents/td3.rs --file src/agents/ddpg.rs
   --file src/agents/networks.rs)
+if [ -n "${MUTANTS_FILES:-}" ]; then
+  files=()
+  for g in $MUTANTS_FILES; do files+=(--file "$g"); done
+fi
 tests=(--cargo-arg=--lib --cargo-arg=--test=gradient_audit --cargo-arg=--test=repr_behaviour
   --cargo-arg=--test=properties)
 
@@ -52,17 +82,18 @@ pass_names() {
 }
 
 if [ $summary = 1 ]; then
-  [ -d "$out" ] || { echo "mutants: no outcomes yet ($out)" >&2; exit 1; }
+  [ -d "$list" ] || ls -d "$records"/*/ >/dev/null 2>&1 ||
+    { echo "mutants: no outcomes yet ($list, $records)" >&2; exit 1; }
   src=$tree
   [ -e "$tree/.git" ] || src=$root
-  # Each mutant's latest outcome over every call of the pass (history/ holds the earlier calls'
-  # lists, oldest first), counted per file for the mutants the source has now (a name carries its
+  # Each mutant's latest outcome over every call of the pass (the records, oldest first, then the
+  # running call's lists), counted per file for the mutants the source has now (a name carries its
   # line and column, so an outcome of an older revision whose lines have moved is not counted).
   {
     pass_names "$src" | sed 's/^/name /'
-    for d in $(ls -d "$out"/history/* 2>/dev/null | sort) "$list"; do
+    for d in $(ls -d "$records"/*/ 2>/dev/null | sort) "$list"; do
       for f in caught missed unviable timeout; do
-        [ -f "$d/$f.txt" ] && sed "s/^/$f /" "$d/$f.txt"
+        if [ -f "$d/$f.txt" ]; then sed "s/^/$f /" "$d/$f.txt"; fi
       done
     done
   } | awk '
@@ -107,16 +138,26 @@ if [ -n "$shard" ]; then
   [ ${#select[@]} -gt 0 ] || { echo "mutants: shard $shard is empty" >&2; exit 1; }
 fi
 # cargo-mutants keeps only the last call's lists (it moves mutants.out aside): keep each call's.
-if [ -d "$list" ] && ls "$list"/*.txt >/dev/null 2>&1; then
-  keep=$out/history/$(date +%Y%m%d-%H%M%S)
-  mkdir -p "$keep"
-  cp "$list"/*.txt "$keep"/
+save_call
+mkdir -p "$out"
+# A fresh clone (no output directory, but records): --iterate skips the mutants whose latest
+# recorded outcome is caught or unviable; missed ones are tried again.
+if [ ! -d "$list" ] && ls -d "$records"/*/ >/dev/null 2>&1; then
+  mkdir -p "$list"
+  for d in $(ls -d "$records"/*/ | sort); do
+    for f in caught missed unviable timeout; do
+      if [ -f "$d/$f.txt" ]; then sed "s/^/$f /" "$d/$f.txt"; fi
+    done
+  done | awk '{ kind = $1; m = substr($0, length(kind) + 2); last[m] = kind }
+    END { for (m in last) if (last[m] == "caught" || last[m] == "unviable") print m }' |
+    sort > "$list/previously_caught.txt"
+  echo "mutants: seeded --iterate with $(wc -l < "$list/previously_caught.txt") recorded outcomes"
 fi
 # --iterate as soon as the pass has an output directory: a call killed before its first outcome
 # leaves no outcomes.json, but its previously_caught.txt must still carry over.
 iterate=()
 [ -d "$list" ] && iterate=(--iterate)
-mkdir -p "$out"
+date -u +%Y%m%d-%H%M%S > "$out/call"
 cd "$tree"
 # Each mutant rebuilds only the codegen units it touched; a failed incremental build is retried
 # whole, so incremental state never makes a mutant unviable (scripts/rustc-whole-on-failure.sh).
