@@ -67,7 +67,9 @@ files=(--file 'src/nn/**' --file 'src/repr/**' --file src/agents/td3.rs --file s
   --file src/agents/networks.rs)
 if [ -n "${MUTANTS_FILES:-}" ]; then
   files=()
+  set -f # the globs are cargo-mutants', not the shell's
   for g in $MUTANTS_FILES; do files+=(--file "$g"); done
+  set +f
 fi
 tests=(--cargo-arg=--lib --cargo-arg=--test=gradient_audit --cargo-arg=--test=repr_behaviour
   --cargo-arg=--test=properties)
