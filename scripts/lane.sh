@@ -12,6 +12,11 @@
 # A run whose OUT holds final.json is done and skipped; one with a checkpoint is resumed from it
 # (`hyar train` resumes an OUT that holds one). A run that fails stops the lane: a bad line must
 # not burn through the queue. Start with `nohup scripts/lane.sh DIR NAME >> DIR/NAME.out 2>&1 &`.
+#
+# LANE_LAST_START (environment, any time `date -d` reads, e.g. 11:20): start no run after it, so a
+# machine that is about to be taken away does not begin runs it cannot finish (the lane exits and its
+# core goes to whatever else is waiting). Read before each run, from DIR/NAME.last-start if that file
+# exists (so it can be changed while the lane runs), else from the environment.
 set -euo pipefail
 dir=${1:?usage: lane.sh DIR NAME}
 name=${2:?usage: lane.sh DIR NAME}
@@ -36,14 +41,24 @@ next() {
 while true; do
   line=$(next)
   [ -z "$line" ] && { echo "$(date -Is) queue empty" >> "$log"; exit 0; }
+  last=${LANE_LAST_START:-}
+  [ -f "$dir/$name.last-start" ] && last=$(cat "$dir/$name.last-start")
+  if [ -n "$last" ]; then
+    limit=$(date -d "$last" +%s) || { echo "lane: cannot read the time '$last'" >&2; exit 2; }
+    if [ "$(date +%s)" -gt "$limit" ]; then
+      echo "$(date -Is) past the last start time ($last): not starting $line" >> "$log"
+      exit 0
+    fi
+  fi
   read -r env algo seed out extra <<< "$line"
   mkdir -p "$out"
   echo "$(date -Is) start $line" >> "$log"
   # shellcheck disable=SC2086 # the extra arguments are split on purpose
-  if "$bin" train --env "$env" --algo "$algo" --seed "$seed" --out "$out" --quiet $extra; then
-    echo "$(date -Is) done $env $algo $seed $out" >> "$log"
-  else
-    echo "$(date -Is) FAILED ($?) $line" >> "$log"
+  rc=0
+  "$bin" train --env "$env" --algo "$algo" --seed "$seed" --out "$out" --quiet $extra || rc=$?
+  if [ $rc != 0 ]; then
+    echo "$(date -Is) FAILED (exit $rc) $line" >> "$log"
     exit 1
   fi
+  echo "$(date -Is) done $env $algo $seed $out" >> "$log"
 done
