@@ -142,6 +142,77 @@ fn audit_vae(case: &mut VaeCase) -> Vec<GradReport> {
     hyar::repr::audit::audit(repr, batch, eps.view())
 }
 
+/// Every layer of the model with the input it read in the last forward (a body's deeper layers
+/// read the layer below's output, which they do not keep).
+fn layers_and_inputs(repr: &ActionRepr<f64>) -> Vec<(&Linear<f64>, ArrayView2<'_, f64>)> {
+    let (e, d) = (&repr.encoder, &repr.decoder);
+    let mut all: Vec<(&Linear<f64>, ArrayView2<'_, f64>)> = [&e.cond, &e.input, &d.cond, &d.latent]
+        .into_iter()
+        .map(|l| (l, l.input()))
+        .collect();
+    all.extend(d.dyn_hidden.as_ref().map(|l| (l, l.input())));
+    for body in [&e.body, &d.body] {
+        for (i, l) in body.layers.iter().enumerate() {
+            all.push((l, if i == 0 { l.input() } else { body.layers[i - 1].output() }));
+        }
+    }
+    all
+}
+
+/// The audit's precondition: after `keep_relus_active`, every ReLU unit of the model has a
+/// pre-activation of at least 0.5 on the batch (a fresh forward, so each layer sees the inputs
+/// the lifted layers below it now give). Over 40 random models per dynamics head: stopping one
+/// round early (a layer lifted in the last round, the layers above it not re-checked) leaves a
+/// unit below 0.5 on only a few of them.
+#[test]
+fn keep_relus_active_lifts_every_relu_unit_above_one_half() {
+    for (head, seed) in [DynamicsHead::Cascaded, DynamicsHead::Parallel]
+        .into_iter()
+        .flat_map(|h| (0..40).map(move |s| (h, s)))
+    {
+        let mut case = vae_case(Fusion::Product, head, LossWeights::CODE, seed);
+        let VaeCase {
+            repr,
+            s,
+            k,
+            x,
+            delta,
+            eps,
+        } = &mut case;
+        let batch = ReprBatch {
+            s: s.view(),
+            k,
+            x: x.view(),
+            delta: delta.view(),
+        };
+        let min_pre = |repr: &ActionRepr<f64>| -> f64 {
+            let relus: Vec<_> = layers_and_inputs(repr)
+                .into_iter()
+                .filter(|(l, _)| l.act == Activation::Relu)
+                .collect();
+            // Every ReLU layer of the model is one of these (the heads are linear or tanh).
+            let mut others = 0;
+            repr.visit(&mut |p| others += usize::from(p.name.ends_with(".w")));
+            assert_eq!(
+                others - relus.len(),
+                4,
+                "{head:?}: the linear heads are mu, log_std, recon, dyn_out"
+            );
+            let pre = |(l, x): (&Linear<f64>, ArrayView2<f64>)| {
+                (x.dot(&l.w.value) + &l.b.value).fold(f64::INFINITY, |m, &v| m.min(v))
+            };
+            relus.into_iter().map(pre).fold(f64::INFINITY, f64::min)
+        };
+        repr.loss_backward(batch, eps.view()).unwrap();
+        let before = min_pre(repr);
+        assert!(before < 0.0, "{head:?}: the random model has inactive units ({before})");
+        hyar::repr::audit::keep_relus_active(repr, batch, eps.view());
+        repr.loss_backward(batch, eps.view()).unwrap();
+        let after = min_pre(repr);
+        assert!(after >= 0.5 - 1e-12, "{head:?}: a ReLU unit at {after} after lifting");
+    }
+}
+
 fn names(reports: &[GradReport]) -> Vec<String> {
     reports.iter().map(|r| r.name.clone()).collect()
 }

@@ -9,7 +9,9 @@ use hyar::agents::{ActorUpdate, Ddpg, DdpgConfig, LatentBatch, Rsc, Td3, Td3Conf
 mod fixtures;
 use fixtures::{Shape, UpdateFixture};
 use hyar::nn::{Activation, Linear, Mlp, Module};
-use hyar::repr::{ActionRepr, LatentBounds, Relabeler, ReprBatch, ReprConfig, ReprDims, RscBatch, RscConfig};
+use hyar::repr::{
+    ActionRepr, LatentBounds, LossWeights, Relabeler, ReprBatch, ReprConfig, ReprDims, RscBatch, RscConfig,
+};
 use hyar::rng::Rng;
 use ndarray::{Array2, array, s};
 
@@ -84,32 +86,36 @@ fn constructors_reject_bad_sizes_and_options() {
     assert!(LatentBounds::<f32>::from_samples(Array2::zeros((10, 2)).view(), 0.0).is_err());
 }
 
+/// One way to break a config, and the key it must be refused under.
+type Break<C> = (fn(&mut C), &'static str);
+
+/// `r` is the typed error naming `key`.
+fn refused(r: hyar::Result<()>, key: &str) {
+    let e = r.expect_err(key).to_string();
+    assert!(e.starts_with(&format!("invalid configuration: {key}: ")), "{key}: {e}");
+}
+
+/// Each break applied alone to `start` (to the config itself or a section of it, `part`) is
+/// refused under `<prefix>.<key>`.
+fn each<C: Clone, S>(
+    start: &C,
+    breaks: &[Break<S>],
+    part: fn(&mut C) -> &mut S,
+    check: impl Fn(&C) -> hyar::Result<()>,
+    prefix: &str,
+) {
+    for (bad, key) in breaks {
+        let mut c = start.clone();
+        bad(part(&mut c));
+        refused(check(&c), &format!("{prefix}.{key}"));
+    }
+}
+
 /// The latent learners' config checks refuse each bad value under its own dotted key, and pass
 /// the defaults. (Each `check` line is a rule a user's `--set` can break; a rule that is not
 /// applied would let a run start on an unusable value.)
 #[test]
 fn latent_learner_configs_refuse_each_bad_value_by_its_key() {
-    // One way to break a config, and the key it must be refused under.
-    type Break<C> = (fn(&mut C), &'static str);
-    let refused = |r: hyar::Result<()>, key: &str| {
-        let e = r.expect_err(key).to_string();
-        assert!(e.starts_with(&format!("invalid configuration: {key}: ")), "{key}: {e}");
-    };
-    // Each break applied alone to a default config (to the config itself or its RSC section)
-    // is refused under `<prefix>.<key>`.
-    fn each<C: Default, S>(
-        breaks: &[Break<S>],
-        part: fn(&mut C) -> &mut S,
-        check: impl Fn(&C) -> hyar::Result<()>,
-        prefix: &str,
-        refused: &dyn Fn(hyar::Result<()>, &str),
-    ) {
-        for (bad, key) in breaks {
-            let mut c = C::default();
-            bad(part(&mut c));
-            refused(check(&c), &format!("{prefix}.{key}"));
-        }
-    }
     let rsc_bad: [Break<RscConfig>; 3] = [
         (|c| c.threshold_mult = -1.0, "threshold_mult"),
         (|c| c.disc_noise_std = f64::NAN, "disc_noise_std"),
@@ -127,14 +133,9 @@ fn latent_learner_configs_refuse_each_bad_value_by_its_key() {
         (|c| c.hidden = 0, "hidden"),
     ];
     let ddpg_check = |c: &DdpgConfig| c.check("ddpg");
-    each(&ddpg_bad, |c| c, ddpg_check, "ddpg", &refused);
-    each(
-        &rsc_bad,
-        |c: &mut DdpgConfig| &mut c.rsc,
-        ddpg_check,
-        "ddpg.rsc",
-        &refused,
-    );
+    let ddpg = DdpgConfig::default();
+    each(&ddpg, &ddpg_bad, |c| c, ddpg_check, "ddpg");
+    each(&ddpg, &rsc_bad, |c| &mut c.rsc, ddpg_check, "ddpg.rsc");
     // The twin critic is HyAR-DDPG's option: accepted under [ddpg], refused under PADDPG's section.
     let twin = DdpgConfig {
         twin_critic: true,
@@ -156,19 +157,77 @@ fn latent_learner_configs_refuse_each_bad_value_by_its_key() {
         (|c| c.policy_freq = 0, "policy_freq"),
         (|c| c.hidden = 0, "hidden"),
     ];
-    each(&td3_bad, |c| c, |c: &Td3Config| c.check("td3"), "td3", &refused);
+    let td3 = Td3Config::default();
+    each(&td3, &td3_bad, |c| c, |c: &Td3Config| c.check("td3"), "td3");
     each(
+        &td3,
         &rsc_bad,
-        |c: &mut Td3Config| &mut c.rsc,
+        |c| &mut c.rsc,
         |c: &Td3Config| c.check("patd3"),
         "patd3.rsc",
-        &refused,
     );
     let one_rate = Td3Config {
         tau_actor: Some(1e-3),
         ..Td3Config::default()
     };
     one_rate.check("td3").unwrap();
+}
+
+/// The representation's config and sizes refuse each bad value under its `repr.` key (the
+/// checks `ActionRepr::new` runs before building anything); the constructors set what they name.
+#[test]
+fn representation_configs_refuse_each_bad_value_by_its_key() {
+    let repr = ReprConfig::default();
+    repr.check().unwrap();
+    let repr_bad: [Break<ReprConfig>; 15] = [
+        (|c| c.embed_dim = 0, "embed_dim"),
+        (|c| c.latent_dim = 0, "latent_dim"),
+        (|c| c.hidden = 0, "hidden"),
+        (|c| c.w_dynamics = -1.0, "w_dynamics"),
+        (|c| c.w_reconstruction = f64::NAN, "w_reconstruction"),
+        (|c| c.w_kl = -0.5, "w_kl"),
+        (|c| c.lr = 0.0, "lr"),
+        // The log_std range: each bound finite, and min strictly below max.
+        (|c| c.log_std_min = f64::NEG_INFINITY, "log_std_min"),
+        (|c| c.log_std_max = f64::INFINITY, "log_std_min"),
+        (|c| c.log_std_min = c.log_std_max, "log_std_min"),
+        (|c| c.log_std_min = c.log_std_max + 1.0, "log_std_min"),
+        (|c| c.batch_size = 0, "batch_size"),
+        (|c| c.lsc_range_pct = 0.0, "lsc_range_pct"),
+        (|c| c.lsc_range_pct = 100.5, "lsc_range_pct"),
+        (|c| c.lsc_samples = 0, "lsc_samples"),
+    ];
+    each(&repr, &repr_bad, |c| c, ReprConfig::check, "repr");
+    let mut edges = repr.clone();
+    edges.lsc_range_pct = 100.0;
+    edges.log_std_min = edges.log_std_max - 1e-9;
+    edges.check().unwrap();
+
+    let sizes = dims(5, 3, 2);
+    sizes.check().unwrap();
+    let dims_bad: [Break<ReprDims>; 3] = [
+        (|d| d.state_dim = 0, "state_dim"),
+        (|d| d.num_actions = 0, "num_actions"),
+        (|d| d.param_dim = 0, "param_dim"),
+    ];
+    each(&sizes, &dims_bad, |d| d, ReprDims::check, "repr");
+
+    // X = max_k P_k, with a padded column when no action has parameters.
+    assert_eq!(ReprDims::of_env(5, &[2, 0, 3]), dims(5, 3, 3));
+    assert_eq!(ReprDims::of_env(4, &[0, 0]), dims(4, 2, 1));
+    let sized = ReprConfig::sized(3, 4);
+    assert_eq!((sized.embed_dim, sized.latent_dim), (3, 4));
+    assert_eq!(
+        ReprConfig {
+            embed_dim: 6,
+            latent_dim: 6,
+            ..sized
+        },
+        ReprConfig::default()
+    );
+    let paper = ReprConfig::default().with_loss(LossWeights::PAPER);
+    assert_eq!(paper.loss(), LossWeights::PAPER);
+    assert_ne!(ReprConfig::default().loss(), LossWeights::PAPER);
 }
 
 fn toy_batch(rng: &mut Rng, n: usize) -> (Array2<f32>, Vec<usize>, Array2<f32>, Array2<f32>) {

@@ -57,3 +57,33 @@ impl<T: Float> Buf<T> {
         self.data.slice_mut(s![..self.rows, ..])
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_grow_to_the_largest_batch_and_then_reuse_the_allocation() {
+        let mut b = Buf::<f32>::new();
+        assert!(b.is_empty());
+        assert_eq!((b.len(), b.cols(), b.view().dim()), (0, 0, (0, 0)));
+        b.rows(4, 3).fill(1.0);
+        assert!(!b.is_empty());
+        assert_eq!((b.len(), b.cols(), b.view().dim()), (4, 3, (4, 3)));
+        let at = b.view().as_ptr();
+        // A smaller batch, then the same one again: the same storage, the rows the last batch left.
+        assert_eq!(b.rows(1, 3).dim(), (1, 3));
+        assert_eq!((b.len(), b.view_mut().dim()), (1, (1, 3)));
+        assert_eq!(b.view().as_ptr(), at);
+        assert_eq!(b.rows(4, 3)[[3, 2]], 1.0);
+        assert_eq!(b.view().as_ptr(), at);
+        // A larger batch or another width reallocates (to zeros) and keeps the larger row count.
+        assert_eq!(b.rows(6, 3).dim(), (6, 3));
+        assert_eq!(b.view().sum(), 0.0);
+        assert_eq!(b.rows(2, 5).dim(), (2, 5));
+        assert_eq!(b.cols(), 5);
+        let wide = b.view().as_ptr();
+        assert_eq!(b.rows(6, 5).dim(), (6, 5));
+        assert_eq!(b.view().as_ptr(), wide);
+    }
+}

@@ -149,3 +149,82 @@ pub fn assert_all_pass(reports: &[GradReport]) {
     let failing: Vec<String> = reports.iter().filter(|r| !r.passes()).map(|r| r.to_string()).collect();
     assert!(failing.is_empty(), "gradient audit failed:\n{}", failing.join("\n"));
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::{Activation, Linear};
+    use crate::rng::Rng;
+
+    #[test]
+    fn rel_err_is_the_difference_over_the_summed_magnitudes_floored_at_1e_8() {
+        assert_eq!(rel_err(3.0, 1.0), 0.5);
+        assert_eq!(rel_err(-1.0, 1.0), 1.0);
+        assert_eq!(rel_err(2.0, 2.0), 0.0);
+        assert_eq!(rel_err(0.0, 0.0), 0.0);
+        // Below the floor the error is absolute, in units of 1e-8.
+        assert!((rel_err(1e-9, 0.0) - 0.1).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_stencil_is_exact_on_quartics() {
+        // A fourth-order central difference has no truncation error up to degree 4.
+        let mut f = |d: f64| 1.0 + 2.0 * d - 3.0 * d * d + 4.0 * d.powi(3) - 5.0 * d.powi(4);
+        assert!((stencil(0.25, &mut f) - 2.0).abs() < 1e-13);
+        let mut g = |d: f64| (1.0 + d).powi(4);
+        assert!((stencil(0.5, &mut g) - 4.0).abs() < 1e-13);
+    }
+
+    #[test]
+    fn a_report_names_its_worst_element_the_first_among_ties() {
+        let r = report("t".into(), &[1.0, -4.0, 1.0, 2.0], &[1.0, -2.0, 0.5, 1.0]);
+        assert_eq!(r.elements, 4);
+        assert_eq!(r.max_abs_grad, 4.0);
+        // Errors 0, 1/3, 1/3, 1/3: the first of the three.
+        assert_eq!(r.worst, (1, -4.0, -2.0));
+        assert!((r.max_rel_err - 1.0 / 3.0).abs() < 1e-15);
+        let first = report("u".into(), &[3.0, 1.0], &[1.0, 1.0]);
+        assert_eq!((first.worst.0, first.max_rel_err), (0, 0.5));
+        let text = r.to_string();
+        assert!(
+            text.starts_with("t ") && text.contains("4 elems") && text.contains("3.33e-1"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn a_tensor_passes_at_the_tolerance_and_not_above() {
+        let mut r = report("t".into(), &[1.0], &[1.0]);
+        assert!(r.passes());
+        r.max_rel_err = REL_TOL;
+        assert!(r.passes());
+        r.max_rel_err = REL_TOL * (1.0 + 1e-9);
+        assert!(!r.passes());
+    }
+
+    #[test]
+    fn check_params_reports_every_tensor_against_its_own_differences() {
+        let mut rng = Rng::new(5);
+        let mut l = Linear::<f64>::new("l", 3, 2, Activation::Tanh, &mut rng).unwrap();
+        let x = ndarray::Array2::from_shape_fn((4, 3), |_| rng.normal());
+        let probe = ndarray::Array2::from_shape_fn((4, 2), |_| rng.normal());
+        l.forward(x.view()).unwrap();
+        l.backward(probe.view()).unwrap();
+        let reports = check_params(&mut l, STEP, |l| (&l.forward(x.view()).unwrap() * &probe).sum());
+        let seen: Vec<(&str, usize)> = reports.iter().map(|r| (r.name.as_str(), r.elements)).collect();
+        assert_eq!(seen, [("l.w", 6), ("l.b", 2)]);
+        assert_all_pass(&reports);
+        // The parameters are left as they were.
+        let before = l.w.value.clone();
+        check_params(&mut l, STEP, |l| (&l.forward(x.view()).unwrap() * &probe).sum());
+        assert_eq!(l.w.value, before);
+    }
+
+    #[test]
+    #[should_panic(expected = "gradient audit failed")]
+    fn assert_all_pass_panics_on_a_failing_tensor() {
+        let ok = report("ok".into(), &[1.0], &[1.0]);
+        let bad = report("bad".into(), &[1.0], &[2.0]);
+        assert_all_pass(&[ok, bad]);
+    }
+}
