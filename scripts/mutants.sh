@@ -47,6 +47,8 @@ tree=${MUTANTS_TREE:-$root/target/mutants/tree}
 # Copy the current call's lists to its record (the call's name is the time it started).
 save_call() {
   [ -f "$out/call" ] && ls "$list"/*.txt >/dev/null 2>&1 || return 0
+  # A call stopped before its first outcome has nothing to keep.
+  [ -n "$(cat "$list"/{caught,missed,unviable,timeout}.txt 2>/dev/null)" ] || return 0
   local dest
   dest=$records/$(cat "$out/call")
   mkdir -p "$dest"
