@@ -341,6 +341,39 @@ mod tests {
         );
     }
 
+    /// A gradient term that would be subnormal adds nothing, even to a moment just above
+    /// MIN_POSITIVE, where a subnormal addend would still change its bits: (1 - b1) g for m,
+    /// (1 - b2) g^2 for v, each zeroed exactly where it falls below MIN_POSITIVE.
+    #[test]
+    fn subnormal_gradient_terms_add_nothing_to_moments_near_the_smallest_normal() {
+        let (b1, b2) = (0.9f32, 0.999f32);
+        let min = f32::MIN_POSITIVE;
+        let moments = |g0: f32, g1: f32| {
+            let mut opt = Adam::<f32>::with(1e-3, 0.9, 0.999, 1e-8, false).unwrap();
+            let mut p = Param::new("p", Array2::from_elem((1, 1), 1.0f32));
+            p.grad[[0, 0]] = g0;
+            opt.step(&mut p);
+            let first = (opt.m[0][[0, 0]], opt.v[0][[0, 0]]);
+            p.grad[[0, 0]] = g1;
+            opt.step(&mut p);
+            (first, (opt.m[0][[0, 0]], opt.v[0][[0, 0]]))
+        };
+        // m: m1 = 0.1 * 2e-37 = 2e-38; (1 - b1) * 5e-38 = 5e-39 is subnormal, so m2 = b1 m1.
+        let ((m1, _), (m2, _)) = moments(2e-37, 5e-38);
+        assert!(m1 > min && m1 < 2.0 * min, "{m1}");
+        assert_eq!(m2.to_bits(), (b1 * m1).to_bits());
+        // Just above the edge the term is normal and counts.
+        let ((m1, _), (m2, _)) = moments(2e-37, 1.2e-37);
+        assert!((0.1f32 * 1.2e-37) >= min);
+        assert_eq!(m2.to_bits(), (b1 * m1 + (1.0 - b1) * 1.2e-37f32).to_bits());
+        // v: v1 = 0.001 * (4e-18)^2 = 1.6e-38; 0.001 * (1e-19)^2 = 1e-41 is subnormal, so v2 = b2 v1.
+        let ((_, v1), (_, v2)) = moments(4e-18, 1e-19);
+        assert!(v1 > min && v1 < 2.0 * min, "{v1}");
+        assert_eq!(v2.to_bits(), (b2 * v1).to_bits());
+        let ((_, v1), (_, v2)) = moments(4e-18, 4e-18);
+        assert_eq!(v2.to_bits(), (b2 * v1 + (1.0 - b2) * 4e-18f32 * 4e-18f32).to_bits());
+    }
+
     /// Under weight decay a weight that no batch reaches gets only g = wd * w and shrinks towards
     /// zero: unflushed, it and its moments pass through the subnormal range; here none of them
     /// is ever stored subnormal. (The weight stops near 1e-34 where wd * w falls below what m can
