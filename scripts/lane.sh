@@ -53,8 +53,8 @@ while true; do
   read -r env algo seed out extra <<< "$line"
   mkdir -p "$out"
   echo "$(date -Is) start $line" >> "$log"
-  # shellcheck disable=SC2086 # the extra arguments are split on purpose
   rc=0
+  # shellcheck disable=SC2086 # the extra arguments are split on purpose
   "$bin" train --env "$env" --algo "$algo" --seed "$seed" --out "$out" --quiet $extra || rc=$?
   if [ $rc != 0 ]; then
     echo "$(date -Is) FAILED (exit $rc) $line" >> "$log"

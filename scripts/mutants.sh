@@ -44,10 +44,10 @@ list=$out/mutants.out
 records=$root/results/mutants
 tree=${MUTANTS_TREE:-$root/target/mutants/tree}
 
-# Copy the current call's lists to its record (the call's name is the time it started).
+# Copy the current call's lists to its record (the call's name is the time it started). A call
+# stopped before its first outcome has nothing to keep.
 save_call() {
-  [ -f "$out/call" ] && ls "$list"/*.txt >/dev/null 2>&1 || return 0
-  # A call stopped before its first outcome has nothing to keep.
+  [ -f "$out/call" ] || return 0
   [ -n "$(cat "$list"/{caught,missed,unviable,timeout}.txt 2>/dev/null)" ] || return 0
   local dest
   dest=$records/$(cat "$out/call")
@@ -56,6 +56,16 @@ save_call() {
     if [ -f "$list/$f.txt" ]; then sort "$list/$f.txt" > "$dest/$f.txt"; else : > "$dest/$f.txt"; fi
   done
 }
+# Every outcome in the lists of the directories given, oldest first, as `<kind> <mutant>` lines.
+outcomes() {
+  for d in "$@"; do
+    for f in caught missed unviable timeout; do
+      if [ -f "$d/$f.txt" ]; then sed "s/^/$f /" "$d/$f.txt"; fi
+    done
+  done
+}
+records_oldest_first() { ls -d "$records"/*/ 2>/dev/null | sort; }
+
 if [ $record = 1 ]; then
   save_call
   echo "mutants: lists of every call so far in $records"
@@ -95,11 +105,8 @@ if [ $summary = 1 ]; then
   # line and column, so an outcome of an older revision whose lines have moved is not counted).
   {
     pass_names "$src" | sed 's/^/name /'
-    for d in $(ls -d "$records"/*/ 2>/dev/null | sort) "$list"; do
-      for f in caught missed unviable timeout; do
-        if [ -f "$d/$f.txt" ]; then sed "s/^/$f /" "$d/$f.txt"; fi
-      done
-    done
+    # shellcheck disable=SC2046 # one directory per line, no spaces in the paths
+    outcomes $(records_oldest_first) "$list"
   } | awk '
     { kind = $1; m = substr($0, length(kind) + 2) }
     kind == "name" { order[++n] = m; next }
@@ -148,11 +155,8 @@ mkdir -p "$out"
 # recorded outcome is caught or unviable; missed ones are tried again.
 if [ ! -d "$list" ] && ls -d "$records"/*/ >/dev/null 2>&1; then
   mkdir -p "$list"
-  for d in $(ls -d "$records"/*/ | sort); do
-    for f in caught missed unviable timeout; do
-      if [ -f "$d/$f.txt" ]; then sed "s/^/$f /" "$d/$f.txt"; fi
-    done
-  done | awk '{ kind = $1; m = substr($0, length(kind) + 2); last[m] = kind }
+  # shellcheck disable=SC2046 # as above
+  outcomes $(records_oldest_first) | awk '{ kind = $1; m = substr($0, length(kind) + 2); last[m] = kind }
     END { for (m in last) if (last[m] == "caught" || last[m] == "unviable") print m }' |
     sort > "$list/previously_caught.txt"
   echo "mutants: seeded --iterate with $(wc -l < "$list/previously_caught.txt") recorded outcomes"

@@ -142,8 +142,9 @@ fn audit_vae(case: &mut VaeCase) -> Vec<GradReport> {
     hyar::repr::audit::audit(repr, batch, eps.view())
 }
 
-/// Every layer of the model with the input it read in the last forward (a body's deeper layers
-/// read the layer below's output, which they do not keep).
+/// Every layer of the model but the four output heads (mu, log_std, recon, dyn_out), with the
+/// input it read in the last forward (a body's deeper layers read the layer below's output,
+/// which they do not keep).
 fn layers_and_inputs(repr: &ActionRepr<f64>) -> Vec<(&Linear<f64>, ArrayView2<'_, f64>)> {
     let (e, d) = (&repr.encoder, &repr.decoder);
     let mut all: Vec<(&Linear<f64>, ArrayView2<'_, f64>)> = [&e.cond, &e.input, &d.cond, &d.latent]

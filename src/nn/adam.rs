@@ -364,7 +364,7 @@ mod tests {
         assert_eq!(m2.to_bits(), (b1 * m1).to_bits());
         // Just above the edge the term is normal and counts.
         let ((m1, _), (m2, _)) = moments(2e-37, 1.2e-37);
-        assert!((0.1f32 * 1.2e-37) >= min);
+        assert!((1.0 - b1) * 1.2e-37 >= min);
         assert_eq!(m2.to_bits(), (b1 * m1 + (1.0 - b1) * 1.2e-37f32).to_bits());
         // v: v1 = 0.001 * (4e-18)^2 = 1.6e-38; 0.001 * (1e-19)^2 = 1e-41 is subnormal, so v2 = b2 v1.
         let ((_, v1), (_, v2)) = moments(4e-18, 1e-19);

@@ -210,14 +210,13 @@ mod tests {
         let probe = ndarray::Array2::from_shape_fn((4, 2), |_| rng.normal());
         l.forward(x.view()).unwrap();
         l.backward(probe.view()).unwrap();
+        let before = (l.w.value.clone(), l.b.value.clone());
         let reports = check_params(&mut l, STEP, |l| (&l.forward(x.view()).unwrap() * &probe).sum());
         let seen: Vec<(&str, usize)> = reports.iter().map(|r| (r.name.as_str(), r.elements)).collect();
         assert_eq!(seen, [("l.w", 6), ("l.b", 2)]);
         assert_all_pass(&reports);
         // The parameters are left as they were.
-        let before = l.w.value.clone();
-        check_params(&mut l, STEP, |l| (&l.forward(x.view()).unwrap() * &probe).sum());
-        assert_eq!(l.w.value, before);
+        assert_eq!((l.w.value, l.b.value), before);
     }
 
     #[test]
