@@ -295,8 +295,140 @@ mod tests {
         assert_eq!(cut_point(256, 2, 32), 128);
         assert_eq!(cut_point(128, 3, 24), 48);
         assert_eq!(cut_point(130, 2, 24), 72);
+        // The left part's share for four and five blocks (two of them), unaligned.
+        assert_eq!(cut_point(100, 4, 1), 50);
+        assert_eq!(cut_point(100, 5, 1), 40);
         // Too short to align: the even share.
         assert_eq!(cut_point(20, 2, 24), 10);
+        // Rounding up to the whole length would leave the right side empty: the even share.
+        assert_eq!(cut_point(16, 2, 16), 8);
+    }
+
+    /// At most one block per thread, each at least `min` units of work and one aligned piece of
+    /// the length, and one outside a pool.
+    #[test]
+    fn block_counts_are_bounded_by_threads_work_and_length() {
+        assert_eq!(blocks(1000, 100, 1000, 1), 1, "outside a pool");
+        pool(4).unwrap().install(|| {
+            assert_eq!(blocks(1000, 100, 1000, 1), 4, "one per thread");
+            assert_eq!(blocks(250, 100, 1000, 1), 2, "at least min units each");
+            assert_eq!(blocks(1000, 100, 48, 16), 3, "at least one aligned piece each");
+            assert_eq!(blocks(10, 100, 10, 1), 1, "too little work for two");
+        });
+    }
+
+    /// The pieces a split hands out, as sorted (offset, length) pairs.
+    fn pieces(record: std::sync::Mutex<Vec<(usize, usize)>>) -> Vec<(usize, usize)> {
+        let mut p = record.into_inner().unwrap();
+        p.sort();
+        p
+    }
+
+    /// `for_blocks` cuts into exactly the pieces `cut_point` places, none empty, on either axis:
+    /// a split that ran whole, or cut in more or fewer pieces, would still cover every element.
+    #[test]
+    fn blocks_are_cut_where_cut_point_says() {
+        use std::sync::Mutex;
+        for (len, blocks, align, expected) in [
+            (100, 4, 1, &[(0, 25), (25, 25), (50, 25), (75, 25)][..]),
+            (70, 3, 8, &[(0, 24), (24, 24), (48, 22)][..]),
+            (16, 2, 16, &[(0, 8), (8, 8)][..]),
+            (1, 2, 8, &[(0, 1)][..]),
+            (40, 1, 8, &[(0, 40)][..]),
+        ] {
+            for axis in [Axis(0), Axis(1)] {
+                let shape = if axis == Axis(0) { (len, 3) } else { (3, len) };
+                let mut c = Array2::<u8>::zeros(shape);
+                let record = Mutex::new(Vec::new());
+                for_blocks(c.view_mut(), axis, blocks, align, &|off, piece| {
+                    record.lock().unwrap().push((off, piece.len_of(axis)));
+                });
+                assert_eq!(pieces(record), expected, "{len} in {blocks} along {axis:?}");
+            }
+        }
+    }
+
+    /// `for_ranges` cuts every slice of a tuple at the same points, one range per thread of at
+    /// least `MIN_ELEMENTS` elements, at multiples of 16; whole outside a pool or when short.
+    #[test]
+    fn ranges_cut_every_slice_alike_per_thread() {
+        use std::sync::Mutex;
+        let n = 3 * MIN_ELEMENTS + 5;
+        let split = [(0, 8192), (8192, 8192), (16384, 8197)];
+        let index: Vec<f32> = (0..n).map(|i| i as f32).collect();
+        // Each range writes its own offset and length into every element of the written slices.
+        let run = |len: usize| {
+            let (mut w, mut m, mut v) = (vec![-1.0f32; len], vec![-1.0f32; len], vec![-1.0f32; len]);
+            let record = Mutex::new(Vec::new());
+            let parts = (&mut w[..], &index[..len], &mut m[..], &mut v[..]);
+            for_ranges(parts, &|(w, g, m, v): (&mut [f32], &[f32], &mut [f32], &mut [f32])| {
+                let off = g.first().map_or(0, |&g| g as usize);
+                record.lock().unwrap().push((off, w.len()));
+                w.copy_from_slice(g);
+                m.fill(off as f32);
+                v.fill(w.len() as f32);
+            });
+            let p = pieces(record);
+            for &(off, l) in &p {
+                for i in off..off + l {
+                    assert_eq!((w[i], m[i], v[i]), (i as f32, off as f32, l as f32), "element {i}");
+                }
+            }
+            p
+        };
+        assert_eq!(run(n), [(0, n)], "outside a pool");
+        pool(3).unwrap().install(|| {
+            assert_eq!(run(n), split);
+            assert_eq!(run(MIN_ELEMENTS), [(0, MIN_ELEMENTS)], "too short for two");
+            // One slice, and one written beside one read.
+            let record = Mutex::new(Vec::new());
+            let mut g = vec![0u32; n];
+            let base = g.as_ptr() as usize;
+            for_ranges(&mut g[..], &|g: &mut [u32]| {
+                let off = (g.as_ptr() as usize - base) / std::mem::size_of::<u32>();
+                record.lock().unwrap().push((off, g.len()));
+                g.iter_mut().for_each(|x| *x += 1);
+            });
+            assert_eq!(pieces(record), split);
+            assert!(g.iter().all(|&x| x == 1));
+            let (record, mut t) = (Mutex::new(Vec::new()), vec![0.0f32; n]);
+            for_ranges((&mut t[..], &index[..]), &|(t, o): (&mut [f32], &[f32])| {
+                record.lock().unwrap().push((o[0] as usize, t.len()));
+                t.copy_from_slice(o);
+            });
+            assert_eq!(pieces(record), split);
+            assert_eq!(t, index);
+        });
+    }
+
+    /// `for_column_blocks` hands each piece of columns its own elements of `v` and its first
+    /// column, cut at multiples of 16 columns.
+    #[test]
+    fn column_blocks_carry_their_elements_of_v() {
+        use std::sync::Mutex;
+        for (len, blocks, expected) in [
+            (70, 3, &[(0, 16), (16, 32), (48, 22)][..]),
+            (64, 4, &[(0, 16), (16, 16), (32, 16), (48, 16)][..]),
+            (1, 2, &[(0, 1)][..]),
+        ] {
+            let mut c = Array2::<u32>::zeros((3, len));
+            let mut v: Vec<u32> = (0..len as u32).collect();
+            let record = Mutex::new(Vec::new());
+            for_column_blocks(c.view_mut(), &mut v, blocks, &|off, mut c, v| {
+                record.lock().unwrap().push((off, c.ncols()));
+                assert_eq!(v.len(), c.ncols());
+                for (j, x) in v.iter_mut().enumerate() {
+                    assert_eq!(*x as usize, off + j, "v's element of column {}", off + j);
+                    c.column_mut(j).fill(*x + 1);
+                    *x = 0;
+                }
+            });
+            assert_eq!(pieces(record), expected, "{len} columns in {blocks}");
+            assert!(v.iter().all(|&x| x == 0));
+            for ((_, j), &x) in c.indexed_iter() {
+                assert_eq!(x as usize, j + 1);
+            }
+        }
     }
 
     /// Every element is visited exactly once, with its own offset, for any block count and
