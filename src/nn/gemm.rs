@@ -597,6 +597,86 @@ mod tests {
         assert_eq!(ct.t(), a.dot(&b));
     }
 
+    /// Empty products: no rows or no columns leave C as it is; an empty inner dimension makes C
+    /// beta C (zeros for beta = 0, whatever C held).
+    #[test]
+    fn empty_products_scale_or_keep_c() {
+        let c0 = Array2::from_shape_fn((3, 4), |(i, j)| (i * 4 + j) as f64 + 1.0);
+        for beta in [0.0, 0.5, 2.0] {
+            let (a, b) = (Array2::<f64>::zeros((3, 0)), Array2::<f64>::zeros((0, 4)));
+            let mut c = c0.clone();
+            gemm(&a.view(), &b.view(), beta, &mut c.view_mut());
+            assert_eq!(c, &c0 * beta, "k = 0, beta {beta}");
+            let mut nan = Array2::from_elem((3, 4), f64::NAN);
+            gemm(&a.view(), &b.view(), 0.0, &mut nan.view_mut());
+            assert_eq!(nan, Array2::<f64>::zeros((3, 4)), "k = 0, beta 0 does not read C");
+        }
+        let mut none = Array2::<f64>::zeros((0, 4));
+        gemm(
+            &Array2::zeros((0, 5)).view(),
+            &Array2::ones((5, 4)).view(),
+            1.0,
+            &mut none.view_mut(),
+        );
+        let mut c = c0.clone();
+        let mut no_cols = c.slice_mut(ndarray::s![.., ..0]);
+        gemm(
+            &Array2::ones((3, 5)).view(),
+            &Array2::zeros((5, 0)).view(),
+            0.0,
+            &mut no_cols,
+        );
+        assert_eq!(c, c0);
+    }
+
+    /// Each family is available exactly when the CPU has its features, `best` is the first
+    /// available of AVX-512, AVX2, portable, and asking for one the CPU lacks panics.
+    #[test]
+    fn isa_availability_follows_the_cpu() {
+        #[cfg(target_arch = "x86_64")]
+        let (avx512, avx2) = (
+            std::arch::is_x86_feature_detected!("avx512f"),
+            std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma"),
+        );
+        #[cfg(not(target_arch = "x86_64"))]
+        let (avx512, avx2) = (false, false);
+        assert!(Isa::Portable.available());
+        assert_eq!(Isa::Avx512.available(), avx512);
+        assert_eq!(Isa::Avx2.available(), avx2 || avx512);
+        let best = [Isa::Avx512, Isa::Avx2, Isa::Portable]
+            .into_iter()
+            .find(|i| i.available());
+        assert_eq!(Some(Isa::best()), best);
+        let (a, b) = (Array2::<f32>::ones((2, 3)), Array2::<f32>::ones((3, 2)));
+        for isa in [Isa::Avx512, Isa::Avx2] {
+            if !isa.available() {
+                let mut c = Array2::zeros((2, 2));
+                let call =
+                    std::panic::AssertUnwindSafe(|| gemm_with(isa, &a.view(), &b.view(), 0.0, &mut c.view_mut()));
+                assert!(std::panic::catch_unwind(call).is_err(), "{isa:?} refused");
+            }
+        }
+    }
+
+    /// The portable family in f32 is the plain loop: each element summed over k in order, a
+    /// multiply then an add (no fused step), for k within one packed block. (The SIMD families
+    /// fuse, so an f32 product sent to them instead would differ in its last bits.)
+    #[test]
+    fn portable_f32_is_the_plain_loop() {
+        let mut r = Rng::new(21);
+        let (m, k, n) = (13, 200, 37);
+        let a = rand(&mut r, m, k).mapv(|v| v as f32);
+        let b = rand(&mut r, k, n).mapv(|v| v as f32);
+        let mut c = Array2::from_elem((m, n), f32::NAN);
+        gemm_with(Isa::Portable, &a.view(), &b.view(), 0.0, &mut c.view_mut());
+        let plain = Array2::from_shape_fn((m, n), |(i, j)| (0..k).fold(0.0f32, |s, p| s + a[[i, p]] * b[[p, j]]));
+        assert_eq!(c, plain);
+        if Isa::Avx2.available() {
+            gemm_with(Isa::Avx2, &a.view(), &b.view(), 0.0, &mut c.view_mut());
+            assert_ne!(c, plain, "the fused family rounds differently somewhere");
+        }
+    }
+
     /// A narrow C is computed transposed (C^T = B^T A^T) and a wide one in place: the same
     /// products summed in the same order, so the two give the same bits.
     #[test]
