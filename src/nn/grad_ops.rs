@@ -130,6 +130,34 @@ mod tests {
 
     /// A target following an online weight of 0 decays by (1 - tau) per update; it goes from the
     /// normal range straight to 0, never through the subnormals, and is otherwise the plain blend.
+    /// Every tensor of a two-layer net: the soft update mixes tau of the online value into the
+    /// target, the hard one copies it, and a floor zeroes what falls below it.
+    #[test]
+    fn updates_reach_every_tensor_with_their_weights() {
+        let mut rng = Rng::new(3);
+        let online = crate::nn::Mlp::<f64>::new("o", &[3, 4, 2], Activation::Identity, &mut rng).unwrap();
+        let start = crate::nn::Mlp::<f64>::new("t", &[3, 4, 2], Activation::Identity, &mut rng).unwrap();
+        let values = |m: &crate::nn::Mlp<f64>| {
+            let mut v = Vec::new();
+            m.visit(&mut |p| v.extend(p.value.iter().copied()));
+            v
+        };
+        let (o, t0) = (values(&online), values(&start));
+        assert_eq!(o.len(), 3 * 4 + 4 + 4 * 2 + 2);
+        let mut target = start.clone();
+        soft_update(&mut target, &online, 0.3);
+        let want: Vec<f64> = o.iter().zip(&t0).map(|(o, t)| 0.3 * o + (1.0 - 0.3) * t).collect();
+        assert_eq!(values(&target), want);
+        let mut target = start.clone();
+        soft_update_with_floor(&mut target, &online, 0.3, 0.2);
+        let floored: Vec<f64> = want.iter().map(|&w| if w.abs() < 0.2 { 0.0 } else { w }).collect();
+        assert!(floored.iter().any(|&w| w == 0.0) && floored.iter().any(|&w| w != 0.0));
+        assert_eq!(values(&target), floored);
+        let mut target = start.clone();
+        hard_update(&mut target, &online);
+        assert_eq!(values(&target), o);
+    }
+
     #[test]
     fn soft_update_stores_no_subnormal() {
         let mut online = Linear::<f32>::new("l", 2, 1, Activation::Identity, &mut Rng::new(2)).unwrap();
