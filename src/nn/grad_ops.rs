@@ -151,7 +151,7 @@ mod tests {
         let mut target = start.clone();
         soft_update_with_floor(&mut target, &online, 0.3, 0.2);
         let floored: Vec<f64> = want.iter().map(|&w| if w.abs() < 0.2 { 0.0 } else { w }).collect();
-        assert!(floored.iter().any(|&w| w == 0.0) && floored.iter().any(|&w| w != 0.0));
+        assert!(floored.contains(&0.0) && floored.iter().any(|&w| w != 0.0));
         assert_eq!(values(&target), floored);
         let mut target = start.clone();
         hard_update(&mut target, &online);
