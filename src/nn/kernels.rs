@@ -412,6 +412,52 @@ mod tests {
         Array2::from_shape_fn((m, n), |_| r.normal())
     }
 
+    /// `argmin_affine` against a brute-force minimum for lengths with and without whole lanes
+    /// of 8 and a tail; ties go to the lowest column within a lane, across lanes, between a lane
+    /// and the tail and within the tail.
+    #[test]
+    fn argmin_affine_finds_the_lowest_minimising_column() {
+        let mut r = Rng::new(17);
+        let d = 3;
+        for k in [1, 5, 8, 13, 16, 29] {
+            let t: Vec<f64> = (0..d * k).map(|_| r.normal()).collect();
+            let norms: Vec<f64> = (0..k).map(|_| r.normal()).collect();
+            for _ in 0..20 {
+                let c: Vec<f64> = (0..d).map(|_| r.normal()).collect();
+                let value = |j: usize| norms[j] + (0..d).map(|i| c[i] * t[i * k + j]).sum::<f64>();
+                let best = (0..k).min_by(|&a, &b| value(a).total_cmp(&value(b))).unwrap();
+                assert_eq!(argmin_affine(&norms, &t, &c), best, "k = {k}");
+            }
+        }
+        // Twenty columns (two lanes and a tail of four); the listed ones share the lowest value.
+        let k = 20;
+        let t: Vec<f64> = (0..d * k)
+            .map(|n| if n % k == 0 { 0.0 } else { r.normal() * 0.1 })
+            .collect();
+        let column = |j: usize| (0..d).map(|i| t[i * k + j]).collect::<Vec<_>>();
+        for (tied, want) in [
+            (&[5, 6][..], 5),
+            (&[2, 10], 2),
+            (&[3, 11, 17], 3),
+            (&[11, 17], 11),
+            (&[17, 18], 17),
+            (&[19], 19),
+        ] {
+            let mut t = t.clone();
+            let mut norms = vec![0.0; k];
+            for &j in tied {
+                for (i, &v) in column(tied[0]).iter().enumerate() {
+                    t[i * k + j] = v;
+                }
+                norms[j] = -100.0;
+            }
+            assert_eq!(argmin_affine(&norms, &t, &[1.0, -0.5, 0.25]), want, "{tied:?}");
+            let t32: Vec<f32> = t.iter().map(|&v| v as f32).collect();
+            let n32: Vec<f32> = norms.iter().map(|&v| v as f32).collect();
+            assert_eq!(argmin_affine(&n32, &t32, &[1.0, -0.5, 0.25]), want, "f32 {tied:?}");
+        }
+    }
+
     /// Every narrow path equals the general path on the shapes that select it.
     #[test]
     fn narrow_paths_match_general() {
