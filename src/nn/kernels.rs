@@ -627,6 +627,37 @@ mod tests {
         const { assert!(par::MIN_MULADDS * 2 <= 128 * 9 * 256) };
     }
 
+    /// How `par_gemm` cuts a product: along c's longer side (columns aligned to 32, rows to 24),
+    /// one block per thread for beta 0 or 1 and a product large enough, whole otherwise; each
+    /// block's epilogue gets its first column. Every cut gives the undivided product.
+    #[test]
+    fn par_gemm_blocks_follow_the_longer_side() {
+        use std::sync::Mutex;
+        let mut r = Rng::new(9);
+        let mut cut = |m: usize, k: usize, n: usize, beta: f64| {
+            let (a, b, c0) = (rand(&mut r, m, k), rand(&mut r, k, n), rand(&mut r, m, n));
+            let record = Mutex::new(Vec::new());
+            let mut c = c0.clone();
+            par_gemm(&a.view(), &b.view(), beta, &mut c.view_mut(), &|col, block| {
+                record.lock().unwrap().push((col, block.nrows(), block.ncols()));
+            });
+            let mut whole = c0.clone();
+            super::super::gemm::gemm(&a.view(), &b.view(), beta, &mut whole.view_mut());
+            assert_eq!(c, whole, "{m}x{k}x{n} beta {beta}");
+            let mut blocks = record.into_inner().unwrap();
+            blocks.sort();
+            blocks
+        };
+        assert_eq!(cut(64, 32, 128, 0.0), [(0, 64, 128)], "outside a pool");
+        par::pool(2).unwrap().install(|| {
+            assert_eq!(cut(64, 32, 128, 0.0), [(0, 64, 64), (64, 64, 64)], "wide: columns");
+            assert_eq!(cut(64, 32, 128, 1.0), [(0, 64, 64), (64, 64, 64)], "beta 1");
+            assert_eq!(cut(128, 32, 64, 0.0), [(0, 56, 64), (0, 72, 64)], "tall: rows");
+            assert_eq!(cut(64, 32, 128, 0.5), [(0, 64, 128)], "other beta: whole");
+            assert_eq!(cut(16, 8, 32, 0.0), [(0, 16, 32)], "too small to share");
+        });
+    }
+
     #[test]
     fn dot_and_axpy_on_odd_lengths() {
         for n in [0usize, 1, 5, 15, 16, 17, 33, 100] {
