@@ -260,4 +260,66 @@ mod tests {
             assert!(a.w.grad.iter().any(|g| g.abs() > 1e-3), "{act:?}");
         }
     }
+
+    /// PyTorch's default init: weights and bias uniform on +-1/sqrt(fan_in), spread over the
+    /// whole range; the layer keeps its name and sizes.
+    #[test]
+    fn init_is_uniform_within_one_over_root_fan_in() {
+        let l = Linear::<f64>::new("critic.l1", 64, 300, Activation::Relu, &mut Rng::new(4)).unwrap();
+        assert_eq!((l.name(), l.inputs(), l.outputs()), ("critic.l1", 64, 300));
+        let bound = 1.0 / 8.0;
+        for (what, v) in [("w", &l.w.value), ("b", &l.b.value)] {
+            let (lo, hi) = v
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+            let mean = v.mean().unwrap();
+            assert!(-bound <= lo && hi <= bound, "{what} in [{lo}, {hi}]");
+            assert!(lo < -0.9 * bound && hi > 0.9 * bound, "{what} spread over [{lo}, {hi}]");
+            assert!(mean.abs() < 0.1 * bound, "{what} mean {mean}");
+        }
+    }
+
+    /// `Path::General` routes the forward through matrixmultiply: y = act(x w + b) with the
+    /// reference product's bits.
+    #[test]
+    fn general_path_is_the_reference_product() {
+        let mut rng = Rng::new(6);
+        let mut l = Linear::<f64>::new("l", 200, 40, Activation::Tanh, &mut rng).unwrap();
+        let x = Array2::from_shape_fn((32, 200), |_| rng.normal());
+        let mut want = Array2::zeros((32, 40));
+        ndarray::linalg::general_mat_mul(1.0, &x, &l.w.value, 0.0, &mut want);
+        let b = l.b.value.as_slice().unwrap().to_vec();
+        for mut row in want.rows_mut() {
+            Activation::Tanh.apply_slice_with_bias(row.as_slice_mut().unwrap(), &b);
+        }
+        l.set_path(Path::General);
+        assert_eq!(l.forward(x.view()).unwrap(), want);
+    }
+
+    /// Inside a pool the backward's dL/dpre and bias gradient are cut into column blocks (here
+    /// two of 64): the gradients keep the bits of one thread, for contiguous and strided dL/dy.
+    #[test]
+    fn backward_split_over_a_pool_keeps_the_bits() {
+        let mut rng = Rng::new(8);
+        let layer = Linear::<f64>::new("l", 32, 128, Activation::Tanh, &mut rng).unwrap();
+        let x = Array2::from_shape_fn((128, 32), |_| rng.normal());
+        let wide = Array2::from_shape_fn((128, 256), |_| rng.normal());
+        assert!(128 * 128 >= 2 * par::MIN_ELEMENTS, "large enough to split");
+        let grads = |strided: bool| {
+            let mut l = layer.clone();
+            l.forward(x.view()).unwrap();
+            let dy = if strided {
+                wide.slice(s![.., ..;2])
+            } else {
+                wide.slice(s![.., ..128])
+            };
+            let dx = l.backward(dy).unwrap().to_owned();
+            (dx, l.w.grad.clone(), l.b.grad.clone())
+        };
+        for strided in [false, true] {
+            let one = grads(strided);
+            let two = par::pool(2).unwrap().install(|| grads(strided));
+            assert!(one == two, "strided {strided}");
+        }
+    }
 }
