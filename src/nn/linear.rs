@@ -304,7 +304,7 @@ mod tests {
         let layer = Linear::<f64>::new("l", 32, 128, Activation::Tanh, &mut rng).unwrap();
         let x = Array2::from_shape_fn((128, 32), |_| rng.normal());
         let wide = Array2::from_shape_fn((128, 256), |_| rng.normal());
-        assert!(128 * 128 >= 2 * par::MIN_ELEMENTS, "large enough to split");
+        const { assert!(128 * 128 >= 2 * par::MIN_ELEMENTS, "large enough to split") };
         let grads = |strided: bool| {
             let mut l = layer.clone();
             l.forward(x.view()).unwrap();
