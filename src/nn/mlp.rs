@@ -117,3 +117,62 @@ impl<T: Float> Mlp<T> {
 }
 
 crate::impl_module!(Mlp { layers });
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::Module;
+    use ndarray::Array2;
+
+    /// The gradients of every layer, in visiting order.
+    fn grads(m: &Mlp<f64>) -> Vec<Array2<f64>> {
+        let mut g = Vec::new();
+        m.visit(&mut |p| g.push(p.grad.clone()));
+        g
+    }
+
+    /// For one, two and three layers: `backward_params` accumulates exactly `backward`'s
+    /// parameter gradients, `backward_input` returns exactly its dL/dx and leaves every
+    /// parameter gradient at zero.
+    #[test]
+    fn partial_backwards_give_their_part_of_the_full_one() {
+        for sizes in [&[3, 2][..], &[3, 5, 2], &[3, 6, 4, 2]] {
+            let mut rng = Rng::new(12);
+            let net = Mlp::<f64>::new("m", sizes, Activation::Tanh, &mut rng).unwrap();
+            assert_eq!((net.inputs(), net.outputs(), net.layers.len()), (3, 2, sizes.len() - 1));
+            let x = Array2::from_shape_fn((7, 3), |_| rng.normal());
+            let dy = Array2::from_shape_fn((7, 2), |_| rng.normal());
+            let mut full = net.clone();
+            full.forward(x.view()).unwrap();
+            let dx = full.backward(dy.view()).unwrap().to_owned();
+            assert!(grads(&full).iter().all(|g| g.iter().any(|&v| v != 0.0)), "{sizes:?}");
+
+            let mut params = net.clone();
+            params.forward(x.view()).unwrap();
+            params.backward_params(dy.view()).unwrap();
+            assert_eq!(grads(&params), grads(&full), "{sizes:?} backward_params");
+
+            let mut input = net.clone();
+            input.forward(x.view()).unwrap();
+            assert_eq!(input.backward_input(dy.view()).unwrap(), dx, "{sizes:?} backward_input");
+            assert!(grads(&input).iter().all(|g| g.iter().all(|&v| v == 0.0)), "{sizes:?}");
+        }
+    }
+
+    /// Layers are named after the net, hidden ones ReLU and the last the given activation; a
+    /// net needs two sizes.
+    #[test]
+    fn layers_are_named_and_activated_in_order() {
+        let net = Mlp::<f32>::new("critic", &[4, 8, 8, 1], Activation::Identity, &mut Rng::new(1)).unwrap();
+        let names: Vec<_> = net.layers.iter().map(|l| (l.name().to_string(), l.act)).collect();
+        assert_eq!(
+            names,
+            [
+                ("critic.l0".to_string(), Activation::Relu),
+                ("critic.l1".to_string(), Activation::Relu),
+                ("critic.l2".to_string(), Activation::Identity)
+            ]
+        );
+        assert!(Mlp::<f32>::new("critic", &[4], Activation::Identity, &mut Rng::new(1)).is_err());
+    }
+}

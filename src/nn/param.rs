@@ -150,3 +150,99 @@ pub trait Module<T: Float> {
         ok
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::par;
+
+    /// A module of every kind the visitors cover: a tensor, a list and two optional ones.
+    #[derive(Clone, Debug, Serialize, Deserialize)]
+    #[serde(bound = "")]
+    struct Net<T: Float> {
+        one: Param<T>,
+        list: Vec<Param<T>>,
+        some: Option<Param<T>>,
+        none: Option<Param<T>>,
+    }
+    crate::impl_module!(Net { one, list, some, none });
+
+    fn net(fill: f64) -> Net<f64> {
+        let p = |name: &str, r: usize, c: usize| Param::new(name, Array2::from_elem((r, c), fill));
+        Net {
+            one: p("one", 2, 3),
+            list: vec![p("list.0", 1, 4), p("list.1", 128, 130)],
+            some: Some(p("some", 3, 1)),
+            none: None,
+        }
+    }
+
+    fn names(m: &Net<f64>) -> Vec<String> {
+        let mut n = Vec::new();
+        m.visit(&mut |p| n.push(p.name.clone()));
+        n
+    }
+
+    /// Every tensor visited once, in field order (a list in its order, an absent option
+    /// skipped) by each visitor; the pair visitor matches tensors by position.
+    #[test]
+    fn visitors_reach_every_tensor_in_order() {
+        let order = ["one", "list.0", "list.1", "some"];
+        let mut a = net(1.0);
+        assert_eq!(names(&a), order);
+        assert_eq!(a.num_params(), 6 + 4 + 128 * 130 + 3);
+        let mut seen = Vec::new();
+        a.visit_mut(&mut |p| {
+            seen.push(p.name.clone());
+            p.value.fill(2.0);
+        });
+        assert_eq!(seen, order);
+        let b = net(5.0);
+        let mut pairs = Vec::new();
+        a.visit_pair(&b, &mut |t, o| {
+            pairs.push((t.name.clone(), o.name.clone()));
+            t.value += &o.value;
+        });
+        assert_eq!(pairs, order.map(|n| (n.to_string(), n.to_string())));
+        a.visit(&mut |p| assert!(p.value.iter().all(|&v| v == 7.0), "{}", p.name));
+    }
+
+    /// zero_grad clears every gradient, a large one split over a pool too; all_finite sees a
+    /// NaN in any tensor.
+    #[test]
+    fn zero_grad_and_all_finite_cover_every_tensor() {
+        let mut a = net(1.0);
+        a.visit_mut(&mut |p| p.grad.fill(3.0));
+        par::pool(2).unwrap().install(|| a.zero_grad());
+        a.visit(&mut |p| assert!(p.grad.iter().all(|&g| g == 0.0), "{}", p.name));
+        assert!(a.all_finite());
+        for at in 0..4 {
+            let mut b = net(1.0);
+            let mut i = 0;
+            b.visit_mut(&mut |p| {
+                if i == at {
+                    p.value[[0, 0]] = f64::NAN;
+                }
+                i += 1;
+            });
+            assert!(!b.all_finite(), "NaN in tensor {at}");
+        }
+    }
+
+    /// A checkpoint stores no gradients: restore_grads sizes them (zeros) after loading, and
+    /// leaves a gradient that already has its size as it is.
+    #[test]
+    fn restore_grads_sizes_the_gradients_after_loading() {
+        let a = net(1.5);
+        let mut loaded: Net<f64> = serde_json::from_str(&serde_json::to_string(&a).unwrap()).unwrap();
+        loaded.visit(&mut |p| assert_eq!(p.grad.len(), 0, "{}", p.name));
+        loaded.restore_grads();
+        loaded.visit(&mut |p| {
+            assert_eq!(p.grad.dim(), p.value.dim(), "{}", p.name);
+            assert!(p.grad.iter().all(|&g| g == 0.0));
+        });
+        loaded.visit_mut(&mut |p| p.grad.fill(4.0));
+        loaded.restore_grads();
+        loaded.visit(&mut |p| assert!(p.grad.iter().all(|&g| g == 4.0), "{} kept", p.name));
+    }
+}
