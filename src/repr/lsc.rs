@@ -151,9 +151,35 @@ mod tests {
         for (a, c) in back.iter().zip(za.iter()) {
             assert!((a - c).abs() < 1e-12);
         }
+        for ((i, j), &v) in z.indexed_iter() {
+            assert_eq!(b.to_actor_value(j, v), back[[i, j]], "element ({i}, {j})");
+        }
+        assert_eq!(b.dim(), 2);
+        let id = LatentBounds::<f64>::identity(3);
+        let mut same = Array2::zeros((1, 3));
+        id.to_latent(array![[-1.0, 0.3, 1.0]].view(), same.view_mut());
+        assert_eq!((id.dim(), same), (3, array![[-1.0, 0.3, 1.0]]));
         assert!(LatentBounds::<f64>::from_samples(z.view(), 0.0).is_err());
         let mut bad = z.clone();
         bad[[1, 1]] = f64::NAN;
         assert!(LatentBounds::<f64>::from_samples(bad.view(), 96.0).is_err());
+    }
+
+    /// The range must lie in (0, 100]; a sample too few for it (none, or two for a range that
+    /// rounds to nothing) is refused; two samples
+    /// at 100 % bound at their extremes, three at 0.1 % at their median.
+    #[test]
+    fn ranges_outside_zero_to_one_hundred_and_empty_samples_are_refused() {
+        let z = array![[0.5, -2.0], [1.5, 3.0], [1.0, 0.0]];
+        for pct in [0.0, -1.0, 100.5, 150.0, f64::NAN] {
+            assert!(LatentBounds::<f64>::from_samples(z.view(), pct).is_err(), "{pct}");
+        }
+        assert!(LatentBounds::<f64>::from_samples(z.slice(ndarray::s![..0, ..]), 100.0).is_err());
+        // A range so small that each border rounds to half the sample: no sample lies inside.
+        assert!(LatentBounds::<f64>::from_samples(z.slice(ndarray::s![..2, ..]), 1e-20).is_err());
+        let two = LatentBounds::<f64>::from_samples(z.slice(ndarray::s![..2, ..]), 100.0).unwrap();
+        assert_eq!((two.lower, two.upper), (vec![0.5, -2.0], vec![1.5, 3.0]));
+        let tiny = LatentBounds::<f64>::from_samples(z.view(), 0.1).unwrap();
+        assert_eq!((tiny.lower, tiny.upper), (vec![1.0, 0.0], vec![1.0, 0.0]), "the median");
     }
 }
