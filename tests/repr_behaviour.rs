@@ -398,6 +398,42 @@ fn lsc_pass_does_not_depend_on_its_chunking() {
     assert_ne!(r.latent_bounds(b, 96.0, &mut Rng::new(10)).unwrap().1, whole.2);
 }
 
+/// The LSC pass by hand: the bounds are the percentiles of the encoder's sample under the first
+/// noise draw, and D_ref is the mean squared error of the dynamics head at a second sample
+/// (the same mu and std, the second draw), over every element of delta.
+#[test]
+fn lsc_pass_by_hand_bounds_the_first_sample_and_scores_the_second() {
+    let mut rng = Rng::new(6);
+    let mut repr = ActionRepr::<f64>::new(dims(3, 3, 1), ReprConfig::sized(4, 4), &mut rng).unwrap();
+    let (s, k, x, d) = toy_batch(&mut rng, 200);
+    let (s, x, d) = (s.mapv(f64::from), x.mapv(f64::from), d.mapv(f64::from));
+    let b = ReprBatch {
+        s: s.view(),
+        k: &k,
+        x: x.view(),
+        delta: d.view(),
+    };
+    let mut r = repr.clone();
+    let (bounds, d_ref) = r.latent_bounds(b, 90.0, &mut Rng::new(2)).unwrap();
+
+    let mut noise = Rng::new(2);
+    let eps1 = Array2::from_shape_fn((200, 4), |_| noise.normal());
+    let eps2 = Array2::from_shape_fn((200, 4), |_| noise.normal());
+    let e = repr.embedding.squashed().select(ndarray::Axis(0), &k);
+    repr.encoder.forward(s.view(), e.view(), x.view(), eps1.view()).unwrap();
+    let want = LatentBounds::from_samples(repr.encoder.z(), 90.0).unwrap();
+    assert_eq!((&bounds.lower, &bounds.upper), (&want.lower, &want.upper));
+    let z2 = &repr.encoder.mu() + &(&repr.encoder.std() * &eps2);
+    let d_hat = repr.decoder.forward_dynamics(z2.view(), s.view(), e.view()).unwrap();
+    let mse = (&d_hat - &d).mapv(|v| v * v).sum() / (200.0 * 3.0);
+    assert!((d_ref - mse).abs() <= 1e-12 * mse, "D_ref {d_ref} against {mse}");
+    // Not the first sample's error: the second draw matters.
+    let z1 = repr.encoder.z().to_owned();
+    let d1 = repr.decoder.forward_dynamics(z1.view(), s.view(), e.view()).unwrap();
+    let mse1 = (&d1 - &d).mapv(|v| v * v).sum() / (200.0 * 3.0);
+    assert!((d_ref - mse1).abs() > 1e-9 * mse1, "{d_ref} {mse1}");
+}
+
 /// A model whose embedding rows are far apart, so nearest-neighbour decoding is unambiguous.
 fn separated_repr(rng: &mut Rng) -> ActionRepr<f64> {
     let mut repr = ActionRepr::<f64>::new(dims(2, 3, 1), ReprConfig::sized(2, 2), rng).unwrap();
