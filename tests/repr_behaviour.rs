@@ -398,6 +398,90 @@ fn lsc_pass_does_not_depend_on_its_chunking() {
     assert_ne!(r.latent_bounds(b, 96.0, &mut Rng::new(10)).unwrap().1, whole.2);
 }
 
+/// Each input of the representation's entry points, one at a time of another size, is a typed
+/// shape error naming the call (a check joined with `&&` instead of `||` would let one through).
+#[test]
+fn representation_calls_refuse_each_input_of_another_size() {
+    let mut rng = Rng::new(2);
+    let mut repr = ActionRepr::<f32>::new(dims(3, 3, 1), ReprConfig::sized(4, 4), &mut rng).unwrap();
+    let (s, k, x, d) = toy_batch(&mut rng, 8);
+    let (s_narrow, x_short, x_wide, d_short, d_narrow) = (
+        Array2::<f32>::zeros((8, 2)),
+        Array2::<f32>::zeros((7, 1)),
+        Array2::<f32>::zeros((8, 2)),
+        Array2::<f32>::zeros((7, 3)),
+        Array2::<f32>::zeros((8, 2)),
+    );
+    let good = ReprBatch {
+        s: s.view(),
+        k: &k,
+        x: x.view(),
+        delta: d.view(),
+    };
+    let bad = [
+        ReprBatch {
+            s: s_narrow.view(),
+            ..good
+        },
+        ReprBatch {
+            x: x_short.view(),
+            ..good
+        },
+        ReprBatch {
+            x: x_wide.view(),
+            ..good
+        },
+        ReprBatch {
+            delta: d_short.view(),
+            ..good
+        },
+        ReprBatch {
+            delta: d_narrow.view(),
+            ..good
+        },
+        ReprBatch { k: &k[..7], ..good },
+    ];
+    for (i, b) in bad.into_iter().enumerate() {
+        let e = repr.train_step(b, &mut rng).unwrap_err().to_string();
+        assert!(e.contains("repr batch"), "case {i}: {e}");
+        let e = repr.latent_bounds(b, 96.0, &mut rng).unwrap_err().to_string();
+        assert!(e.contains("repr batch"), "case {i}: {e}");
+    }
+    assert_eq!(repr.steps, 0);
+    repr.train_step(good, &mut rng).unwrap();
+
+    let bounds = LatentBounds::identity(4);
+    let (e, z) = (Array2::<f32>::zeros((8, 4)), Array2::<f32>::zeros((8, 4)));
+    let mut k_out = vec![0; 8];
+    repr.decode(s.view(), e.view(), z.view(), &bounds, &mut k_out).unwrap();
+    let (short, narrow) = (Array2::<f32>::zeros((7, 4)), Array2::<f32>::zeros((8, 3)));
+    for (i, (e, z, kn)) in [
+        (short.view(), z.view(), 8),
+        (narrow.view(), z.view(), 8),
+        (e.view(), short.view(), 8),
+        (e.view(), narrow.view(), 8),
+        (e.view(), z.view(), 7),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let err = repr
+            .decode(s.view(), e, z, &bounds, &mut k_out[..kn])
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("decode"), "case {i}: {err}");
+    }
+    repr.predict_dynamics(s.view(), &k, z.view(), &bounds).unwrap();
+    for z in [short.view(), narrow.view()] {
+        let err = repr.predict_dynamics(s.view(), &k, z, &bounds).unwrap_err().to_string();
+        assert!(err.contains("predict_dynamics"), "{err}");
+    }
+    let err = repr.predict_dynamics(s.view(), &k[..7], z.view(), &bounds).unwrap_err();
+    assert!(err.to_string().contains("k of length 8"), "{err}");
+    let err = repr.encode(s.view(), &k[..7], x.view(), &mut rng).unwrap_err();
+    assert!(err.to_string().contains("k of length 8"), "{err}");
+}
+
 /// The LSC pass by hand: the bounds are the percentiles of the encoder's sample under the first
 /// noise draw, and D_ref is the mean squared error of the dynamics head at a second sample
 /// (the same mu and std, the second draw), over every element of delta.
