@@ -629,6 +629,25 @@ mod tests {
         assert_eq!(c, c0);
     }
 
+    /// `reserve` sizes a fresh thread's packing storage for the largest product of its float
+    /// type at once, so that no product on the thread grows it afterwards.
+    #[test]
+    fn reserve_sizes_the_storage_for_the_largest_product() {
+        fn check<T: Float>() {
+            let lines = |elems: usize| (elems * std::mem::size_of::<T>()).div_ceil(64);
+            let lens = || PACK.with(|p| (p.borrow().0.len(), p.borrow().1.len()));
+            assert_eq!(lens(), (0, 0), "a fresh thread");
+            reserve::<T>();
+            assert_eq!(lens(), (lines(8 * KC), lines(NC * KC)));
+            let (a, b) = (Array2::<T>::ones((300, 700)), Array2::<T>::ones((700, 600)));
+            let mut c = Array2::<T>::zeros((300, 600));
+            gemm(&a.view(), &b.view(), T::zero(), &mut c.view_mut());
+            assert_eq!(lens(), (lines(8 * KC), lines(NC * KC)), "not grown by a large product");
+        }
+        std::thread::spawn(check::<f32>).join().unwrap();
+        std::thread::spawn(check::<f64>).join().unwrap();
+    }
+
     /// Each family is available exactly when the CPU has its features, `best` is the first
     /// available of AVX-512, AVX2, portable, and asking for one the CPU lacks panics.
     #[test]
