@@ -131,9 +131,10 @@ mod tests {
     /// A target following an online weight of 0 decays by (1 - tau) per update; it goes from the
     /// normal range straight to 0, never through the subnormals, and is otherwise the plain blend.
     /// Every tensor of a two-layer net: the soft update mixes tau of the online value into the
-    /// target, the hard one copies it, and a floor zeroes what falls below it.
+    /// target, and a floor zeroes what falls below it. (The hard update's copy of every tensor
+    /// is tests/repr_behaviour.rs's `hard_updates_copy_every_tensor_of_the_representation`.)
     #[test]
-    fn updates_reach_every_tensor_with_their_weights() {
+    fn soft_update_reaches_every_tensor_with_its_weights() {
         let mut rng = Rng::new(3);
         let online = crate::nn::Mlp::<f64>::new("o", &[3, 4, 2], Activation::Identity, &mut rng).unwrap();
         let start = crate::nn::Mlp::<f64>::new("t", &[3, 4, 2], Activation::Identity, &mut rng).unwrap();
@@ -153,9 +154,6 @@ mod tests {
         let floored: Vec<f64> = want.iter().map(|&w| if w.abs() < 0.2 { 0.0 } else { w }).collect();
         assert!(floored.contains(&0.0) && floored.iter().any(|&w| w != 0.0));
         assert_eq!(values(&target), floored);
-        let mut target = start.clone();
-        hard_update(&mut target, &online);
-        assert_eq!(values(&target), o);
     }
 
     #[test]
