@@ -860,6 +860,18 @@ impl DiscreteCase {
         e_bounds: Option<&LatentBounds<f64>>,
         seed: u64,
     ) -> (usize, Array2<f64>) {
+        self.relabel_e_with(repr, e, e_bounds, &RscConfig::default(), seed)
+    }
+
+    /// `relabel_e` under the RSC settings `cfg`.
+    fn relabel_e_with(
+        &self,
+        repr: &mut ActionRepr<f64>,
+        e: &Array2<f64>,
+        e_bounds: Option<&LatentBounds<f64>>,
+        cfg: &RscConfig,
+        seed: u64,
+    ) -> (usize, Array2<f64>) {
         let mut rl = Relabeler::<f64>::new();
         let batch = RscBatch {
             s: self.s.view(),
@@ -876,9 +888,51 @@ impl DiscreteCase {
             e_bounds,
             d_ref: 1.0,
         };
-        rl.relabel(&RscConfig::default(), ctx, batch, &mut Rng::new(seed))
-            .unwrap();
+        rl.relabel(cfg, ctx, batch, &mut Rng::new(seed)).unwrap();
         (rl.stats.discrete_relabelled, rl.e().to_owned())
+    }
+}
+
+/// RSC's discrete relabel (algorithms spec 5, steps 1-4) draw for draw: a relabelled e is
+/// e_k + clip(N(0, 1) * disc_noise_std, +-disc_noise_clip), clamped to [-1, 1], with one draw
+/// per element of every row (kept rows too) in row order. Bounds on |e - e_k| alone cannot see
+/// the noise's scale, its sign or a clip that always binds; this asks for the exact values, at
+/// the CODE's noise (where the clip never binds) and at a wide one where it does.
+#[test]
+fn rsc_relabelled_e_is_the_embedding_plus_its_own_clipped_draws() {
+    let mut rng = Rng::new(12);
+    let mut repr = separated_repr(&mut rng);
+    let case = DiscreteCase::new(&mut repr, &mut rng);
+    // Every stored e decodes to action 0: rows 1 and 2 are relabelled.
+    let e = Array2::from_elem((3, 2), 0.9);
+    let wide = RscConfig {
+        disc_noise_std: 2.0,
+        disc_noise_clip: 0.3,
+        ..RscConfig::default()
+    };
+    for (cfg, seed, binds) in [(RscConfig::default(), 4, false), (wide, 5, true)] {
+        let (relabelled, e_new) = case.relabel_e_with(&mut repr, &e, None, &cfg, seed);
+        assert_eq!(relabelled, 2);
+        let mut stream = Rng::new(seed);
+        let mut clipped = 0;
+        for r in 0..3 {
+            for j in 0..2 {
+                let raw = stream.normal() * cfg.disc_noise_std;
+                let noise = raw.clamp(-cfg.disc_noise_clip, cfg.disc_noise_clip);
+                clipped += usize::from(noise != raw);
+                let want = match r {
+                    0 => e[[0, j]],
+                    _ => (case.e_tab[[r, j]] + noise).clamp(-1.0, 1.0),
+                };
+                assert_eq!(e_new[[r, j]], want, "std {}: row {r}, dim {j}", cfg.disc_noise_std);
+            }
+        }
+        assert_eq!(
+            clipped > 0,
+            binds,
+            "std {}: {clipped} draws clipped",
+            cfg.disc_noise_std
+        );
     }
 }
 
