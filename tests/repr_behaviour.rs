@@ -1302,49 +1302,59 @@ fn latent_learners_restored_from_a_checkpoint_train_on_as_before() {
 
 #[test]
 fn td3_critic_loss_is_the_clipped_double_q_target_by_hand() {
-    // Eq. 7 without smoothing noise: y = r + gamma (1 - done) min(Q1', Q2')(s', clip(actor'(s'), -1, 1)),
-    // loss = MSE(Q1(s, a), y) + MSE(Q2(s, a), y) on the stored a = [e | z] (no RSC), recomputed
-    // from copies of the networks taken before the update.
-    let mut fx = UpdateFixture::<f64>::new(Shape::PLATFORM, 32, 8);
-    fx.agent.cfg.policy_noise = 0.0;
-    fx.replay.sample(&mut fx.rng, &mut fx.batch).unwrap();
-    let b = fx.batch.clone();
-    let mut nets = fx.agent.nets.clone();
-    let a_next = nets
-        .actor_target
-        .forward(b.s_next.view())
-        .unwrap()
-        .mapv(|v| v.clamp(-1.0, 1.0));
-    assert!(
-        a_next.iter().any(|v| v.abs() < 0.9),
-        "the actor's targets are not all at the bounds"
-    );
-    let q1n = nets
-        .critic_target
-        .q1
-        .forward(b.s_next.view(), a_next.view())
-        .unwrap()
-        .to_owned();
-    let q2n = nets
-        .critic_target
-        .q2
-        .forward(b.s_next.view(), a_next.view())
-        .unwrap()
-        .to_owned();
-    let gamma = fx.agent.cfg.gamma;
-    let y = Array2::from_shape_fn((b.len(), 1), |(i, _)| {
-        b.r[[i, 0]] + b.not_done[[i, 0]] * gamma * q1n[[i, 0]].min(q2n[[i, 0]])
-    });
-    let a = ndarray::concatenate(ndarray::Axis(1), &[b.e.view(), b.z.view()]).unwrap();
-    let mse = |q: ndarray::ArrayView2<f64>| (&q - &y).mapv(|d| d * d).mean().unwrap();
-    let q1 = nets.critic.q1.forward(b.s.view(), a.view()).unwrap().to_owned();
-    let q2 = nets.critic.q2.forward(b.s.view(), a.view()).unwrap().to_owned();
-    let want = mse(q1.view()) + mse(q2.view());
-    let got = fx.agent.train(&b, None, &mut fx.rng).unwrap().critic_loss;
-    assert!(
-        (got - want).abs() <= 1e-12 * (1.0 + want),
-        "critic loss {got}, by hand {want}"
-    );
+    // Eq. 7: y = r + gamma (1 - done) min(Q1', Q2')(s', clip(actor'(s') + eps, -1, 1)) with the
+    // smoothing noise eps = clip(N(0, 1) * policy_noise, +-noise_clip) drawn per element in row
+    // order (without RSC, the update's first draws), loss = MSE(Q1(s, a), y) + MSE(Q2(s, a), y)
+    // on the stored a = [e | z], recomputed from copies of the networks taken before the update.
+    // No noise, the CODE's (the clip never binds), and a wide one where it does.
+    for (policy_noise, binds) in [(0.0, false), (0.1, false), (2.0, true)] {
+        let mut fx = UpdateFixture::<f64>::new(Shape::PLATFORM, 32, 8);
+        fx.agent.cfg.policy_noise = policy_noise;
+        let clip = fx.agent.cfg.noise_clip;
+        fx.replay.sample(&mut fx.rng, &mut fx.batch).unwrap();
+        let b = fx.batch.clone();
+        let mut nets = fx.agent.nets.clone();
+        let mut stream = fx.rng.clone();
+        let mut clipped = 0;
+        let a_target = nets.actor_target.forward(b.s_next.view()).unwrap().to_owned();
+        let a_next = a_target.mapv(|v| {
+            let raw = stream.normal() * policy_noise;
+            let noise = raw.clamp(-clip, clip);
+            clipped += usize::from(noise != raw);
+            (v + noise).clamp(-1.0, 1.0)
+        });
+        assert_eq!(clipped > 0, binds, "noise {policy_noise}: {clipped} draws clipped");
+        assert!(
+            a_next.iter().any(|v| v.abs() < 0.9),
+            "the actor's targets are not all at the bounds"
+        );
+        let q1n = nets
+            .critic_target
+            .q1
+            .forward(b.s_next.view(), a_next.view())
+            .unwrap()
+            .to_owned();
+        let q2n = nets
+            .critic_target
+            .q2
+            .forward(b.s_next.view(), a_next.view())
+            .unwrap()
+            .to_owned();
+        let gamma = fx.agent.cfg.gamma;
+        let y = Array2::from_shape_fn((b.len(), 1), |(i, _)| {
+            b.r[[i, 0]] + b.not_done[[i, 0]] * gamma * q1n[[i, 0]].min(q2n[[i, 0]])
+        });
+        let a = ndarray::concatenate(ndarray::Axis(1), &[b.e.view(), b.z.view()]).unwrap();
+        let mse = |q: ndarray::ArrayView2<f64>| (&q - &y).mapv(|d| d * d).mean().unwrap();
+        let q1 = nets.critic.q1.forward(b.s.view(), a.view()).unwrap().to_owned();
+        let q2 = nets.critic.q2.forward(b.s.view(), a.view()).unwrap().to_owned();
+        let want = mse(q1.view()) + mse(q2.view());
+        let got = fx.agent.train(&b, None, &mut fx.rng).unwrap().critic_loss;
+        assert!(
+            (got - want).abs() <= 1e-12 * (1.0 + want),
+            "noise {policy_noise}: critic loss {got}, by hand {want}"
+        );
+    }
 }
 
 #[test]
