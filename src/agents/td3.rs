@@ -317,3 +317,93 @@ pub(crate) fn latent_actor_step<T: Float>(
     opt.step(actor);
     Ok(actor_loss)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::Array2;
+
+    fn grads<M: Module<f64>>(m: &M) -> Vec<Array2<f64>> {
+        let mut out = Vec::new();
+        m.visit(&mut |p| out.push(p.grad.clone()));
+        out
+    }
+
+    fn values<M: Module<f64>>(m: &M) -> Vec<Array2<f64>> {
+        let mut out = Vec::new();
+        m.visit(&mut |p| out.push(p.value.clone()));
+        out
+    }
+
+    /// The actor step by hand (Eq. 8, the CODE's inverting gradients, global norm clipping):
+    /// after the step the actor's gradients are the backward through the actor of
+    /// -invert(d mean_n Q / da), scaled to the clip norm when above it, the returned loss is
+    /// -mean Q, the actor has moved and the critic has not. Each update rule, with the clip
+    /// binding and not.
+    #[test]
+    fn latent_actor_step_is_the_clipped_policy_gradient_by_hand() {
+        let (n, sd, d1, d2) = (6, 3, 2, 2);
+        let mut rng = Rng::new(3);
+        let actor = LatentActor::<f64>::new(sd, d1, d2, 16, &mut rng).unwrap();
+        let critic = Critic::<f64>::new("q", sd, d1 + d2, 16, &mut rng).unwrap();
+        let s = Array2::from_shape_fn((n, sd), |_| rng.normal());
+        for update in [ActorUpdate::InvertingGradients, ActorUpdate::Dpg] {
+            for (clip, binds) in [(1e9, false), (1e-3, true)] {
+                let (mut a_h, mut c_h) = (actor.clone(), critic.clone());
+                let a = a_h.forward(s.view()).unwrap().to_owned();
+                let q = c_h.forward(s.view(), a.view()).unwrap().to_owned();
+                let want_loss = -q.mean().unwrap();
+                let mut g = c_h.action_grad(1.0 / n as f64).unwrap().to_owned();
+                if update == ActorUpdate::InvertingGradients {
+                    // Bounds [-1, 1]: the push towards a bound shrinks with the distance left.
+                    g.zip_mut_with(&a, |g, &a| {
+                        *g *= if *g > 0.0 { (1.0 - a) / 2.0 } else { (a + 1.0) / 2.0 }
+                    });
+                }
+                a_h.zero_grad();
+                a_h.backward(g.mapv(|v| -v).view()).unwrap();
+                let mut want = grads(&a_h);
+                let norm = want
+                    .iter()
+                    .map(|g| g.iter().map(|v| v * v).sum::<f64>())
+                    .sum::<f64>()
+                    .sqrt();
+                assert_eq!(norm > clip, binds, "{update:?}: norm {norm}");
+                if binds {
+                    want.iter_mut().for_each(|g| *g *= clip / (norm + 1e-6));
+                }
+
+                let (mut a_s, mut c_s) = (actor.clone(), critic.clone());
+                let mut opt = Adam::new(1e-3).unwrap();
+                let (mut a_pi, mut da) = (Buf::new(), Buf::new());
+                let loss = latent_actor_step(
+                    &mut a_s,
+                    &mut c_s,
+                    &mut opt,
+                    s.view(),
+                    &mut a_pi,
+                    &mut da,
+                    update,
+                    clip,
+                    0,
+                )
+                .unwrap();
+                assert!(
+                    (loss - want_loss).abs() <= 1e-14,
+                    "{update:?}: loss {loss} by hand {want_loss}"
+                );
+                for (got, want) in grads(&a_s).iter().zip(&want) {
+                    let err = (got - want).iter().fold(0.0f64, |e, v| e.max(v.abs()));
+                    let scale = want.iter().fold(0.0f64, |e, v| e.max(v.abs()));
+                    assert!(err <= 1e-12 * scale, "{update:?}, clip {clip}: {err} of {scale}");
+                }
+                let (stepped, before) = (values(&a_s), values(&actor));
+                assert!(
+                    stepped.iter().zip(&before).all(|(x, y)| x != y),
+                    "every actor tensor steps"
+                );
+                assert_eq!(values(&c_s), values(&critic), "the critic is left as it was");
+            }
+        }
+    }
+}
