@@ -1316,8 +1316,7 @@ fn td3_critic_loss_is_the_clipped_double_q_target_by_hand() {
         let mut nets = fx.agent.nets.clone();
         let mut stream = fx.rng.clone();
         let mut clipped = 0;
-        let a_target = nets.actor_target.forward(b.s_next.view()).unwrap().to_owned();
-        let a_next = a_target.mapv(|v| {
+        let a_next = nets.actor_target.forward(b.s_next.view()).unwrap().mapv(|v| {
             let raw = stream.normal() * policy_noise;
             let noise = raw.clamp(-clip, clip);
             clipped += usize::from(noise != raw);

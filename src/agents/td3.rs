@@ -321,19 +321,8 @@ pub(crate) fn latent_actor_step<T: Float>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::nn::param::{grads_of, values_of};
     use ndarray::Array2;
-
-    fn grads<M: Module<f64>>(m: &M) -> Vec<Array2<f64>> {
-        let mut out = Vec::new();
-        m.visit(&mut |p| out.push(p.grad.clone()));
-        out
-    }
-
-    fn values<M: Module<f64>>(m: &M) -> Vec<Array2<f64>> {
-        let mut out = Vec::new();
-        m.visit(&mut |p| out.push(p.value.clone()));
-        out
-    }
 
     /// The actor step by hand (Eq. 8, the CODE's inverting gradients, global norm clipping):
     /// after the step the actor's gradients are the backward through the actor of
@@ -362,7 +351,7 @@ mod tests {
                 }
                 a_h.zero_grad();
                 a_h.backward(g.mapv(|v| -v).view()).unwrap();
-                let mut want = grads(&a_h);
+                let mut want = grads_of(&a_h);
                 let norm = want
                     .iter()
                     .map(|g| g.iter().map(|v| v * v).sum::<f64>())
@@ -392,17 +381,17 @@ mod tests {
                     (loss - want_loss).abs() <= 1e-14,
                     "{update:?}: loss {loss} by hand {want_loss}"
                 );
-                for (got, want) in grads(&a_s).iter().zip(&want) {
+                for (got, want) in grads_of(&a_s).iter().zip(&want) {
                     let err = (got - want).iter().fold(0.0f64, |e, v| e.max(v.abs()));
                     let scale = want.iter().fold(0.0f64, |e, v| e.max(v.abs()));
                     assert!(err <= 1e-12 * scale, "{update:?}, clip {clip}: {err} of {scale}");
                 }
-                let (stepped, before) = (values(&a_s), values(&actor));
+                let (stepped, before) = (values_of(&a_s), values_of(&actor));
                 assert!(
                     stepped.iter().zip(&before).all(|(x, y)| x != y),
                     "every actor tensor steps"
                 );
-                assert_eq!(values(&c_s), values(&critic), "the critic is left as it was");
+                assert_eq!(values_of(&c_s), values_of(&critic), "the critic is left as it was");
             }
         }
     }

@@ -121,15 +121,8 @@ crate::impl_module!(Mlp { layers });
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nn::Module;
+    use crate::nn::param::grads_of;
     use ndarray::Array2;
-
-    /// The gradients of every layer, in visiting order.
-    fn grads(m: &Mlp<f64>) -> Vec<Array2<f64>> {
-        let mut g = Vec::new();
-        m.visit(&mut |p| g.push(p.grad.clone()));
-        g
-    }
 
     /// For one, two and three layers: `backward_params` accumulates exactly `backward`'s
     /// parameter gradients, `backward_input` returns exactly its dL/dx and leaves every
@@ -145,17 +138,20 @@ mod tests {
             let mut full = net.clone();
             full.forward(x.view()).unwrap();
             let dx = full.backward(dy.view()).unwrap().to_owned();
-            assert!(grads(&full).iter().all(|g| g.iter().any(|&v| v != 0.0)), "{sizes:?}");
+            assert!(grads_of(&full).iter().all(|g| g.iter().any(|&v| v != 0.0)), "{sizes:?}");
 
             let mut params = net.clone();
             params.forward(x.view()).unwrap();
             params.backward_params(dy.view()).unwrap();
-            assert_eq!(grads(&params), grads(&full), "{sizes:?} backward_params");
+            assert_eq!(grads_of(&params), grads_of(&full), "{sizes:?} backward_params");
 
             let mut input = net.clone();
             input.forward(x.view()).unwrap();
             assert_eq!(input.backward_input(dy.view()).unwrap(), dx, "{sizes:?} backward_input");
-            assert!(grads(&input).iter().all(|g| g.iter().all(|&v| v == 0.0)), "{sizes:?}");
+            assert!(
+                grads_of(&input).iter().all(|g| g.iter().all(|&v| v == 0.0)),
+                "{sizes:?}"
+            );
         }
     }
 

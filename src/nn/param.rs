@@ -151,6 +151,22 @@ pub trait Module<T: Float> {
     }
 }
 
+/// Copies of every tensor's values, in visiting order (unit tests compare modules with it).
+#[cfg(test)]
+pub(crate) fn values_of<T: Float, M: Module<T>>(m: &M) -> Vec<Array2<T>> {
+    let mut out = Vec::new();
+    m.visit(&mut |p| out.push(p.value.clone()));
+    out
+}
+
+/// Copies of every tensor's gradient, in visiting order.
+#[cfg(test)]
+pub(crate) fn grads_of<T: Float, M: Module<T>>(m: &M) -> Vec<Array2<T>> {
+    let mut out = Vec::new();
+    m.visit(&mut |p| out.push(p.grad.clone()));
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
