@@ -7,7 +7,8 @@
 //!
 //! The narrow paths take views whose rows are contiguous (a single column read as one slice must
 //! have unit row stride); any other view, strided or reversed, goes to the general path, so the
-//! public kernels are sound and exact for every view.
+//! public kernels are sound and exact for every view, bar one: `dense` writes y row by row, so it
+//! refuses an output whose rows are not contiguous.
 
 use crate::float::Float;
 use crate::nn::activation::Activation;
@@ -322,8 +323,8 @@ pub fn argmin_affine<T: Float>(norms: &[T], t: &[T], c: &[T]) -> usize {
     argmin_affine_impl::<T, false>(norms, t, c)
 }
 
-/// A dense layer's forward: y = act(x w + b)   (x: b x k, w: k x n, b: 1 x n, y: b x n,
-/// y's rows contiguous), overwriting y.
+/// A dense layer's forward: y = act(x w + b)   (x: b x k, w: k x n, b: 1 x n, y: b x n),
+/// overwriting y. Panics if y's rows are not contiguous.
 ///
 /// On the general path the product overwrites y (beta = 0, C never read) and one pass then
 /// adds the bias and applies the activation, instead of three (bias broadcast, C read by the
@@ -340,10 +341,15 @@ pub fn dense<T: Float>(
     let n = w.ncols();
     let b = bias.as_slice().expect("bias is a contiguous 1 x out row");
     debug_assert_eq!(b.len(), n);
+    // Every path adds the bias and applies the activation row by row, in place.
+    assert!(
+        contiguous_rows_mut(&y),
+        "dense: y's rows must be contiguous (strides {:?})",
+        y.strides()
+    );
     let narrow = path == Path::Auto
         && contiguous_rows(&x)
         && contiguous_rows(&w)
-        && contiguous_rows_mut(&y)
         && (x.nrows() <= NARROW_ROWS || unit_column(&w));
     if narrow {
         for r in 0..y.nrows() {
@@ -656,6 +662,204 @@ mod tests {
             assert_eq!(cut(64, 32, 128, 0.5), [(0, 64, 128)], "other beta: whole");
             assert_eq!(cut(16, 8, 32, 0.0), [(0, 16, 32)], "too small to share");
         });
+    }
+
+    /// Which kernel each call runs: under `Path::Auto` the rows kernels at up to `NARROW_ROWS`
+    /// rows, the column kernels for one contiguous output column (the weight gradient tries the
+    /// column first), our GEMM for every other shape and for any operand whose rows are not
+    /// contiguous; under `Path::General` always matrixmultiply. Every kernel is right to rounding
+    /// on every shape it accepts (the tests above), so only the bits say which one ran: each call
+    /// must give its kernel's bits, on shapes where the kernels' bits differ (checked first).
+    #[test]
+    fn each_call_runs_the_kernel_its_shape_selects() {
+        use ndarray::s;
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        enum K {
+            Rows,
+            Column,
+            Ours,
+            Reference,
+        }
+        type M = Array2<f64>;
+        // No squashing: tanh rounds most of these sums to the same value, whatever their last bits.
+        let act = Activation::Identity;
+        let dense_by = |k: K, x: ArrayView2<f64>, w: ArrayView2<f64>, bias: &M| -> M {
+            let mut y = M::zeros((x.nrows(), w.ncols()));
+            let b = bias.as_slice().unwrap();
+            if let K::Rows | K::Column = k {
+                y.rows_mut().into_iter().for_each(|mut row| row.assign(&bias.row(0)));
+                match k {
+                    K::Rows => fwd_rows::run(x, w, y.view_mut()),
+                    _ => fwd_col::run(x, w, y.view_mut()),
+                }
+                y.rows_mut()
+                    .into_iter()
+                    .for_each(|mut row| act.apply_slice(row.as_slice_mut().unwrap()));
+            } else {
+                match k {
+                    K::Ours => super::super::gemm::gemm(&x, &w, 0.0, &mut y.view_mut()),
+                    _ => general_mat_mul(1.0, &x, &w, 0.0, &mut y),
+                }
+                let bias_act =
+                    |mut row: ndarray::ArrayViewMut1<f64>| act.apply_slice_with_bias(row.as_slice_mut().unwrap(), b);
+                y.rows_mut().into_iter().for_each(bias_act);
+            }
+            y
+        };
+        let input_grad_by = |k: K, dy: ArrayView2<f64>, w: ArrayView2<f64>| -> M {
+            let mut dx = M::zeros((dy.nrows(), w.nrows()));
+            match k {
+                K::Rows => ig_rows::run(dy, w, dx.view_mut()),
+                K::Column => ig_col::run(dy, w, dx.view_mut()),
+                K::Ours => super::super::gemm::gemm(&dy, &w.t(), 0.0, &mut dx.view_mut()),
+                K::Reference => general_mat_mul(1.0, &dy, &w.t(), 0.0, &mut dx),
+            }
+            dx
+        };
+        let weight_grad_by = |k: K, x: ArrayView2<f64>, dy: ArrayView2<f64>, g0: &M| -> M {
+            let mut gw = g0.clone();
+            match k {
+                K::Rows => wg_rows::run(x, dy, gw.view_mut()),
+                K::Column => wg_col::run(x, dy, gw.view_mut()),
+                K::Ours => super::super::gemm::gemm(&x.t(), &dy, 1.0, &mut gw.view_mut()),
+                K::Reference => general_mat_mul(1.0, &x.t(), &dy, 1.0, &mut gw),
+            }
+            gw
+        };
+        // What each of dense, input_grad and weight_grad must run under Auto. (9, 1, 5) is a
+        // one-row w of five columns, not a column whatever its strides: a column kernel run on
+        // it gives wrong values, so its sums of one to five terms need not round apart.
+        let cases = [
+            (1, 40, 33, [K::Rows, K::Rows, K::Rows]),
+            (4, 40, 33, [K::Rows, K::Rows, K::Rows]),
+            (5, 40, 33, [K::Ours, K::Ours, K::Ours]),
+            (3, 40, 1, [K::Rows, K::Rows, K::Column]),
+            (64, 40, 1, [K::Column, K::Column, K::Column]),
+            (9, 1, 5, [K::Ours, K::Ours, K::Ours]),
+        ];
+        let mut r = Rng::new(21);
+        for (b, k, n, want) in cases {
+            let (x, w, bias, dy, g0) = (
+                rand(&mut r, b, k),
+                rand(&mut r, k, n),
+                rand(&mut r, 1, n),
+                rand(&mut r, b, n),
+                rand(&mut r, k, n),
+            );
+            let (x, w, dy) = (x.view(), w.view(), dy.view());
+            // The column kernels take one output column only; the others take any shape.
+            let kernels: Vec<K> = [K::Rows, K::Column, K::Ours, K::Reference]
+                .into_iter()
+                .filter(|&c| c != K::Column || n == 1)
+                .collect();
+            let runs: [Vec<M>; 3] = [
+                kernels.iter().map(|&c| dense_by(c, x, w, &bias)).collect(),
+                kernels.iter().map(|&c| input_grad_by(c, dy, w)).collect(),
+                kernels.iter().map(|&c| weight_grad_by(c, x, dy, &g0)).collect(),
+            ];
+            for (name, results) in ["dense", "input_grad", "weight_grad"]
+                .iter()
+                .zip(&runs)
+                .filter(|_| k > 1)
+            {
+                for i in 0..kernels.len() {
+                    for j in i + 1..kernels.len() {
+                        // Pairs that may round alike, where which kernel runs changes only the time:
+                        // our GEMM and matrixmultiply (no call chooses between them); with one
+                        // column of dL/dy, every input-gradient kernel (each element is one
+                        // product) and the two narrow weight-gradient kernels (the same sums in
+                        // the same order).
+                        let alike = match (kernels[i], kernels[j]) {
+                            (K::Ours, K::Reference) => true,
+                            _ if *name == "input_grad" => n == 1,
+                            (K::Rows, K::Column) => *name == "weight_grad",
+                            _ => false,
+                        };
+                        assert!(
+                            alike || results[i] != results[j],
+                            "{name} {b}x{k}x{n}: {:?} and {:?} give the same bits",
+                            kernels[i],
+                            kernels[j]
+                        );
+                    }
+                }
+            }
+            let result = |op: usize, kind: K| &runs[op][kernels.iter().position(|&c| c == kind).unwrap()];
+            for path in [Path::Auto, Path::General] {
+                let want = |op: usize| if path == Path::Auto { want[op] } else { K::Reference };
+                let mut y = M::from_elem((b, n), f64::NAN);
+                dense(x, w, bias.view(), act, y.view_mut(), path);
+                let mut dx = M::from_elem((b, k), f64::NAN);
+                input_grad(dy, w, dx.view_mut(), path);
+                let mut gw = g0.clone();
+                weight_grad(x, dy, gw.view_mut(), path);
+                for (op, (name, got)) in ["dense", "input_grad", "weight_grad"]
+                    .iter()
+                    .zip([&y, &dx, &gw])
+                    .enumerate()
+                {
+                    assert!(
+                        got == result(op, want(op)),
+                        "{name} {b}x{k}x{n} {path:?}: not {:?}'s bits",
+                        want(op)
+                    );
+                }
+            }
+        }
+        // Two rows of every other column of a wider matrix (rows not contiguous) as x, dy or the
+        // dx written: our GEMM, although two rows would select the rows kernels.
+        let (b, k, n) = (2, 40, 33);
+        let (wide_x, w, bias, wide_dy, g0) = (
+            rand(&mut r, b, 2 * k),
+            rand(&mut r, k, n),
+            rand(&mut r, 1, n),
+            rand(&mut r, b, 2 * n),
+            rand(&mut r, k, n),
+        );
+        let (x, dy) = (wide_x.slice(s![.., ..;2]), wide_dy.slice(s![.., ..;2]));
+        let mut y = M::zeros((b, n));
+        dense(x, w.view(), bias.view(), act, y.view_mut(), Path::Auto);
+        assert!(y == dense_by(K::Ours, x, w.view(), &bias), "dense on strided x");
+        let (dy_rows, mut wide_dx) = (dy.to_owned(), M::zeros((b, 2 * k)));
+        input_grad(dy_rows.view(), w.view(), wide_dx.slice_mut(s![.., ..;2]), Path::Auto);
+        let want = input_grad_by(K::Ours, dy_rows.view(), w.view());
+        assert!(wide_dx.slice(s![.., ..;2]) == want, "input_grad into strided dx");
+        let mut dx = M::zeros((b, k));
+        input_grad(dy, w.view(), dx.view_mut(), Path::Auto);
+        assert!(dx == input_grad_by(K::Ours, dy, w.view()), "input_grad of strided dy");
+        let mut gw = g0.clone();
+        weight_grad(x, dy, gw.view_mut(), Path::Auto);
+        assert!(
+            gw == weight_grad_by(K::Ours, x, dy, &g0),
+            "weight_grad of strided x, dy"
+        );
+    }
+
+    /// `dense` writes y row by row as one slice each: an output whose rows are not contiguous is
+    /// refused, on every path, before anything is written.
+    #[test]
+    fn dense_refuses_an_output_whose_rows_are_not_contiguous() {
+        use ndarray::s;
+        let (x, w, bias) = (Array2::<f64>::ones((2, 3)), Array2::ones((3, 4)), Array2::ones((1, 4)));
+        for path in [Path::Auto, Path::General] {
+            let mut wide = Array2::<f64>::zeros((2, 8));
+            let refused = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                dense(
+                    x.view(),
+                    w.view(),
+                    bias.view(),
+                    Activation::Identity,
+                    wide.slice_mut(s![.., ..;2]),
+                    path,
+                )
+            }));
+            let message = *refused
+                .expect_err("a strided y is refused")
+                .downcast::<String>()
+                .unwrap();
+            assert!(message.contains("y's rows must be contiguous"), "{path:?}: {message}");
+            assert!(wide.iter().all(|&v| v == 0.0), "{path:?}: nothing written");
+        }
     }
 
     #[test]
