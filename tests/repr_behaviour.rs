@@ -8,6 +8,7 @@ use hyar::agents::{ActorUpdate, Ddpg, DdpgConfig, LatentBatch, Rsc, Td3, Td3Conf
 #[path = "common/fixtures.rs"]
 mod fixtures;
 use fixtures::{Shape, UpdateFixture};
+use hyar::float::Float;
 use hyar::nn::{Activation, Linear, Mlp, Module};
 use hyar::repr::{
     ActionRepr, LatentBounds, LossWeights, Relabeler, ReprBatch, ReprConfig, ReprDims, RscBatch, RscConfig,
@@ -1114,8 +1115,8 @@ fn targets_soft_updated<C: Module<f64>>(
 }
 
 /// HyAR-DDPG's learner over the fixture's representation and buffer (the CODE's DDPG settings).
-fn ddpg_fixture(seed: u64, batch: usize) -> (UpdateFixture<f64>, Ddpg<f64>) {
-    let fx = UpdateFixture::<f64>::new(Shape::PLATFORM, batch, seed);
+fn ddpg_fixture<T: Float>(seed: u64, batch: usize) -> (UpdateFixture<T>, Ddpg<T>) {
+    let fx = UpdateFixture::<T>::new(Shape::PLATFORM, batch, seed);
     let s = Shape::PLATFORM;
     let ddpg = Ddpg::new(
         DdpgConfig::default(),
@@ -1130,10 +1131,10 @@ fn ddpg_fixture(seed: u64, batch: usize) -> (UpdateFixture<f64>, Ddpg<f64>) {
 
 /// `n` DDPG training calls on one fixed batch (reward 0.5, terminal next states): each call's
 /// critic loss and the actor's mean Q(s, mu(s)).
-fn ddpg_fit(fx: &mut UpdateFixture<f64>, ddpg: &mut Ddpg<f64>, n: usize) -> (Vec<f64>, Vec<f64>) {
+fn ddpg_fit<T: Float>(fx: &mut UpdateFixture<T>, ddpg: &mut Ddpg<T>, n: usize) -> (Vec<f64>, Vec<f64>) {
     fx.replay.sample(&mut fx.rng, &mut fx.batch).unwrap();
-    fx.batch.r.fill(0.5);
-    fx.batch.not_done.fill(0.0);
+    fx.batch.r.fill(T::from_f64(0.5));
+    fx.batch.not_done.fill(T::zero());
     let batch = fx.batch.clone();
     let (mut losses, mut qs) = (Vec::new(), Vec::new());
     for _ in 0..n {
@@ -1152,14 +1153,15 @@ fn ddpg_fit(fx: &mut UpdateFixture<f64>, ddpg: &mut Ddpg<f64>, n: usize) -> (Vec
 
 #[test]
 fn ddpg_update_moves_the_critic_towards_its_targets_and_the_actor_up_its_q() {
-    // Reward 0.5 with terminal next states: the critic's loss falls towards 0.
-    let (mut fx, mut ddpg) = ddpg_fixture(6, 64);
+    // Reward 0.5 with terminal next states: the critic's loss falls towards 0. In f32, the
+    // precision runs train in (and a quarter of the time f64 took: 600 updates).
+    let (mut fx, mut ddpg) = ddpg_fixture::<f32>(6, 64);
     let (losses, _) = ddpg_fit(&mut fx, &mut ddpg, 300);
     assert!(losses[299] < 0.01 * losses[0], "{} -> {}", losses[0], losses[299]);
     assert_eq!(ddpg.nets.iterations, 300);
     // With the critic frozen (a learning rate of 1e-12), only the actor moves: its Q(s, mu(s))
     // under the fixed critic must rise.
-    let (mut fx, mut ddpg) = ddpg_fixture(6, 64);
+    let (mut fx, mut ddpg) = ddpg_fixture::<f32>(6, 64);
     ddpg.nets.critic_opt = hyar::nn::Adam::new(1e-12).unwrap();
     let (_, qs) = ddpg_fit(&mut fx, &mut ddpg, 300);
     assert!(
@@ -1172,7 +1174,7 @@ fn ddpg_update_moves_the_critic_towards_its_targets_and_the_actor_up_its_q() {
 
 #[test]
 fn ddpg_soft_updates_actor_and_critic_targets_at_their_own_rates() {
-    let (mut fx, mut ddpg) = ddpg_fixture(7, 32);
+    let (mut fx, mut ddpg) = ddpg_fixture::<f64>(7, 32);
     ddpg.cfg.tau_actor = 0.5;
     ddpg.cfg.tau_critic = 0.25;
     let (actor_t, critic_t) = (tensors(&ddpg.nets.actor_target), tensors(&ddpg.nets.critic_target));
@@ -1192,7 +1194,7 @@ fn ddpg_critic_loss_is_the_bootstrapped_target_by_hand() {
     // y = r + gamma (1 - done) Q'(s', actor'(s')), loss = MSE(Q(s, a), y) on the stored a = [e | z]
     // (no RSC), recomputed from copies of the networks taken before the update; the fixture's
     // batch mixes terminal and non-terminal next states.
-    let (mut fx, mut ddpg) = ddpg_fixture(11, 32);
+    let (mut fx, mut ddpg) = ddpg_fixture::<f64>(11, 32);
     fx.replay.sample(&mut fx.rng, &mut fx.batch).unwrap();
     let b = fx.batch.clone();
     assert!(
@@ -1268,7 +1270,7 @@ fn latent_learners_restored_from_a_checkpoint_train_on_as_before() {
     fn same(a: Vec<Array2<f64>>, b: Vec<Array2<f64>>, what: &str) {
         assert!(!a.is_empty() && a == b, "{what} differs after the restored update");
     }
-    let (mut fx, mut ddpg) = ddpg_fixture(9, 32);
+    let (mut fx, mut ddpg) = ddpg_fixture::<f64>(9, 32);
     ddpg_fit(&mut fx, &mut ddpg, 3);
     let mut back: Ddpg<f64> = postcard::from_bytes(&postcard::to_allocvec(&ddpg).unwrap()).unwrap();
     back.restore_grads();
