@@ -681,6 +681,7 @@ mod tests {
             Reference,
         }
         type M = Array2<f64>;
+        const OPS: [&str; 3] = ["dense", "input_grad", "weight_grad"];
         // No squashing: tanh rounds most of these sums to the same value, whatever their last bits.
         let act = Activation::Identity;
         let dense_by = |k: K, x: ArrayView2<f64>, w: ArrayView2<f64>, bias: &M| -> M {
@@ -757,11 +758,7 @@ mod tests {
                 kernels.iter().map(|&c| input_grad_by(c, dy, w)).collect(),
                 kernels.iter().map(|&c| weight_grad_by(c, x, dy, &g0)).collect(),
             ];
-            for (name, results) in ["dense", "input_grad", "weight_grad"]
-                .iter()
-                .zip(&runs)
-                .filter(|_| k > 1)
-            {
+            for (name, results) in OPS.iter().zip(&runs).filter(|_| k > 1) {
                 for i in 0..kernels.len() {
                     for j in i + 1..kernels.len() {
                         // Pairs that may round alike, where which kernel runs changes only the time:
@@ -793,11 +790,7 @@ mod tests {
                 input_grad(dy, w, dx.view_mut(), path);
                 let mut gw = g0.clone();
                 weight_grad(x, dy, gw.view_mut(), path);
-                for (op, (name, got)) in ["dense", "input_grad", "weight_grad"]
-                    .iter()
-                    .zip([&y, &dx, &gw])
-                    .enumerate()
-                {
+                for (op, (name, got)) in OPS.iter().zip([&y, &dx, &gw]).enumerate() {
                     assert!(
                         got == result(op, want(op)),
                         "{name} {b}x{k}x{n} {path:?}: not {:?}'s bits",
