@@ -73,6 +73,7 @@ ablations-status: build
 # go to results/mutants/ (commit them; `make mutants-record` copies a running call's there).
 # `make mutants-summary [SHARD=k/n]` counts each mutant's latest outcome per file.
 # MUTANTS_FILES='src/nn/** src/repr/**' (globs) narrows both to those files.
+# MUTANTS_SKIP_MISSED=1 skips the mutants last recorded missed (judged in the doc) for one call.
 mutants:
 	scripts/mutants.sh $(SHARD)
 

@@ -20,7 +20,9 @@
 #        scripts/mutants.sh --summary [k/n]    per-file counts of each mutant's latest outcome
 #        scripts/mutants.sh --record           copy the current call's lists to results/mutants/
 # environment: MUTANTS_TREE, a worktree path to use instead of target/mutants/tree;
-#   MUTANTS_FILES, globs (space-separated) to mutate instead of the whole set, e.g. 'src/nn/**'
+#   MUTANTS_FILES, globs (space-separated) to mutate instead of the whole set, e.g. 'src/nn/**';
+#   MUTANTS_SKIP_MISSED=1, skip the mutants whose latest recorded outcome is missed (already
+#   judged in docs/mutation-testing.md) instead of trying them again first
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 summary=0
@@ -160,6 +162,21 @@ if [ ! -d "$list" ] && ls -d "$records"/*/ >/dev/null 2>&1; then
     END { for (m in last) if (last[m] == "caught" || last[m] == "unviable") print m }' |
     sort > "$list/previously_caught.txt"
   echo "mutants: seeded --iterate with $(wc -l < "$list/previously_caught.txt") recorded outcomes"
+fi
+# Missed mutants are tried again by default (a test added since may catch them); with
+# MUTANTS_SKIP_MISSED they join --iterate's skip list for this call. cargo-mutants carries that list
+# over to the next call, so a call without the option takes them out again.
+if [ -f "$list/previously_caught.txt" ] && ls -d "$records"/*/ >/dev/null 2>&1; then
+  # shellcheck disable=SC2046 # as above
+  outcomes $(records_oldest_first) | awk '{ kind = $1; m = substr($0, length(kind) + 2); last[m] = kind }
+    END { for (m in last) if (last[m] == "missed") print m }' | sort > "$out/latest-missed.txt"
+  if [ "${MUTANTS_SKIP_MISSED:-0}" = 1 ]; then
+    sort -u "$list/previously_caught.txt" "$out/latest-missed.txt" > "$out/skip.txt"
+    echo "mutants: skipping $(wc -l < "$out/latest-missed.txt") mutants last recorded missed"
+  else
+    sort -u "$list/previously_caught.txt" | comm -23 - "$out/latest-missed.txt" > "$out/skip.txt"
+  fi
+  mv "$out/skip.txt" "$list/previously_caught.txt"
 fi
 # --iterate as soon as the pass has an output directory: a call killed before its first outcome
 # leaves no outcomes.json, but its previously_caught.txt must still carry over.
