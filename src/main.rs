@@ -58,6 +58,33 @@ enum Command {
     /// ((e, z_x), coloured by a 1-D t-SNE of the predicted s' - s) as PNG and SVG, with
     /// tsne.csv (every point and map coordinate) and tsne.json (neighbour purity and spread).
     Tsne(TsneArgs),
+    /// The geometry of a trained HyAR run's discrete embedding, over states its greedy policy
+    /// visits: the rows' spacing, how near the greedy e sits to the edge of its action's cell,
+    /// and how often exploration noise carries e into another action's cell; printed, and
+    /// written as JSON (to read checkpoints along a run against each other).
+    Geometry(GeometryArgs),
+}
+
+#[derive(clap::Args)]
+struct GeometryArgs {
+    /// A HyAR-TD3 or HyAR-DDPG run directory written by `hyar train`; its checkpoint is read.
+    #[arg(long)]
+    run: std::path::PathBuf,
+    /// A new JSON file for the figures (default: RUN/geometry-<the checkpoint's steps>.json).
+    #[arg(long)]
+    out: Option<std::path::PathBuf>,
+    /// Greedy env steps on the run's evaluation env, one e each.
+    #[arg(long, default_value_t = 2000)]
+    samples: usize,
+    /// Comma-separated noise levels whose cell-crossing rate is measured.
+    #[arg(long, value_delimiter = ',', default_value = "0.05,0.1,0.2")]
+    sigma: Vec<f64>,
+    /// Noise draws per sample and noise level.
+    #[arg(long, default_value_t = 20)]
+    draws: usize,
+    /// Seeds the noise draws.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
 }
 
 #[derive(clap::Args)]
@@ -712,6 +739,63 @@ fn tsne(a: &TsneArgs) -> Result<bool, hyar::Error> {
     Ok(true)
 }
 
+fn geometry(a: &GeometryArgs) -> Result<bool, hyar::Error> {
+    use hyar::experiment::geometry::{GeometrySettings, geometry, refuse_existing};
+    let s = GeometrySettings {
+        samples: a.samples,
+        sigmas: a.sigma.clone(),
+        draws: a.draws,
+        seed: a.seed,
+    };
+    s.check()?;
+    if let Some(out) = &a.out {
+        // Refused before the checkpoint is read, and again by `write`.
+        refuse_existing(out)?;
+    }
+    let (mut run, ..) = RunDir::new(&a.run).load_checkpoint(None)?;
+    let name = a.run.display().to_string();
+    let g = geometry(&mut run, &name, &s, &mut |what| eprintln!("geometry: {what}"))?;
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| a.run.join(format!("geometry-{}.json", g.total_steps)));
+    g.write(&out)?;
+    let sp =
+        |s: &hyar::experiment::geometry::Spread| format!("min {:.3}, median {:.3}, max {:.3}", s.min, s.median, s.max);
+    say!(
+        "{} {} seed {} after {} steps: K = {}, d1 = {}, {} actions used by {} greedy steps",
+        g.env,
+        g.algo,
+        g.seed,
+        g.total_steps,
+        g.num_actions,
+        g.embed_dim,
+        g.actions_used,
+        s.samples
+    );
+    say!("  rows' spacing (nearest other row): {}", sp(&g.row_spacing));
+    say!("  greedy e to its row: {}", sp(&g.to_nearest));
+    say!(
+        "  greedy e's margin (second-nearest - nearest): p10 {:.3}, {}",
+        g.margin.p10,
+        sp(&g.margin)
+    );
+    for (sigma, c) in s.sigmas.iter().zip(&g.crossing) {
+        say!(
+            "  noise sigma {sigma}: {:.1} % of noisy e decode to another action",
+            100.0 * c
+        );
+    }
+    say!(
+        "  the run explores at sigma {:.3}; LSC widths of z {:?}; D_ref {:.4}",
+        g.exploration_sigma,
+        g.lsc_width.iter().map(|w| format!("{w:.3}")).collect::<Vec<_>>(),
+        g.d_ref
+    );
+    say!("wrote {}", out.display());
+    Ok(true)
+}
+
 fn quick_steps(env: EnvId) -> u64 {
     match env {
         EnvId::Platform | EnvId::Goal | EnvId::HardGoal => 20_000,
@@ -1117,6 +1201,7 @@ fn main() -> ExitCode {
         Command::Eval(a) => eval(a),
         Command::Reproduce(a) => reproduce(a),
         Command::Tsne(a) => tsne(a),
+        Command::Geometry(a) => geometry(a),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,

@@ -1,7 +1,8 @@
 //! `hyar tsne` and its parts: t-SNE separates what is separate (a neighbour-purity figure, not
 //! a picture), the purity and spread figures on hand-made points, bad settings as typed
 //! errors, and the command end to end on a trained HyAR run: its files, its determinism,
-//! and that it never overwrites an earlier analysis.
+//! and that it never overwrites an earlier analysis. `hyar geometry`, the other reading of the
+//! learned latent space, end to end on the same kind of run.
 
 use hyar::envs::EnvId;
 use hyar::experiment::run_dir::{Quiet, RunDir};
@@ -295,7 +296,84 @@ fn tsne_command_writes_both_views_deterministically_and_never_overwrites() {
 }
 
 #[test]
-fn tsne_refuses_a_run_without_latent_actions_and_a_folder_without_a_run() {
+fn geometry_command_measures_the_embedding_deterministically_and_never_overwrites() {
+    let run = trained(Algo::HyarTd3, "geometry");
+    let r = run.to_str().unwrap();
+    let opts = ["--samples", "60", "--draws", "5", "--sigma", "0,0.1,5"];
+    let mut args = vec!["geometry", "--run", r];
+    args.extend(opts);
+    let (ok, stdout, stderr) = hyar(&args);
+    assert!(ok, "{stdout}{stderr}");
+    assert!(stderr.contains("geometry: 60 greedy steps"), "{stderr}");
+    assert!(
+        stdout.contains("noise sigma 0.1:") && stdout.contains("margin"),
+        "{stdout}"
+    );
+    // The default file is named by the checkpoint's steps.
+    let out = run.join("geometry-300.json");
+    let text = std::fs::read_to_string(&out).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(json["env"], "goal");
+    assert_eq!(json["algo"], "hyar-td3");
+    assert_eq!(json["total_steps"], 300);
+    // Goal: 3 discrete actions; d1 = d2 = 6 by the CODE's defaults.
+    assert_eq!(json["num_actions"], 3);
+    assert_eq!(json["embed_dim"], 6);
+    let used = json["actions_used"].as_u64().unwrap();
+    assert!((1..=3).contains(&used), "{used}");
+    let f = |v: &serde_json::Value| v.as_f64().unwrap();
+    let spacing = &json["row_spacing"];
+    assert!(f(&spacing["min"]) > 0.0 && f(&spacing["min"]) <= f(&spacing["median"]));
+    assert!(f(&spacing["max"]) <= 2.0 * 6f64.sqrt(), "tanh rows lie in [-1, 1]^6");
+    let margin = &json["margin"];
+    assert!(f(&margin["min"]) >= 0.0 && f(&margin["p10"]) <= f(&margin["median"]));
+    let crossing: Vec<f64> = json["crossing"].as_array().unwrap().iter().map(f).collect();
+    assert_eq!(crossing.len(), 3);
+    // No noise never crosses; noise far wider than [-1, 1] scatters e over the corners.
+    assert_eq!(crossing[0], 0.0);
+    assert!(
+        crossing[2] > 0.0 && crossing.iter().all(|c| (0.0..=1.0).contains(c)),
+        "{crossing:?}"
+    );
+    assert_eq!(json["lsc_width"].as_array().unwrap().len(), 6);
+    assert!(json["lsc_width"].as_array().unwrap().iter().all(|w| f(w) > 0.0));
+    assert!(f(&json["d_ref"]) > 0.0, "the LSC pass ran after pre-training");
+    // Again into another file: the same figures, byte for byte.
+    let again = tmp("geometry-again.json");
+    let _ = std::fs::remove_file(&again);
+    let mut args2 = vec!["geometry", "--run", r, "--out", again.to_str().unwrap()];
+    args2.extend(opts);
+    let (ok, ..) = hyar(&args2);
+    assert!(ok);
+    assert_eq!(std::fs::read_to_string(&again).unwrap(), text);
+    // The first file again: refused by name, before the checkpoint is read, and unchanged.
+    let (ok, _, stderr) = hyar(&args);
+    assert!(!ok);
+    assert!(
+        stderr.contains("--out") && stderr.contains("geometry-300.json"),
+        "{stderr}"
+    );
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), text);
+    // A negative noise level: refused by name, nothing written.
+    let third = tmp("geometry-third.json");
+    let _ = std::fs::remove_file(&third);
+    let (ok, _, stderr) = hyar(&[
+        "geometry",
+        "--run",
+        r,
+        "--out",
+        third.to_str().unwrap(),
+        "--sigma",
+        "0.1,-1",
+    ]);
+    assert!(!ok && stderr.contains("--sigma") && stderr.contains("-1"), "{stderr}");
+    assert!(!third.exists());
+    let _ = std::fs::remove_dir_all(run);
+    let _ = std::fs::remove_file(again);
+}
+
+#[test]
+fn tsne_and_geometry_refuse_a_run_without_latent_actions_and_a_folder_without_a_run() {
     let run = trained(Algo::Pdqn, "pdqn");
     let (ok, _, stderr) = hyar(&[
         "tsne",
@@ -309,6 +387,13 @@ fn tsne_refuses_a_run_without_latent_actions_and_a_folder_without_a_run() {
     assert!(!ok);
     assert!(stderr.contains("--run") && stderr.contains("pdqn"), "{stderr}");
     assert!(!run.join("tsne").exists(), "nothing is written for a refused run");
+    let (ok, _, stderr) = hyar(&["geometry", "--run", run.to_str().unwrap(), "--samples", "10"]);
+    assert!(!ok && stderr.contains("--run") && stderr.contains("pdqn"), "{stderr}");
+    assert!(
+        std::fs::read_dir(&run)
+            .unwrap()
+            .all(|f| !f.unwrap().file_name().to_string_lossy().starts_with("geometry"))
+    );
     let none = tmp("none");
     std::fs::create_dir_all(&none).unwrap();
     let (ok, _, stderr) = hyar(&["tsne", "--run", none.to_str().unwrap()]);

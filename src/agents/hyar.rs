@@ -22,7 +22,7 @@ use crate::error::{Error, Result};
 use crate::repr::{ActionRepr, LatentBounds, ReprBatch, ReprConfig, ReprDims};
 use crate::rng::Rng;
 use crate::validate::Keys;
-use ndarray::{Array1, Array2};
+use ndarray::{Array1, Array2, ArrayView2};
 use serde::{Deserialize, Serialize};
 
 /// The latent policy learner.
@@ -500,6 +500,26 @@ pub struct LatentAction {
 }
 
 impl HyarAgent {
+    /// The discrete embedding rows as decoding uses them (tanh(E) or E, K x d1).
+    pub fn embedding_rows(&self) -> ArrayView2<'_, f32> {
+        self.repr.embedding.squashed()
+    }
+
+    /// The LSC bounds the actor's z is mapped into (identity before the first LSC pass).
+    pub fn latent_bounds(&self) -> &LatentBounds<f32> {
+        &self.bounds
+    }
+
+    /// RSC's reference dynamics error D_ref from the last LSC pass (0 before the first).
+    pub fn d_ref(&self) -> f64 {
+        self.d_ref
+    }
+
+    /// The exploration noise's standard deviation for the next training episode.
+    pub fn exploration_sigma(&self) -> f64 {
+        self.sigma()
+    }
+
     /// The greedy action on `obs` with its latents and predicted state change. Acts like
     /// `act(obs, false)`: no noise is drawn and nothing a training step reads changes.
     pub fn latent_action(&mut self, obs: &[f64]) -> Result<LatentAction> {

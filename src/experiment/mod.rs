@@ -3,6 +3,7 @@
 
 pub mod config;
 pub mod files;
+pub mod geometry;
 pub mod paper;
 pub(crate) mod plot;
 pub mod reproduce;

@@ -1,0 +1,380 @@
+//! The geometry of a trained HyAR agent's discrete embedding, to diagnose what a learning curve
+//! cannot show: how far apart the K rows e_k of the embedding table are, how close the greedy
+//! policy's e sits to the edge of its action's cell (decoding picks the nearest row, so the
+//! cells are the rows' Voronoi cells), and how often exploration noise of a given sigma carries
+//! e into another action's cell (HyAR explores with N(0, sigma^2) added to e, then clipped to
+//! [-1, 1]). Read at checkpoints along a run, these say whether the cells shrink or the policy
+//! drifts to their edges as the representation keeps training.
+//!
+//! The states are those the greedy policy visits on the run's evaluation env (as `hyar tsne`).
+//! Distances are Euclidean in e-space, computed in f64 from the rows as decoding uses them.
+
+use crate::envs::HybridEnv;
+use crate::error::{Error, Result};
+use crate::experiment::files;
+use crate::experiment::run::{AnyAgent, Run};
+use crate::experiment::tsne::collect;
+use crate::rng::Rng;
+use ndarray::ArrayView2;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// `hyar geometry`'s settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GeometrySettings {
+    /// Greedy env steps to collect, one e each.
+    pub samples: usize,
+    /// The noise levels whose cell-crossing rate is measured.
+    pub sigmas: Vec<f64>,
+    /// Noise draws per sample and sigma.
+    pub draws: usize,
+    /// Seeds the noise draws.
+    pub seed: u64,
+}
+
+impl Default for GeometrySettings {
+    fn default() -> Self {
+        GeometrySettings {
+            samples: 2000,
+            // The CODE explores at 0.1 after its first 1000 episodes (1.0 before).
+            sigmas: vec![0.05, 0.1, 0.2],
+            draws: 20,
+            seed: 0,
+        }
+    }
+}
+
+impl GeometrySettings {
+    /// A typed error naming the option at fault, before anything runs.
+    pub fn check(&self) -> Result<()> {
+        if self.samples == 0 {
+            return Err(Error::config("--samples", "must be at least 1"));
+        }
+        if self.draws == 0 {
+            return Err(Error::config("--draws", "must be at least 1"));
+        }
+        if let Some(s) = self.sigmas.iter().find(|s| !(s.is_finite() && **s >= 0.0)) {
+            return Err(Error::config(
+                "--sigma",
+                format!("every noise level must be finite and at least 0, got {s}"),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Order statistics of a set of distances.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Spread {
+    /// The smallest.
+    pub min: f64,
+    /// The 10th percentile (nearest rank).
+    pub p10: f64,
+    /// The median (nearest rank).
+    pub median: f64,
+    /// The 90th percentile (nearest rank).
+    pub p90: f64,
+    /// The largest.
+    pub max: f64,
+    /// The mean.
+    pub mean: f64,
+}
+
+impl Spread {
+    /// The statistics of `v` (not empty, no NaN).
+    pub fn of(v: &[f64]) -> Spread {
+        assert!(!v.is_empty(), "Spread of no values");
+        let mut s = v.to_vec();
+        s.sort_by(f64::total_cmp);
+        let at = |q: f64| s[((q * s.len() as f64).ceil() as usize).clamp(1, s.len()) - 1];
+        Spread {
+            min: s[0],
+            p10: at(0.1),
+            median: at(0.5),
+            p90: at(0.9),
+            max: s[s.len() - 1],
+            mean: s.iter().sum::<f64>() / s.len() as f64,
+        }
+    }
+}
+
+/// The row of `table` nearest to `e` (the lowest index among ties) and the distances to the
+/// nearest and the second-nearest row. `table` needs at least two rows.
+pub fn two_nearest(table: ArrayView2<f32>, e: &[f32]) -> (usize, f64, f64) {
+    assert!(table.nrows() >= 2 && table.ncols() == e.len());
+    let (mut best, mut d1, mut d2) = (0, f64::INFINITY, f64::INFINITY);
+    for (k, row) in table.rows().into_iter().enumerate() {
+        let d: f64 = row.iter().zip(e).map(|(&a, &b)| (a as f64 - b as f64).powi(2)).sum();
+        if d < d1 {
+            d2 = d1;
+            (best, d1) = (k, d);
+        } else if d < d2 {
+            d2 = d;
+        }
+    }
+    (best, d1.sqrt(), d2.sqrt())
+}
+
+/// Each row's distance to the nearest other row (at least two rows).
+pub fn row_spacing(table: ArrayView2<f32>) -> Vec<f64> {
+    (0..table.nrows())
+        .map(|i| {
+            let r = table.row(i);
+            (0..table.nrows())
+                .filter(|&j| j != i)
+                .map(|j| {
+                    let d: f64 = r
+                        .iter()
+                        .zip(table.row(j))
+                        .map(|(&a, &b)| (a as f64 - b as f64).powi(2))
+                        .sum();
+                    d.sqrt()
+                })
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect()
+}
+
+/// The share of noisy copies clip(e + N(0, sigma^2), -1, 1) of each e in `es` whose nearest row
+/// is not e's own, over `draws` copies of each.
+pub fn crossing_rate(table: ArrayView2<f32>, es: &[&[f32]], sigma: f64, draws: usize, rng: &mut Rng) -> f64 {
+    let mut noisy = vec![0.0f32; table.ncols()];
+    let mut crossed = 0usize;
+    for e in es {
+        let (k, ..) = two_nearest(table, e);
+        for _ in 0..draws {
+            for (n, &v) in noisy.iter_mut().zip(e.iter()) {
+                *n = (v as f64 + sigma * rng.normal()).clamp(-1.0, 1.0) as f32;
+            }
+            if two_nearest(table, &noisy).0 != k {
+                crossed += 1;
+            }
+        }
+    }
+    crossed as f64 / (es.len() * draws) as f64
+}
+
+/// What `hyar geometry` measures on one checkpoint.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Geometry {
+    /// The run directory it read.
+    pub run: String,
+    /// Its env.
+    pub env: String,
+    /// Its algorithm.
+    pub algo: String,
+    /// The run seed.
+    pub seed: u64,
+    /// The checkpoint's RL env steps.
+    pub total_steps: u64,
+    /// The settings used.
+    pub settings: GeometrySettings,
+    /// K.
+    pub num_actions: usize,
+    /// d1.
+    pub embed_dim: usize,
+    /// Each row's distance to its nearest other row.
+    pub row_spacing: Spread,
+    /// The rows' Euclidean norms.
+    pub row_norm: Spread,
+    /// How many actions the greedy policy chose over the samples.
+    pub actions_used: usize,
+    /// Over the greedy samples: the distance from e to its nearest row.
+    pub to_nearest: Spread,
+    /// Over the greedy samples: the second-nearest row's distance minus the nearest's (0: on a
+    /// cell's edge).
+    pub margin: Spread,
+    /// Per sigma of the settings, the share of noisy e decoding to another action.
+    pub crossing: Vec<f64>,
+    /// The run's own exploration sigma for its next training episode.
+    pub exploration_sigma: f64,
+    /// Per latent dimension, the LSC range (upper - lower) the actor's z maps into.
+    pub lsc_width: Vec<f64>,
+    /// RSC's reference dynamics error from the last LSC pass.
+    pub d_ref: f64,
+}
+
+/// Measures the geometry of the run's embedding over `s.samples` greedy steps, telling
+/// `progress` what it starts on. A run of an algorithm without latent actions, or an env with a
+/// single discrete action, is a typed error.
+pub fn geometry<E: HybridEnv>(
+    run: &mut Run<E>,
+    run_name: &str,
+    s: &GeometrySettings,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Geometry> {
+    s.check()?;
+    let algo = run.cfg.algo;
+    let num_actions = run.env().action_space().num_actions();
+    if !algo.is_hyar() {
+        return Err(Error::config(
+            "--run",
+            format!("the embedding's geometry is HyAR's; this run trains {algo}, which has none"),
+        ));
+    }
+    if num_actions < 2 {
+        return Err(Error::config(
+            "--run",
+            "the env has one discrete action: there are no cells to measure",
+        ));
+    }
+    progress(&format!("{} greedy steps of the trained policy", s.samples));
+    let samples = collect(run, s.samples)?;
+    let AnyAgent::Hyar(agent) = run.agent() else {
+        unreachable!("collect refuses runs without latent actions")
+    };
+    let table = agent.embedding_rows();
+    let es: Vec<&[f32]> = samples.iter().map(|p| p.e.as_slice()).collect();
+    let near: Vec<(usize, f64, f64)> = es.iter().map(|e| two_nearest(table, e)).collect();
+    let mut used: Vec<usize> = samples.iter().map(|p| p.k).collect();
+    used.sort_unstable();
+    used.dedup();
+    let norms: Vec<f64> = table
+        .rows()
+        .into_iter()
+        .map(|r| r.iter().map(|&v| (v as f64).powi(2)).sum::<f64>().sqrt())
+        .collect();
+    let mut rng = Rng::new(s.seed);
+    let mut crossing = Vec::with_capacity(s.sigmas.len());
+    for &sigma in &s.sigmas {
+        progress(&format!("cell crossings at sigma {sigma}"));
+        crossing.push(crossing_rate(table, &es, sigma, s.draws, &mut rng));
+    }
+    let b = agent.latent_bounds();
+    Ok(Geometry {
+        run: run_name.to_string(),
+        env: run.cfg.env.to_string(),
+        algo: algo.to_string(),
+        seed: run.cfg.seed,
+        total_steps: run.total_steps,
+        settings: s.clone(),
+        num_actions,
+        embed_dim: table.ncols(),
+        row_spacing: Spread::of(&row_spacing(table)),
+        row_norm: Spread::of(&norms),
+        actions_used: used.len(),
+        to_nearest: Spread::of(&near.iter().map(|n| n.1).collect::<Vec<_>>()),
+        margin: Spread::of(&near.iter().map(|n| n.2 - n.1).collect::<Vec<_>>()),
+        crossing,
+        exploration_sigma: agent.exploration_sigma(),
+        lsc_width: b.lower.iter().zip(&b.upper).map(|(&l, &u)| (u - l) as f64).collect(),
+        d_ref: agent.d_ref(),
+    })
+}
+
+/// A typed error naming `--out` if `path` exists: an earlier measurement is never overwritten.
+pub fn refuse_existing(path: &Path) -> Result<()> {
+    if path.exists() {
+        return Err(Error::config(
+            "--out",
+            format!("{} exists: an earlier measurement; give another --out", path.display()),
+        ));
+    }
+    Ok(())
+}
+
+impl Geometry {
+    /// Writes the figures as JSON to `path` (refused if it exists).
+    pub fn write(&self, path: &Path) -> Result<()> {
+        refuse_existing(path)?;
+        let json = serde_json::to_string_pretty(self).map_err(|e| Error::config("--out", e.to_string()))?;
+        files::write_atomic(path, json.as_bytes())
+            .map_err(|e| Error::config("--out", format!("{}: {e}", path.display())))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::array;
+
+    #[test]
+    fn two_nearest_gives_the_row_and_both_distances() {
+        let t = array![[-1.0f32, 0.0], [1.0, 0.0], [0.0, 2.0]];
+        let (k, d1, d2) = two_nearest(t.view(), &[0.5, 0.0]);
+        assert_eq!(k, 1);
+        assert!((d1 - 0.5).abs() < 1e-12 && (d2 - 1.5).abs() < 1e-12, "{d1} {d2}");
+        // The second-nearest found after the nearest, and a tie going to the lower index.
+        let (k, d1, d2) = two_nearest(t.view(), &[0.0, 1.9]);
+        assert_eq!(k, 2);
+        assert!((d1 - 0.1).abs() < 1e-6 && (d2 - (1.0f64 + 1.9 * 1.9).sqrt()).abs() < 1e-6);
+        let (k, d1, d2) = two_nearest(t.view(), &[0.0, 0.0]);
+        assert_eq!((k, d1, d2), (0, 1.0, 1.0));
+    }
+
+    #[test]
+    fn row_spacing_is_each_rows_nearest_other_row() {
+        let t = array![[0.0f32, 0.0], [0.0, 1.0], [3.0, 0.0]];
+        assert_eq!(row_spacing(t.view()), vec![1.0, 1.0, 3.0]);
+    }
+
+    /// Two cells split at x = 0: e at x = 0.5 crosses when its noise is below -0.5, with
+    /// probability Phi(-0.5 / sigma); clipping to [-1, 1] keeps the sign. 20000 draws: a
+    /// standard error under 0.003.
+    #[test]
+    fn crossing_rate_is_the_chance_that_noise_carries_e_over_the_edge() {
+        let t = array![[-1.0f32, 0.0], [1.0, 0.0]];
+        let e = [0.5f32, 0.3];
+        let mut rng = Rng::new(1);
+        assert_eq!(crossing_rate(t.view(), &[&e], 0.0, 100, &mut rng), 0.0);
+        // Phi(-1) and Phi(-2.5).
+        for (sigma, want) in [(0.5, 0.158_655), (0.2, 0.006_210)] {
+            let got = crossing_rate(t.view(), &[&e, &e], sigma, 10_000, &mut rng);
+            assert!((got - want).abs() < 0.012, "sigma {sigma}: {got} against {want}");
+        }
+        // Noise far larger than the table: about half the draws land on the other side.
+        let got = crossing_rate(t.view(), &[&e], 100.0, 20_000, &mut rng);
+        assert!((got - 0.5).abs() < 0.012, "{got}");
+        // The noisy e is clipped to [-1, 1], as exploration clips it: a row whose cell starts
+        // beyond 1 (the edge at x = 1.05) is never reached.
+        let far = array![[0.5f32, 0.0], [1.6, 0.0]];
+        assert_eq!(crossing_rate(far.view(), &[&[0.5, 0.0]], 100.0, 1000, &mut rng), 0.0);
+    }
+
+    #[test]
+    fn spread_takes_nearest_rank_percentiles() {
+        // 15 values: the ranks 1.5, 7.5 and 13.5 round up.
+        let v: Vec<f64> = (1..=15).rev().map(f64::from).collect();
+        let s = Spread::of(&v);
+        assert_eq!((s.min, s.p10, s.median, s.p90, s.max), (1.0, 2.0, 8.0, 14.0, 15.0));
+        assert!((s.mean - 8.0).abs() < 1e-12);
+        let one = Spread::of(&[4.0]);
+        assert_eq!(
+            (one.min, one.p10, one.median, one.p90, one.max, one.mean),
+            (4.0, 4.0, 4.0, 4.0, 4.0, 4.0)
+        );
+    }
+
+    #[test]
+    fn bad_settings_are_typed_errors_naming_the_option() {
+        let ok = GeometrySettings::default();
+        ok.check().unwrap();
+        for (bad, name) in [
+            (
+                GeometrySettings {
+                    samples: 0,
+                    ..ok.clone()
+                },
+                "--samples",
+            ),
+            (GeometrySettings { draws: 0, ..ok.clone() }, "--draws"),
+            (
+                GeometrySettings {
+                    sigmas: vec![0.1, -0.1],
+                    ..ok.clone()
+                },
+                "--sigma",
+            ),
+            (
+                GeometrySettings {
+                    sigmas: vec![f64::NAN],
+                    ..ok.clone()
+                },
+                "--sigma",
+            ),
+        ] {
+            let err = bad.check().unwrap_err().to_string();
+            assert!(err.contains(name), "{err}");
+        }
+    }
+}
