@@ -774,6 +774,11 @@ fn geometry(a: &GeometryArgs) -> Result<bool, hyar::Error> {
         s.samples
     );
     say!("  rows' spacing (nearest other row): {}", sp(&g.row_spacing));
+    say!(
+        "  rows' norms: {}; greedy e's norms: {}",
+        sp(&g.row_norm),
+        sp(&g.e_norm)
+    );
     say!("  greedy e to its row: {}", sp(&g.to_nearest));
     say!(
         "  greedy e's margin (second-nearest - nearest): p10 {:.3}, {}",

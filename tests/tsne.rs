@@ -325,6 +325,10 @@ fn geometry_command_measures_the_embedding_deterministically_and_never_overwrite
     let spacing = &json["row_spacing"];
     assert!(f(&spacing["min"]) > 0.0 && f(&spacing["min"]) <= f(&spacing["median"]));
     assert!(f(&spacing["max"]) <= 2.0 * 6f64.sqrt(), "tanh rows lie in [-1, 1]^6");
+    for key in ["row_norm", "e_norm"] {
+        let n = &json[key];
+        assert!(f(&n["min"]) >= 0.0 && f(&n["max"]) <= 6f64.sqrt() + 1e-9, "{key}: {n}");
+    }
     let margin = &json["margin"];
     assert!(f(&margin["min"]) >= 0.0 && f(&margin["p10"]) <= f(&margin["median"]));
     let crossing: Vec<f64> = json["crossing"].as_array().unwrap().iter().map(f).collect();

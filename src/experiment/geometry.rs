@@ -179,6 +179,9 @@ pub struct Geometry {
     pub row_norm: Spread,
     /// How many actions the greedy policy chose over the samples.
     pub actions_used: usize,
+    /// Over the greedy samples: e's Euclidean norm (rows on a shell of radius r and e near 0
+    /// put e about r from every row, on the edge of many cells).
+    pub e_norm: Spread,
     /// Over the greedy samples: the distance from e to its nearest row.
     pub to_nearest: Spread,
     /// Over the greedy samples: the second-nearest row's distance minus the nearest's (0: on a
@@ -229,10 +232,11 @@ pub fn geometry<E: HybridEnv>(
     let mut used: Vec<usize> = samples.iter().map(|p| p.k).collect();
     used.sort_unstable();
     used.dedup();
+    let norm = |r: &[f32]| r.iter().map(|&v| (v as f64).powi(2)).sum::<f64>().sqrt();
     let norms: Vec<f64> = table
         .rows()
         .into_iter()
-        .map(|r| r.iter().map(|&v| (v as f64).powi(2)).sum::<f64>().sqrt())
+        .map(|r| norm(r.as_slice().expect("a row of a standard-layout table")))
         .collect();
     let mut rng = Rng::new(s.seed);
     let mut crossing = Vec::with_capacity(s.sigmas.len());
@@ -253,6 +257,7 @@ pub fn geometry<E: HybridEnv>(
         row_spacing: Spread::of(&row_spacing(table)),
         row_norm: Spread::of(&norms),
         actions_used: used.len(),
+        e_norm: Spread::of(&es.iter().map(|e| norm(e)).collect::<Vec<_>>()),
         to_nearest: Spread::of(&near.iter().map(|n| n.1).collect::<Vec<_>>()),
         margin: Spread::of(&near.iter().map(|n| n.2 - n.1).collect::<Vec<_>>()),
         crossing,
