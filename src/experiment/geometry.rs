@@ -98,13 +98,23 @@ impl Spread {
     }
 }
 
+/// The squared Euclidean distance between two vectors, in f64.
+fn sq_dist<'a>(a: impl IntoIterator<Item = &'a f32>, b: impl IntoIterator<Item = &'a f32>) -> f64 {
+    a.into_iter().zip(b).map(|(&x, &y)| (x as f64 - y as f64).powi(2)).sum()
+}
+
+/// The Euclidean norm of a vector, in f64.
+fn norm<'a>(v: impl IntoIterator<Item = &'a f32>) -> f64 {
+    v.into_iter().map(|&x| (x as f64).powi(2)).sum::<f64>().sqrt()
+}
+
 /// The row of `table` nearest to `e` (the lowest index among ties) and the distances to the
 /// nearest and the second-nearest row. `table` needs at least two rows.
 pub fn two_nearest(table: ArrayView2<f32>, e: &[f32]) -> (usize, f64, f64) {
     assert!(table.nrows() >= 2 && table.ncols() == e.len());
     let (mut best, mut d1, mut d2) = (0, f64::INFINITY, f64::INFINITY);
     for (k, row) in table.rows().into_iter().enumerate() {
-        let d: f64 = row.iter().zip(e).map(|(&a, &b)| (a as f64 - b as f64).powi(2)).sum();
+        let d = sq_dist(row, e);
         if d < d1 {
             d2 = d1;
             (best, d1) = (k, d);
@@ -122,14 +132,7 @@ pub fn row_spacing(table: ArrayView2<f32>) -> Vec<f64> {
             let r = table.row(i);
             (0..table.nrows())
                 .filter(|&j| j != i)
-                .map(|j| {
-                    let d: f64 = r
-                        .iter()
-                        .zip(table.row(j))
-                        .map(|(&a, &b)| (a as f64 - b as f64).powi(2))
-                        .sum();
-                    d.sqrt()
-                })
+                .map(|j| sq_dist(r, table.row(j)).sqrt())
                 .fold(f64::INFINITY, f64::min)
         })
         .collect()
@@ -232,12 +235,7 @@ pub fn geometry<E: HybridEnv>(
     let mut used: Vec<usize> = samples.iter().map(|p| p.k).collect();
     used.sort_unstable();
     used.dedup();
-    let norm = |r: &[f32]| r.iter().map(|&v| (v as f64).powi(2)).sum::<f64>().sqrt();
-    let norms: Vec<f64> = table
-        .rows()
-        .into_iter()
-        .map(|r| norm(r.as_slice().expect("a row of a standard-layout table")))
-        .collect();
+    let norms: Vec<f64> = table.rows().into_iter().map(norm).collect();
     let mut rng = Rng::new(s.seed);
     let mut crossing = Vec::with_capacity(s.sigmas.len());
     for &sigma in &s.sigmas {
@@ -257,7 +255,7 @@ pub fn geometry<E: HybridEnv>(
         row_spacing: Spread::of(&row_spacing(table)),
         row_norm: Spread::of(&norms),
         actions_used: used.len(),
-        e_norm: Spread::of(&es.iter().map(|e| norm(e)).collect::<Vec<_>>()),
+        e_norm: Spread::of(&es.iter().map(|&e| norm(e)).collect::<Vec<_>>()),
         to_nearest: Spread::of(&near.iter().map(|n| n.1).collect::<Vec<_>>()),
         margin: Spread::of(&near.iter().map(|n| n.2 - n.1).collect::<Vec<_>>()),
         crossing,
