@@ -47,6 +47,11 @@ enum Command {
     /// Train one algorithm on one env and seed; resumes if the run directory holds a
     /// checkpoint of the same run (a config that agrees on everything the algorithm reads).
     Train(TrainArgs),
+    /// Continue a run's last checkpoint in a new directory under changed settings (the step
+    /// budget, the evaluations, HyAR's exploration schedule): the same agent, buffers, envs and
+    /// random streams, the source's logs up to the checkpoint, and fork.json naming the source
+    /// and each change. The same command resumes an interrupted fork.
+    Fork(ForkArgs),
     /// Evaluate a run directory's last checkpoint with the greedy policy.
     Eval(EvalArgs),
     /// Run the paper's Table 2 (every algorithm, envs x algorithms x seeds) in parallel,
@@ -245,6 +250,36 @@ struct TrainArgs {
     log_secs: u64,
     /// Threads for the training updates (the batch's products and Adam split over them; the
     /// same numbers for any count). Acting and the env stay on one thread.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..))]
+    threads: u16,
+}
+
+#[derive(clap::Args)]
+struct ForkArgs {
+    /// The run directory to fork (any `hyar train` run with a checkpoint; finished or not, and
+    /// left unchanged).
+    #[arg(long)]
+    from: std::path::PathBuf,
+    /// The fork's directory: new, or an interrupted fork of the same run to resume.
+    #[arg(long)]
+    out: std::path::PathBuf,
+    /// The fork's budget in RL env steps, counted from the source run's start (default: the
+    /// source's budget; a fork of a finished run needs a larger one).
+    #[arg(long)]
+    steps: Option<u64>,
+    /// Change a setting, e.g. --set hyar.sigma_end=0.05. Only the step budget, the evaluation
+    /// settings (train.eval_every, eval_episodes, final_evals) and HyAR's exploration schedule
+    /// (hyar.sigma_start, sigma_end, sigma_decay_episodes) may change: the rest is fixed by the
+    /// state the run has built.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Log lines instead of the progress bar (as for `train`).
+    #[arg(long)]
+    quiet: bool,
+    /// With log lines: one at most every this many seconds; 0: one at every evaluation.
+    #[arg(long, default_value_t = 60)]
+    log_secs: u64,
+    /// Threads for the training updates (the same numbers for any count).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..))]
     threads: u16,
 }
@@ -613,11 +648,17 @@ fn train(a: &TrainArgs) -> Result<bool, hyar::Error> {
         .clone()
         .unwrap_or_else(|| format!("runs/{env}/{algo}/seed{}", a.seed).into());
     let dir = RunDir::new(&out).with_threads(a.threads.into())?;
-    let mut obs = Bar::new(cfg.train.total_steps, a.quiet, a.log_secs);
+    train_in(&dir, cfg, a.quiet, a.log_secs, "")
+}
+
+/// Trains `dir` under `cfg` (starting or resuming it) with progress on stderr, then prints
+/// the final score; `what` is said of the run after its seed (e.g. " (fork)").
+fn train_in(dir: &RunDir, cfg: RunConfig, quiet: bool, log_secs: u64, what: &str) -> Result<bool, hyar::Error> {
+    let mut obs = Bar::new(cfg.train.total_steps, quiet, log_secs);
     let fin = dir.train(cfg, &mut obs)?;
     obs.bar.finish_and_clear();
     say!(
-        "{} {} seed {}: {} = {:.4} ({}); {} steps, {} episodes, {:.0} s; written to {}",
+        "{} {} seed {}{what}: {} = {:.4} ({}); {} steps, {} episodes, {:.0} s; written to {}",
         fin.env,
         fin.algo,
         fin.seed,
@@ -627,9 +668,35 @@ fn train(a: &TrainArgs) -> Result<bool, hyar::Error> {
         fin.total_steps,
         fin.episodes,
         fin.wall_s,
-        out.display()
+        dir.dir.display()
     );
     Ok(true)
+}
+
+fn fork(a: &ForkArgs) -> Result<bool, hyar::Error> {
+    let mut set = a.set.clone();
+    if let Some(n) = a.steps {
+        set.push(format!("train.total_steps={n}"));
+    }
+    let dir = RunDir::new(&a.out).with_threads(a.threads.into())?;
+    let (cfg, rec) = dir.fork_from(&RunDir::new(&a.from), &set)?;
+    let changes: Vec<String> = rec
+        .changes
+        .iter()
+        .map(|c| format!("{} {} -> {}", c.key, c.from, c.to))
+        .collect();
+    say!(
+        "fork of {} at step {} (episode {}): {}",
+        rec.from,
+        rec.at_step,
+        rec.at_episode,
+        if changes.is_empty() {
+            "no setting changed".to_string()
+        } else {
+            changes.join(", ")
+        }
+    );
+    train_in(&dir, cfg, a.quiet, a.log_secs, " (fork)")
 }
 
 fn eval(a: &EvalArgs) -> Result<bool, hyar::Error> {
@@ -1203,6 +1270,7 @@ fn main() -> ExitCode {
         Command::Env(EnvCommand::List) => env_list(),
         Command::Env(EnvCommand::Replay(a)) => env_replay(a),
         Command::Train(a) => train(a),
+        Command::Fork(a) => fork(a),
         Command::Eval(a) => eval(a),
         Command::Reproduce(a) => reproduce(a),
         Command::Tsne(a) => tsne(a),

@@ -1298,3 +1298,227 @@ fn hyar_ddpg_twin_critic_is_the_latent_td3_with_ddpg_settings() {
         "{e}"
     );
 }
+
+/// Stops a run after `after` training episodes (its checkpoint saved at that episode's end).
+struct StopAfter {
+    after: u64,
+    seen: u64,
+}
+
+impl hyar::experiment::run_dir::Observer for StopAfter {
+    fn episode(&mut self, _run: hyar::experiment::RunView<'_>, _rec: &hyar::experiment::EpisodeRecord, _rate: f64) {
+        self.seen += 1;
+    }
+    fn stop(&mut self) -> bool {
+        self.seen >= self.after
+    }
+}
+
+/// Every file of a directory with its bytes (the lock file aside).
+fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.file_name().unwrap() != "lock")
+        .map(|p| {
+            (
+                p.file_name().unwrap().to_string_lossy().into_owned(),
+                std::fs::read(&p).unwrap(),
+            )
+        })
+        .collect();
+    files.sort();
+    files
+}
+
+/// A fork continues its source's state exactly: with nothing changed it reproduces the
+/// uninterrupted run row for row; a changed exploration schedule takes effect from the fork's
+/// first episode on and nowhere before; the source is left as it was; a fork resumes only under
+/// the overrides it was made with; and every refused fork writes nothing.
+#[test]
+fn a_fork_continues_its_source_exactly_under_the_settings_it_changes() {
+    use hyar::experiment::AnyAgent;
+    use hyar::experiment::run_dir::FORK_FILE;
+    let extra = ["hyar.sigma_decay_episodes=10", "train.total_steps=1200"];
+    let cfg = small(EnvId::Goal, Algo::HyarTd3, 3, &extra);
+    let whole = tmp("fork-whole");
+    RunDir::new(&whole).train(cfg.clone(), &mut Quiet).unwrap();
+    // The source: the same run stopped after 120 training episodes (the warm-up's 60 included).
+    let source = tmp("fork-source");
+    let mut stop = StopAfter { after: 120, seen: 0 };
+    let stopped = RunDir::new(&source).train(cfg.clone(), &mut stop).unwrap_err();
+    assert!(matches!(stopped, hyar::Error::Stopped { .. }), "{stopped}");
+    let (at, ..) = RunDir::new(&source).load_checkpoint(None).unwrap();
+    assert!(
+        at.total_steps > 100 && at.total_steps < 1100,
+        "stopped at {}",
+        at.total_steps
+    );
+    // Rows past the checkpoint, as a run killed between checkpoints (or still training) has.
+    let log = source.join("progress.csv");
+    let text = std::fs::read_to_string(&log).unwrap();
+    let last = text.lines().last().unwrap().to_string();
+    std::fs::write(&log, format!("{text}{last}\n")).unwrap();
+    let before = snapshot(&source);
+
+    // Nothing changed: the uninterrupted run, row for row.
+    let same = tmp("fork-same");
+    let (fork_cfg, rec) = RunDir::new(&same).fork_from(&RunDir::new(&source), &[]).unwrap();
+    assert!(rec.changes.is_empty(), "{:?}", rec.changes);
+    assert_eq!((rec.at_step, rec.at_episode), (at.total_steps, at.episodes));
+    assert_eq!(rec.from, source.canonicalize().unwrap().display().to_string());
+    RunDir::new(&same).train(fork_cfg, &mut Quiet).unwrap();
+    for f in ["eval.csv", "progress.csv"] {
+        assert_eq!(
+            rows(&whole.join(f)),
+            rows(&same.join(f)),
+            "{f}: the fork left the run's path"
+        );
+    }
+    assert_eq!(snapshot(&source), before, "the fork changed its source");
+
+    // A smaller exploration noise after the decay: the same rows up to the fork, other rows after.
+    let quieter = tmp("fork-quieter");
+    let set = ["hyar.sigma_end=0.02".to_string()];
+    let (fork_cfg, rec) = RunDir::new(&quieter).fork_from(&RunDir::new(&source), &set).unwrap();
+    assert_eq!(rec.changes.len(), 1);
+    let c = &rec.changes[0];
+    assert_eq!(
+        (c.key.as_str(), c.from.as_str(), c.to.as_str()),
+        ("hyar.sigma_end", "0.1", "0.02")
+    );
+    let written: hyar::experiment::run_dir::ForkRecord =
+        serde_json::from_str(&std::fs::read_to_string(quieter.join(FORK_FILE)).unwrap()).unwrap();
+    assert_eq!(written, rec);
+    let (run, ..) = RunDir::new(&quieter).load_checkpoint(None).unwrap();
+    let AnyAgent::Hyar(agent) = run.agent() else {
+        panic!("a HyAR run")
+    };
+    assert_eq!(
+        agent.exploration_sigma(),
+        0.02,
+        "the fork's checkpoint keeps the new schedule"
+    );
+    RunDir::new(&quieter).train(fork_cfg, &mut Quiet).unwrap();
+    let (a, b) = (rows(&whole.join("progress.csv")), rows(&quieter.join("progress.csv")));
+    let n = at.episodes as usize + 1; // and the header
+    assert_eq!(a[..n], b[..n], "the fork's copied rows");
+    assert_ne!(a[n..], b[n..], "sigma_end=0.02 changed nothing after the fork");
+    let resumed = RunConfig::from_toml(&std::fs::read_to_string(quieter.join("config.toml")).unwrap()).unwrap();
+    assert_eq!(resumed.hyar.sigma_end, 0.02);
+    // The same command again resumes (here: finds the fork finished); other overrides are refused.
+    let (again, _) = RunDir::new(&quieter).fork_from(&RunDir::new(&source), &set).unwrap();
+    assert_eq!(again.hyar.sigma_end, 0.02);
+    let other = ["hyar.sigma_end=0.03".to_string()];
+    let err = RunDir::new(&quieter)
+        .fork_from(&RunDir::new(&source), &other)
+        .and_then(|(c, _)| RunDir::new(&quieter).train(c, &mut Quiet))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("hyar.sigma_end differs"), "{err}");
+
+    // Refused, each before anything is written.
+    let refused = tmp("fork-refused");
+    for (set, want) in [
+        ("td3.actor_lr=0.001", "td3.actor_lr"),
+        ("repr.fusion=concat", "repr.fusion"),
+        ("train.total_steps=100", "train.total_steps"),
+        ("train.eval_env=shared", "train.eval_env"),
+        ("seed=4", "keeps its run's seed"),
+        ("profile=paper", "profile"),
+        ("hyar.sigma_end=-1", "sigma_end"),
+    ] {
+        let err = RunDir::new(&refused)
+            .fork_from(&RunDir::new(&source), &[set.to_string()])
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(want), "{set}: {err}");
+        assert!(!refused.exists(), "{set}: the refused fork wrote {}", refused.display());
+    }
+    let stray = tmp("fork-stray");
+    std::fs::create_dir_all(&stray).unwrap();
+    std::fs::write(stray.join("eval.csv"), "kept\n").unwrap();
+    for (into, from, want) in [
+        (&whole, &source, "holds a run that is not a fork"),
+        (&stray, &source, "already holds a run's files (eval.csv)"),
+        (&source, &source, "into itself"),
+        (&quieter, &whole, "is a fork of"),
+        (&refused, &tmp("fork-nothing"), "fork-nothing"),
+    ] {
+        let err = RunDir::new(into)
+            .fork_from(&RunDir::new(from), &[])
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(want), "{}: {err}", into.display());
+    }
+    assert!(!refused.exists());
+    assert_eq!(std::fs::read_to_string(stray.join("eval.csv")).unwrap(), "kept\n");
+    assert_eq!(snapshot(&source), before, "a refused fork changed its source");
+    for d in [&whole, &source, &same, &quieter, &stray] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+/// `hyar fork` end to end: it names what it changed, trains the fork to its budget, leaves the
+/// source alone, resumes under the same command, and refuses a setting the state fixes with a
+/// message naming it.
+#[test]
+fn fork_command_continues_a_finished_run_under_a_larger_budget() {
+    let bin = env!("CARGO_BIN_EXE_hyar");
+    let source = tmp("fork-cli-source");
+    RunDir::new(&source)
+        .train(small(EnvId::Goal, Algo::HyarTd3, 1, &[]), &mut Quiet)
+        .unwrap();
+    let before = snapshot(&source);
+    let fork = tmp("fork-cli");
+    let (s, f) = (source.to_str().unwrap(), fork.to_str().unwrap());
+    let args = [
+        "fork",
+        "--from",
+        s,
+        "--out",
+        f,
+        "--steps",
+        "600",
+        "--set",
+        "hyar.sigma_end=0.05",
+        "--quiet",
+    ];
+    let out = Command::new(bin).args(args).output().unwrap();
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stdout.contains("at step 400") && stdout.contains("hyar.sigma_end 0.1 -> 0.05, train.total_steps 400 -> 600"),
+        "{stdout}"
+    );
+    let fin: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(fork.join("final.json")).unwrap()).unwrap();
+    assert_eq!(fin["total_steps"], 600);
+    let evals: Vec<u64> = rows(&fork.join("eval.csv"))[1..]
+        .iter()
+        .map(|r| r.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(evals, [100, 200, 300, 400, 500, 600]);
+    assert_eq!(snapshot(&source), before, "the fork changed its source");
+    // Again: the fork is finished and stays so; a changed override is refused.
+    let out = Command::new(bin).args(args).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(rows(&fork.join("eval.csv")).len(), 7);
+    let bad = tmp("fork-cli-bad");
+    let out = Command::new(bin)
+        .args(["fork", "--from", s, "--out", bad.to_str().unwrap(), "--steps", "600"])
+        .args(["--set", "td3.hidden=64"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("td3.hidden") && stderr.contains("hyar.sigma_end"),
+        "{stderr}"
+    );
+    assert!(!bad.exists());
+    let _ = std::fs::remove_dir_all(&source);
+    let _ = std::fs::remove_dir_all(&fork);
+}

@@ -520,6 +520,17 @@ impl HyarAgent {
         self.sigma()
     }
 
+    /// Takes `cfg`'s exploration schedule (sigma_start, sigma_end, sigma_decay_episodes) from
+    /// here on, counted from the run's first episode as before: what a fork of a trained run
+    /// may change, since no other state depends on it. The rest of `cfg` is not read.
+    pub fn set_exploration(&mut self, cfg: &HyarConfig) -> Result<()> {
+        cfg.check()?;
+        self.cfg.sigma_start = cfg.sigma_start;
+        self.cfg.sigma_end = cfg.sigma_end;
+        self.cfg.sigma_decay_episodes = cfg.sigma_decay_episodes;
+        Ok(())
+    }
+
     /// The greedy action on `obs` with its latents and predicted state change. Acts like
     /// `act(obs, false)`: no noise is drawn and nothing a training step reads changes.
     pub fn latent_action(&mut self, obs: &[f64]) -> Result<LatentAction> {

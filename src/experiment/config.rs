@@ -202,39 +202,28 @@ impl RunConfig {
                 merge(&mut table, extra);
             }
         }
-        for o in &overrides {
-            let key = o.split_once('=').map_or(o.as_str(), |(k, _)| k).trim();
-            if let Some(flag) = [("env", "--env"), ("algo", "--algo"), ("seed", "--seed")]
-                .iter()
-                .find_map(|&(k, flag)| (key == k).then_some(flag))
-            {
-                return Err(Error::config(
-                    "--set",
-                    format!("{o:?}: the run's {key} is given by {flag}, not by --set"),
-                ));
-            }
-            apply_override(&mut table, o)?;
+        apply_overrides(table, &overrides, &sources)
+    }
+
+    /// This config with `overrides` (`key=value`, as `--set` takes them) applied over it, and
+    /// checked: the config of a fork ([`RunDir::fork_from`](super::run_dir::RunDir::fork_from)).
+    /// The env, algorithm and seed are the run's and stay; `profile=` is refused too (a
+    /// profile's keys are given one by one).
+    pub fn with_overrides(&self, overrides: &[String]) -> Result<Self> {
+        if let Some(p) = overrides.iter().find(|o| o.trim_start().starts_with("profile=")) {
+            return Err(Error::config(
+                "--set",
+                format!("{p:?}: a profile cannot be merged over a run's config; give its keys with --set"),
+            ));
         }
-        Self::from_table(table).map_err(|e| match e {
-            Error::Config { field, reason } => {
-                let set = overrides
-                    .iter()
-                    .rev()
-                    .find(|o| o.split_once('=').is_some_and(|(k, _)| k.trim() == field));
-                let from = match set {
-                    Some(o) => format!("--set {o}"),
-                    None => match sources.iter().rev().find(|(_, t)| sets(t, &field)) {
-                        Some((file, _)) => file.clone(),
-                        None => return Error::Config { field, reason },
-                    },
-                };
-                Error::Config {
-                    reason: format!("{reason} (from {from})"),
-                    field,
-                }
+        for o in overrides {
+            let key = o.split_once('=').map_or(o.as_str(), |(k, _)| k).trim();
+            if ["env", "algo", "seed"].contains(&key) {
+                return Err(Error::config("--set", format!("{o:?}: a fork keeps its run's {key}")));
             }
-            other => other,
-        })
+        }
+        let table = toml::Table::try_from(self).expect("a run config always serialises");
+        apply_overrides(table, &overrides.iter().collect::<Vec<_>>(), &[])
     }
 
     /// The config of a run on a custom env named `name` ([`EnvId::custom`]; the name its
@@ -570,6 +559,48 @@ fn sets(table: &toml::Table, key: &str) -> bool {
         }
     }
     true
+}
+
+/// `overrides` applied over `table`, then parsed and checked; an invalid value's error names
+/// the `--set` that gave it, else the file of `sources` (the latest first) that set it.
+fn apply_overrides(
+    mut table: toml::Table,
+    overrides: &[&String],
+    sources: &[(String, toml::Table)],
+) -> Result<RunConfig> {
+    for o in overrides {
+        let key = o.split_once('=').map_or(o.as_str(), |(k, _)| k).trim();
+        if let Some(flag) = [("env", "--env"), ("algo", "--algo"), ("seed", "--seed")]
+            .iter()
+            .find_map(|&(k, flag)| (key == k).then_some(flag))
+        {
+            return Err(Error::config(
+                "--set",
+                format!("{o:?}: the run's {key} is given by {flag}, not by --set"),
+            ));
+        }
+        apply_override(&mut table, o)?;
+    }
+    RunConfig::from_table(table).map_err(|e| match e {
+        Error::Config { field, reason } => {
+            let set = overrides
+                .iter()
+                .rev()
+                .find(|o| o.split_once('=').is_some_and(|(k, _)| k.trim() == field));
+            let from = match set {
+                Some(o) => format!("--set {o}"),
+                None => match sources.iter().rev().find(|(_, t)| sets(t, &field)) {
+                    Some((file, _)) => file.clone(),
+                    None => return Error::Config { field, reason },
+                },
+            };
+            Error::Config {
+                reason: format!("{reason} (from {from})"),
+                field,
+            }
+        }
+        other => other,
+    })
 }
 
 /// Deep merge: tables merge key by key, anything else is replaced.

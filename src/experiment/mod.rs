@@ -14,5 +14,5 @@ pub mod tensorboard;
 pub mod tsne;
 
 pub use config::{Algo, EvalEnv, ReprConfig, RunConfig, TrainSettings};
-pub use run::{AnyAgent, EpisodeRecord, EvalRecord, Run, RunView, env_seeds};
+pub use run::{AnyAgent, Change, EpisodeRecord, EvalRecord, FORKABLE, Run, RunView, env_seeds};
 pub use run_dir::TrainEnv;

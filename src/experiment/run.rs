@@ -200,6 +200,44 @@ pub struct Run<E = Env> {
     pool: Option<Arc<rayon::ThreadPool>>,
 }
 
+/// The settings a fork may change ([`Run::reconfigure`]): the step budget, the evaluations'
+/// cadence, size and scoring window, and HyAR's exploration schedule. Everything else is fixed
+/// by what the run has built (networks, optimizers and buffers sized and trained under it).
+pub const FORKABLE: [&str; 7] = [
+    "train.total_steps",
+    "train.eval_every",
+    "train.eval_episodes",
+    "train.final_evals",
+    "hyar.sigma_start",
+    "hyar.sigma_end",
+    "hyar.sigma_decay_episodes",
+];
+
+/// One setting a fork changed, with its value before and after (as TOML writes them).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Change {
+    /// The dotted key, e.g. `hyar.sigma_end`.
+    pub key: String,
+    /// Its value in the run forked from.
+    pub from: String,
+    /// Its value in the fork.
+    pub to: String,
+}
+
+/// The value at a dotted key of a config table, as TOML writes it (empty if there is none).
+fn toml_at(table: &toml::Table, key: &str) -> String {
+    let mut parts = key.split('.').peekable();
+    let mut node = table;
+    while let Some(p) = parts.next() {
+        match (node.get(p), parts.peek()) {
+            (Some(toml::Value::Table(t)), Some(_)) => node = t,
+            (Some(v), None) => return v.to_string(),
+            _ => break,
+        }
+    }
+    String::new()
+}
+
 /// What an observer sees of a run after each episode, whatever its env type.
 #[derive(Clone, Copy, Debug)]
 pub struct RunView<'a> {
@@ -348,6 +386,45 @@ impl<E: HybridEnv> Run<E> {
     /// After loading from a checkpoint.
     pub fn restore(&mut self) {
         self.agent.inner().restore();
+    }
+
+    /// Continues under `cfg` from here on: the start of a fork. `cfg` may differ from the
+    /// run's config in the [`FORKABLE`] settings only (and in what the algorithm never reads);
+    /// anything else is refused, naming the key, with the run unchanged. Returns the settings
+    /// changed, in key order.
+    pub fn reconfigure(&mut self, cfg: RunConfig) -> Result<Vec<Change>> {
+        let keys = self.cfg.differences(&cfg);
+        if let Some(k) = keys.iter().find(|k| !FORKABLE.contains(&k.as_str())) {
+            return Err(Error::config(
+                k.as_str(),
+                format!(
+                    "a fork continues the run's state, which fixes this setting; a fork may change {}",
+                    FORKABLE.join(", ")
+                ),
+            ));
+        }
+        if keys.iter().any(|k| k.starts_with("hyar.")) {
+            match &mut self.agent {
+                AnyAgent::Hyar(a) => a.set_exploration(&cfg.hyar)?,
+                _ => {
+                    return Err(Error::config(
+                        "hyar",
+                        format!("{} has no HyAR exploration schedule", cfg.algo),
+                    ));
+                }
+            }
+        }
+        let (old, new) = (self.cfg.identity(), cfg.identity());
+        let changes = keys
+            .into_iter()
+            .map(|key| Change {
+                from: toml_at(&old, &key),
+                to: toml_at(&new, &key),
+                key,
+            })
+            .collect();
+        self.cfg = cfg;
+        Ok(changes)
     }
 
     /// The paper's metric on its env.

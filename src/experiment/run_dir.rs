@@ -9,7 +9,7 @@
 
 use super::config::{Algo, RunConfig};
 use super::files;
-use super::run::{EpisodeRecord, EvalRecord, Run, RunView};
+use super::run::{Change, EpisodeRecord, EvalRecord, Run, RunView};
 use super::run_lock::{RunLock, io};
 use super::tensorboard::{EVENTS_FILE, EventWriter};
 use crate::envs::{Env, HybridEnv};
@@ -18,7 +18,7 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::fs::{self, File, OpenOptions};
 use std::io::{BufWriter, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 const FORMAT: &str = "hyar-checkpoint-9";
@@ -98,6 +98,22 @@ struct CheckpointRef<'a, E> {
     wall_s: f64,
     run: &'a Run<E>,
 }
+
+/// A fork's record (fork.json): the run it continues and what it changed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ForkRecord {
+    /// The run directory forked from (its absolute path).
+    pub from: String,
+    /// Env steps of the checkpoint forked from: the fork's logs hold the rows up to it.
+    pub at_step: u64,
+    /// Training episodes (warm-up included) of that checkpoint.
+    pub at_episode: u64,
+    /// The settings the fork changed.
+    pub changes: Vec<Change>,
+}
+
+/// A fork's record in its directory.
+pub const FORK_FILE: &str = "fork.json";
 
 /// The end-of-training score (final.json).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -209,6 +225,141 @@ impl RunDir {
         })
     }
 
+    /// Makes this directory a fork of `from`'s last checkpoint: the same run state (agent,
+    /// buffers, envs, random streams) under `from`'s config with `overrides` (`key=value`, as
+    /// `--set` takes them) applied, which may change only the [`FORKABLE`](super::run::FORKABLE)
+    /// settings. The directory gets `from`'s logs up to the checkpoint, the new config, the
+    /// checkpoint and [`FORK_FILE`]; [`RunDir::train`] with the returned config then trains it
+    /// on (its event file is rebuilt from the logs). Returns that config with the record.
+    ///
+    /// Everything is checked before anything is written: `from`'s checkpoint and logs, the
+    /// overrides, a budget past the checkpoint's step, and a directory holding no run's files
+    /// (an interrupted fork, its record written but no checkpoint, is started again). If this
+    /// directory is already a fork of `from` with a checkpoint, nothing is written and its
+    /// config under `overrides` is returned, for `train` to resume it (and to refuse other
+    /// overrides than it was forked with). A fork of a finished run continues with a new
+    /// episode: the budget cut its last one.
+    pub fn fork_from(&self, from: &RunDir, overrides: &[String]) -> Result<(RunConfig, ForkRecord)> {
+        self.fork_from_of::<Env>(from, overrides)
+    }
+
+    /// [`RunDir::fork_from`] for a run on env type `E` (a custom env's run).
+    pub fn fork_from_of<E: TrainEnv>(&self, from: &RunDir, overrides: &[String]) -> Result<(RunConfig, ForkRecord)> {
+        let canonical = |d: &Path| d.canonicalize().map_err(|e| io(d, e));
+        let source = canonical(&from.dir)?;
+        if self.dir.exists() && canonical(&self.dir)? == source {
+            return Err(Error::config(
+                "fork",
+                format!("{} cannot be forked into itself", from.dir.display()),
+            ));
+        }
+        let record_path = self.path(FORK_FILE);
+        let record = self.read_fork()?;
+        if let Some(rec) = &record
+            && rec.from != source.display().to_string()
+        {
+            return Err(Error::config(
+                "fork",
+                format!(
+                    "{} is a fork of {}, not of {}; fork into another directory",
+                    self.dir.display(),
+                    rec.from,
+                    source.display()
+                ),
+            ));
+        }
+        if self.checkpoint_path().exists() {
+            let Some(rec) = record else {
+                return Err(Error::config(
+                    "fork",
+                    format!(
+                        "{} holds a run that is not a fork; resume it with `hyar train`, or fork into another directory",
+                        self.dir.display()
+                    ),
+                ));
+            };
+            // Resume: the fork's own config (config.toml, written at each start) under the overrides.
+            let config_path = self.path("config.toml");
+            let text = fs::read_to_string(&config_path).map_err(|e| io(&config_path, e))?;
+            return Ok((RunConfig::from_toml(&text)?.with_overrides(overrides)?, rec));
+        }
+        if record.is_none() {
+            let held: Vec<&str> = ["config.toml", "progress.csv", "eval.csv", "final.json"]
+                .into_iter()
+                .filter(|n| self.path(n).exists())
+                .collect();
+            if !held.is_empty() {
+                return Err(Error::config(
+                    "fork",
+                    format!(
+                        "{} already holds a run's files ({}); fork into a new directory",
+                        self.dir.display(),
+                        held.join(", ")
+                    ),
+                ));
+            }
+        }
+        let (mut run, progress_bytes, eval_bytes, wall_s) = from.load_checkpoint_of::<E>(None)?;
+        let cfg = run.cfg.with_overrides(overrides)?;
+        let changes = run.reconfigure(cfg.clone())?;
+        if run.total_steps >= cfg.train.total_steps {
+            return Err(Error::config(
+                "train.total_steps",
+                format!(
+                    "{} is not past the step of {}'s checkpoint ({}): give the fork a larger budget (--steps)",
+                    cfg.train.total_steps,
+                    from.dir.display(),
+                    run.total_steps
+                ),
+            ));
+        }
+        from.check_logs(&run, progress_bytes, eval_bytes)?;
+        let prefix = |name: &str, len: u64| -> Result<Vec<u8>> {
+            let path = from.path(name);
+            let mut bytes = fs::read(&path).map_err(|e| io(&path, e))?;
+            bytes.truncate(len as usize);
+            Ok(bytes)
+        };
+        let logs = [
+            ("progress.csv", prefix("progress.csv", progress_bytes)?),
+            ("eval.csv", prefix("eval.csv", eval_bytes)?),
+        ];
+        let rec = ForkRecord {
+            from: source.display().to_string(),
+            at_step: run.total_steps,
+            at_episode: run.episodes,
+            changes,
+        };
+        fs::create_dir_all(&self.dir).map_err(|e| io(&self.dir, e))?;
+        let _lock = RunLock::acquire(&self.dir)?;
+        // The record first and the checkpoint last: a fork cut short anywhere between leaves a
+        // record without a checkpoint, which the next call replaces.
+        let json = serde_json::to_string_pretty(&rec).expect("serialises");
+        files::write_atomic(&record_path, json.as_bytes()).map_err(|e| io(&record_path, e))?;
+        for (name, bytes) in &logs {
+            let path = self.path(name);
+            files::write_atomic(&path, bytes).map_err(|e| io(&path, e))?;
+        }
+        let config_path = self.path("config.toml");
+        files::write_atomic(&config_path, run.cfg.to_toml().as_bytes()).map_err(|e| io(&config_path, e))?;
+        self.save_checkpoint(&run, wall_s)?;
+        Ok((cfg, rec))
+    }
+
+    /// The directory's fork record (None if it is not a fork); one that does not parse is an
+    /// error naming it.
+    pub fn read_fork(&self) -> Result<Option<ForkRecord>> {
+        let path = self.path(FORK_FILE);
+        let text = match fs::read_to_string(&path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(io(&path, e)),
+        };
+        serde_json::from_str(&text)
+            .map(Some)
+            .map_err(|e| Error::config("fork", format!("{} is damaged ({e})", path.display())))
+    }
+
     /// Load the checkpoint, checking it belongs to `cfg`. A sealed checkpoint's header,
     /// length and checksum are checked before anything is parsed; one written before sealing
     /// (format 7 and older) must parse to its last byte. A damaged file is refused, naming it.
@@ -314,6 +465,15 @@ impl RunDir {
         files::write_atomic_parts(&path, &[&files::header(&bytes), &bytes]).map_err(|e| io(&path, e))
     }
 
+    /// Both logs checked against `run`, the checkpoint that recorded their lengths
+    /// ([`check_log`](Self::check_log)): one row per episode, one per evaluation at its step.
+    fn check_logs<E: HybridEnv>(&self, run: &Run<E>, progress_bytes: u64, eval_bytes: u64) -> Result<()> {
+        let steps: Vec<u64> = run.evals.iter().map(|e| e.total_steps).collect();
+        let episodes = run.episodes as usize;
+        self.check_log("progress.csv", progress_bytes, PROGRESS_HEADER, episodes, None)?;
+        self.check_log("eval.csv", eval_bytes, EVAL_HEADER, run.evals.len(), Some(&steps))
+    }
+
     /// Checks a log against the checkpoint before a resume appends to it: it must hold at
     /// least the `len` bytes the checkpoint recorded, and those must be the header and `rows`
     /// whole rows of its columns (for eval.csv, at the checkpoint's evaluation steps). A log
@@ -398,15 +558,7 @@ impl RunDir {
         let (mut run, progress_bytes, eval_bytes, wall0) = self.open(cfg, fresh)?;
         run.set_threads(self.threads)?;
         if progress_bytes > 0 {
-            let steps: Vec<u64> = run.evals.iter().map(|e| e.total_steps).collect();
-            self.check_log(
-                "progress.csv",
-                progress_bytes,
-                PROGRESS_HEADER,
-                run.episodes as usize,
-                None,
-            )?;
-            self.check_log("eval.csv", eval_bytes, EVAL_HEADER, run.evals.len(), Some(&steps))?;
+            self.check_logs(&run, progress_bytes, eval_bytes)?;
         }
         let config_path = self.path("config.toml");
         files::write_atomic(&config_path, run.cfg.to_toml().as_bytes()).map_err(|e| io(&config_path, e))?;
