@@ -228,6 +228,25 @@ fn train_builtin(
     finish(py.detach(|| dir.train(cfg, &mut Lines::every(log_secs))))
 }
 
+/// Forks the run in `from` into `out` under `overrides` ([`RunDir::fork_from`]; resuming an
+/// interrupted fork) and trains it; returns its final.json and fork.json as JSON strings. The
+/// GIL is released while it trains.
+#[pyfunction]
+#[pyo3(signature = (from, out, overrides, log_secs, threads=1))]
+fn fork_builtin(
+    py: Python<'_>,
+    from: PathBuf,
+    out: PathBuf,
+    overrides: Vec<String>,
+    log_secs: f64,
+    threads: usize,
+) -> PyResult<(String, String)> {
+    let dir = RunDir::new(out).with_threads(threads).map_err(value_error)?;
+    let (cfg, rec) = dir.fork_from(&RunDir::new(from), &overrides).map_err(value_error)?;
+    let fin = finish(py.detach(|| dir.train(cfg, &mut Lines::every(log_secs))))?;
+    Ok((fin, serde_json::to_string(&rec).expect("fork.json serialises")))
+}
+
 /// A user's Gymnasium env, through its `hyar.custom.Adapter` (which maps the agents' [-1, 1]
 /// to the env's Box bounds). Its first reset passes the seed the run derived for it; a
 /// checkpoint holds it pickled, so a resumed run continues the env where it was.
@@ -545,6 +564,7 @@ fn load_policy(run_dir: PathBuf) -> PyResult<Policy> {
 fn _hyar(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<RawEnv>()?;
     m.add_function(wrap_pyfunction!(train_builtin, m)?)?;
+    m.add_function(wrap_pyfunction!(fork_builtin, m)?)?;
     m.add_function(wrap_pyfunction!(train_python, m)?)?;
     m.add_function(wrap_pyfunction!(load_policy, m)?)?;
     m.add_class::<Policy>()?;

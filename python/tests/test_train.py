@@ -135,3 +135,26 @@ def test_a_hyar_policy_gives_its_latent_action_and_others_refuse(tmp_path):
     hyar.train("goal", "pdqn", seed=0, steps=200, out=base, set=SMALL, log_secs=0)
     with pytest.raises(ValueError, match="no latent actions"):
         hyar.load(base).latent(obs)
+
+
+def test_fork_continues_a_run_under_a_changed_schedule_and_refuses_fixed_settings(tmp_path):
+    small = SMALL + ["hyar.warmup_episodes=20", "repr.pretrain_steps=20", "repr.lsc_samples=100"]
+    source = tmp_path / "source"
+    hyar.train("goal", "hyar-td3", seed=3, steps=400, out=source, set=small, log_secs=0)
+    before = {p.name: p.read_bytes() for p in source.iterdir() if p.name != "lock"}
+    final, record = hyar.fork(source, tmp_path / "fork", steps=800, set=["hyar.sigma_end=0.05"], log_secs=0)
+    assert (final["total_steps"], final["evaluations"]) == (800, 4)
+    assert record["at_step"] == 400 and record["from"] == str(source.resolve())
+    assert [(c["key"], c["from"], c["to"]) for c in record["changes"]] == [
+        ("hyar.sigma_end", "0.1", "0.05"),
+        ("train.total_steps", "400", "800"),
+    ]
+    assert json.loads((tmp_path / "fork" / "fork.json").read_text()) == record
+    cut = lambda p: [l.rsplit(",", 1)[0] for l in p.read_text().splitlines()]
+    assert cut(tmp_path / "fork" / "eval.csv")[:3] == cut(source / "eval.csv")
+    assert {p.name: p.read_bytes() for p in source.iterdir() if p.name != "lock"} == before
+    with pytest.raises(ValueError, match="td3.hidden"):
+        hyar.fork(source, tmp_path / "bad", steps=800, set=["td3.hidden=64"], log_secs=0)
+    with pytest.raises(ValueError, match="train.total_steps"):
+        hyar.fork(source, tmp_path / "bad", log_secs=0)
+    assert not (tmp_path / "bad").exists()

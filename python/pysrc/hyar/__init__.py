@@ -6,6 +6,8 @@
   env with a ``Tuple((Discrete(K), Tuple((Box, ...))))`` action space, written to a run
   directory as ``hyar train`` writes it (config.toml, progress.csv, eval.csv, final.json,
   checkpoint, TensorBoard events); it resumes from the directory's checkpoint when called again.
+- :func:`fork`: a run's checkpoint continued in a new directory under a larger budget, other
+  evaluation settings or another HyAR exploration schedule (``hyar fork``).
 - :func:`load`: a finished (or checkpointed) run's policy, ``act(obs) -> (k, params)``.
 """
 
@@ -26,7 +28,7 @@ from .custom import Adapter, check_space, env_name
 from .envs import ENV_IDS, HyarEnv, RawUnits
 
 __version__ = _hyar.__version__
-__all__ = ["HyarEnv", "RawUnits", "ENV_IDS", "train", "load", "Policy", "ALGOS"]
+__all__ = ["HyarEnv", "RawUnits", "ENV_IDS", "train", "fork", "load", "Policy", "ALGOS"]
 
 #: The algorithms, by the names ``hyar train --algo`` takes.
 ALGOS = (
@@ -141,6 +143,41 @@ def train(
     else:
         final = _hyar.train_builtin(name, algo, int(seed), os.fspath(out), overrides, float(log_secs), int(threads))
     return json.loads(final)
+
+
+def fork(
+    source: Union[str, os.PathLike],
+    out: Union[str, os.PathLike],
+    *,
+    steps: Optional[int] = None,
+    set: Iterable[str] = (),
+    log_secs: float = 60.0,
+    threads: int = 1,
+) -> tuple:
+    """Continue the run in ``source`` (a built-in env's run directory with a checkpoint,
+    finished or not) in the new directory ``out``, and return ``(final, fork)``: the fork's
+    final.json and fork.json as dicts.
+
+    The fork starts from the checkpoint's whole state (networks, optimizers, buffers, envs,
+    random streams) with the source's logs up to it; ``source`` is not changed. Only what
+    that state does not fix may differ: ``steps`` (the budget, counted from the source's
+    start; a finished run needs a larger one), ``train.eval_every``, ``train.eval_episodes``,
+    ``train.final_evals`` and HyAR's ``hyar.sigma_start``, ``hyar.sigma_end``,
+    ``hyar.sigma_decay_episodes`` in ``set``. Any other key raises ``ValueError`` naming it,
+    before anything is written. Called again, it resumes an interrupted fork (with the same
+    arguments only).
+    """
+    if isinstance(set, str):
+        raise TypeError("set= takes a list of 'key=value' strings, not one string")
+    overrides = [str(s) for s in set]
+    if steps is not None:
+        if int(steps) < 1:
+            raise ValueError(f"steps={steps} must be at least 1")
+        overrides.append(f"train.total_steps={int(steps)}")
+    if isinstance(threads, bool) or int(threads) < 1:
+        raise ValueError(f"threads={threads!r} must be a positive int")
+    final, record = _hyar.fork_builtin(os.fspath(source), os.fspath(out), overrides, float(log_secs), int(threads))
+    return json.loads(final), json.loads(record)
 
 
 class Policy:
