@@ -332,6 +332,13 @@ impl RunDir {
         };
         fs::create_dir_all(&self.dir).map_err(|e| io(&self.dir, e))?;
         let _lock = RunLock::acquire(&self.dir)?;
+        // Checked without the lock above; another fork into the same directory may have won since.
+        if self.checkpoint_path().exists() {
+            return Err(Error::config(
+                "fork",
+                format!("{} was forked into by another process meanwhile", self.dir.display()),
+            ));
+        }
         // The record first and the checkpoint last: a fork cut short anywhere between leaves a
         // record without a checkpoint, which the next call replaces.
         let json = serde_json::to_string_pretty(&rec).expect("serialises");
