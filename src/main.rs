@@ -240,6 +240,13 @@ struct TrainArgs {
     /// binary (the repository's data/configs); a key its files leave out keeps its built-in value.
     #[arg(long)]
     config_dir: Option<std::path::PathBuf>,
+    #[command(flatten)]
+    training: TrainingArgs,
+}
+
+/// How `train` and `fork` report and run the training.
+#[derive(clap::Args)]
+struct TrainingArgs {
     /// Log lines instead of the progress bar (the default when stderr is not a terminal:
     /// a cluster log, nohup).
     #[arg(long)]
@@ -273,15 +280,8 @@ struct ForkArgs {
     /// state the run has built.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
-    /// Log lines instead of the progress bar (as for `train`).
-    #[arg(long)]
-    quiet: bool,
-    /// With log lines: one at most every this many seconds; 0: one at every evaluation.
-    #[arg(long, default_value_t = 60)]
-    log_secs: u64,
-    /// Threads for the training updates (the same numbers for any count).
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..))]
-    threads: u16,
+    #[command(flatten)]
+    training: TrainingArgs,
 }
 
 #[derive(clap::Args)]
@@ -647,14 +647,14 @@ fn train(a: &TrainArgs) -> Result<bool, hyar::Error> {
         .out
         .clone()
         .unwrap_or_else(|| format!("runs/{env}/{algo}/seed{}", a.seed).into());
-    let dir = RunDir::new(&out).with_threads(a.threads.into())?;
-    train_in(&dir, cfg, a.quiet, a.log_secs, "")
+    let dir = RunDir::new(&out).with_threads(a.training.threads.into())?;
+    train_in(&dir, cfg, &a.training, "")
 }
 
 /// Trains `dir` under `cfg` (starting or resuming it) with progress on stderr, then prints
 /// the final score; `what` is said of the run after its seed (e.g. " (fork)").
-fn train_in(dir: &RunDir, cfg: RunConfig, quiet: bool, log_secs: u64, what: &str) -> Result<bool, hyar::Error> {
-    let mut obs = Bar::new(cfg.train.total_steps, quiet, log_secs);
+fn train_in(dir: &RunDir, cfg: RunConfig, t: &TrainingArgs, what: &str) -> Result<bool, hyar::Error> {
+    let mut obs = Bar::new(cfg.train.total_steps, t.quiet, t.log_secs);
     let fin = dir.train(cfg, &mut obs)?;
     obs.bar.finish_and_clear();
     say!(
@@ -678,7 +678,7 @@ fn fork(a: &ForkArgs) -> Result<bool, hyar::Error> {
     if let Some(n) = a.steps {
         set.push(format!("train.total_steps={n}"));
     }
-    let dir = RunDir::new(&a.out).with_threads(a.threads.into())?;
+    let dir = RunDir::new(&a.out).with_threads(a.training.threads.into())?;
     let (cfg, rec) = dir.fork_from(&RunDir::new(&a.from), &set)?;
     let changes: Vec<String> = rec
         .changes
@@ -696,7 +696,7 @@ fn fork(a: &ForkArgs) -> Result<bool, hyar::Error> {
             changes.join(", ")
         }
     );
-    train_in(&dir, cfg, a.quiet, a.log_secs, " (fork)")
+    train_in(&dir, cfg, &a.training, " (fork)")
 }
 
 fn eval(a: &EvalArgs) -> Result<bool, hyar::Error> {

@@ -55,6 +55,23 @@ def _builtin_name(env: str) -> str:
     return env
 
 
+def _overrides(set: Iterable[str], steps: Optional[int]) -> list:
+    """``set=`` and ``steps=`` as the ``key=value`` overrides the Rust side takes."""
+    if isinstance(set, str):
+        raise TypeError("set= takes a list of 'key=value' strings, not one string")
+    overrides = [str(s) for s in set]
+    if steps is not None:
+        if int(steps) < 1:
+            raise ValueError(f"steps={steps} must be at least 1")
+        overrides.append(f"train.total_steps={int(steps)}")
+    return overrides
+
+
+def _check_threads(threads) -> None:
+    if isinstance(threads, bool) or int(threads) < 1:
+        raise ValueError(f"threads={threads!r} must be a positive int")
+
+
 def train(
     env: Union[str, "gym.Env"],
     algo: str = "hyar-td3",
@@ -112,21 +129,14 @@ def train(
         name = _builtin_name(env)
         if name == "hard-move":
             raise ValueError("name Hard Move with its n: 'hard-move-4', 'hard-move-6', ...")
-    if isinstance(set, str):
-        raise TypeError("set= takes a list of 'key=value' strings, not one string")
-    overrides = [str(s) for s in set]
-    if steps is not None:
-        if int(steps) < 1:
-            raise ValueError(f"steps={steps} must be at least 1")
-        overrides.append(f"train.total_steps={int(steps)}")
+    overrides = _overrides(set, steps)
     if profile is not None:
         overrides.insert(0, f"profile={profile}")
     if out is None:
         out = Path("runs") / name / algo / f"seed{seed}"
     if int(seed) < 0:
         raise ValueError(f"seed={seed} must be non-negative")
-    if isinstance(threads, bool) or int(threads) < 1:
-        raise ValueError(f"threads={threads!r} must be a positive int")
+    _check_threads(threads)
     if custom:
         final = _hyar.train_python(
             Adapter(env),
@@ -167,15 +177,8 @@ def fork(
     before anything is written. Called again, it resumes an interrupted fork (with the same
     arguments only).
     """
-    if isinstance(set, str):
-        raise TypeError("set= takes a list of 'key=value' strings, not one string")
-    overrides = [str(s) for s in set]
-    if steps is not None:
-        if int(steps) < 1:
-            raise ValueError(f"steps={steps} must be at least 1")
-        overrides.append(f"train.total_steps={int(steps)}")
-    if isinstance(threads, bool) or int(threads) < 1:
-        raise ValueError(f"threads={threads!r} must be a positive int")
+    overrides = _overrides(set, steps)
+    _check_threads(threads)
     final, record = _hyar.fork_builtin(os.fspath(source), os.fspath(out), overrides, float(log_secs), int(threads))
     return json.loads(final), json.loads(record)
 
