@@ -47,10 +47,10 @@ enum Command {
     /// Train one algorithm on one env and seed; resumes if the run directory holds a
     /// checkpoint of the same run (a config that agrees on everything the algorithm reads).
     Train(TrainArgs),
-    /// Continue a run's last checkpoint in a new directory under changed settings (the step
-    /// budget, the evaluations, HyAR's exploration schedule): the same agent, buffers, envs and
-    /// random streams, the source's logs up to the checkpoint, and fork.json naming the source
-    /// and each change. The same command resumes an interrupted fork.
+    /// Continue a run's last (or a kept) checkpoint in a new directory under changed settings
+    /// (the step budget, the evaluations, HyAR's exploration schedule): the same agent, buffers,
+    /// envs and random streams, the source's logs up to the checkpoint, and fork.json naming the
+    /// source and each change. The same command resumes an interrupted fork.
     Fork(ForkArgs),
     /// Evaluate a run directory's last checkpoint with the greedy policy.
     Eval(EvalArgs),
@@ -270,6 +270,11 @@ struct ForkArgs {
     /// The fork's directory: new, or an interrupted fork of the same run to resume.
     #[arg(long)]
     out: std::path::PathBuf,
+    /// Fork the checkpoint the source kept at this step instead of its last one (a run trained
+    /// with --set train.keep_checkpoint_every=N keeps one at step 0, after warm-up and
+    /// pre-training, and at every multiple of N, in its checkpoints/ folder).
+    #[arg(long, value_name = "STEP")]
+    at: Option<u64>,
     /// The fork's budget in RL env steps, counted from the source run's start (default: the
     /// source's budget; a fork of a finished run needs a larger one).
     #[arg(long)]
@@ -679,15 +684,16 @@ fn fork(a: &ForkArgs) -> Result<bool, hyar::Error> {
         set.push(format!("train.total_steps={n}"));
     }
     let dir = RunDir::new(&a.out).with_threads(a.training.threads.into())?;
-    let (cfg, rec) = dir.fork_from(&RunDir::new(&a.from), &set)?;
+    let (cfg, rec) = dir.fork_from(&RunDir::new(&a.from), a.at, &set)?;
     let changes: Vec<String> = rec
         .changes
         .iter()
         .map(|c| format!("{} {} -> {}", c.key, c.from, c.to))
         .collect();
     say!(
-        "fork of {} at step {} (episode {}): {}",
+        "fork of {}{} at step {} (episode {}): {}",
         rec.from,
+        rec.kept.map_or(String::new(), |k| format!("'s checkpoint kept at {k}")),
         rec.at_step,
         rec.at_episode,
         if changes.is_empty() {

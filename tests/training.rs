@@ -1314,19 +1314,21 @@ impl hyar::experiment::run_dir::Observer for StopAfter {
     }
 }
 
-/// Every file of a directory with its bytes (the lock file aside).
+/// Every file of a directory and its subfolders with its bytes (the lock file aside), by path
+/// relative to it.
 fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.file_name().unwrap() != "lock")
-        .map(|p| {
-            (
-                p.file_name().unwrap().to_string_lossy().into_owned(),
-                std::fs::read(&p).unwrap(),
-            )
-        })
-        .collect();
+    fn walk(root: &Path, dir: &Path, out: &mut Vec<(String, Vec<u8>)>) {
+        for p in std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()) {
+            if p.is_dir() {
+                walk(root, &p, out);
+            } else if p.file_name().unwrap() != "lock" {
+                let name = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
+                out.push((name, std::fs::read(&p).unwrap()));
+            }
+        }
+    }
+    let mut files = Vec::new();
+    walk(dir, dir, &mut files);
     files.sort();
     files
 }
@@ -1343,7 +1345,7 @@ fn a_fork_continues_its_source_exactly_under_the_settings_it_changes() {
     let cfg = small(EnvId::Goal, Algo::HyarTd3, 3, &extra);
     let whole = tmp("fork-whole");
     RunDir::new(&whole).train(cfg.clone(), &mut Quiet).unwrap();
-    // The source: the same run stopped after 120 training episodes (the warm-up's 60 included).
+    // The source: the same run stopped after 120 RL episodes.
     let source = tmp("fork-source");
     let mut stop = StopAfter { after: 120, seen: 0 };
     let stopped = RunDir::new(&source).train(cfg.clone(), &mut stop).unwrap_err();
@@ -1363,7 +1365,7 @@ fn a_fork_continues_its_source_exactly_under_the_settings_it_changes() {
 
     // Nothing changed: the uninterrupted run, row for row.
     let same = tmp("fork-same");
-    let (fork_cfg, rec) = RunDir::new(&same).fork_from(&RunDir::new(&source), &[]).unwrap();
+    let (fork_cfg, rec) = RunDir::new(&same).fork_from(&RunDir::new(&source), None, &[]).unwrap();
     assert!(rec.changes.is_empty(), "{:?}", rec.changes);
     assert_eq!((rec.at_step, rec.at_episode), (at.total_steps, at.episodes));
     assert_eq!(rec.from, source.canonicalize().unwrap().display().to_string());
@@ -1380,7 +1382,9 @@ fn a_fork_continues_its_source_exactly_under_the_settings_it_changes() {
     // A smaller exploration noise after the decay: the same rows up to the fork, other rows after.
     let quieter = tmp("fork-quieter");
     let set = ["hyar.sigma_end=0.02".to_string()];
-    let (fork_cfg, rec) = RunDir::new(&quieter).fork_from(&RunDir::new(&source), &set).unwrap();
+    let (fork_cfg, rec) = RunDir::new(&quieter)
+        .fork_from(&RunDir::new(&source), None, &set)
+        .unwrap();
     assert_eq!(rec.changes.len(), 1);
     let c = &rec.changes[0];
     assert_eq!(
@@ -1407,11 +1411,13 @@ fn a_fork_continues_its_source_exactly_under_the_settings_it_changes() {
     let resumed = RunConfig::from_toml(&std::fs::read_to_string(quieter.join("config.toml")).unwrap()).unwrap();
     assert_eq!(resumed.hyar.sigma_end, 0.02);
     // The same command again resumes (here: finds the fork finished); other overrides are refused.
-    let (again, _) = RunDir::new(&quieter).fork_from(&RunDir::new(&source), &set).unwrap();
+    let (again, _) = RunDir::new(&quieter)
+        .fork_from(&RunDir::new(&source), None, &set)
+        .unwrap();
     assert_eq!(again.hyar.sigma_end, 0.02);
     let other = ["hyar.sigma_end=0.03".to_string()];
     let err = RunDir::new(&quieter)
-        .fork_from(&RunDir::new(&source), &other)
+        .fork_from(&RunDir::new(&source), None, &other)
         .and_then(|(c, _)| RunDir::new(&quieter).train(c, &mut Quiet))
         .unwrap_err()
         .to_string();
@@ -1429,7 +1435,7 @@ fn a_fork_continues_its_source_exactly_under_the_settings_it_changes() {
         ("hyar.sigma_end=-1", "sigma_end"),
     ] {
         let err = RunDir::new(&refused)
-            .fork_from(&RunDir::new(&source), &[set.to_string()])
+            .fork_from(&RunDir::new(&source), None, &[set.to_string()])
             .unwrap_err()
             .to_string();
         assert!(err.contains(want), "{set}: {err}");
@@ -1446,7 +1452,7 @@ fn a_fork_continues_its_source_exactly_under_the_settings_it_changes() {
         (&refused, &tmp("fork-nothing"), "fork-nothing"),
     ] {
         let err = RunDir::new(into)
-            .fork_from(&RunDir::new(from), &[])
+            .fork_from(&RunDir::new(from), None, &[])
             .unwrap_err()
             .to_string();
         assert!(err.contains(want), "{}: {err}", into.display());
@@ -1455,6 +1461,109 @@ fn a_fork_continues_its_source_exactly_under_the_settings_it_changes() {
     assert_eq!(std::fs::read_to_string(stray.join("eval.csv")).unwrap(), "kept\n");
     assert_eq!(snapshot(&source), before, "a refused fork changed its source");
     for d in [&whole, &source, &same, &quieter, &stray] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+/// `train.keep_checkpoint_every` keeps the state after warm-up and pre-training and at the
+/// first episode end past each multiple of its step count, and changes no number of the run;
+/// a fork of a kept checkpoint (`--at`) continues the run from there row for row; a step with
+/// no kept checkpoint, or a resume from another checkpoint than the fork's, is refused by
+/// name before anything is written.
+#[test]
+fn a_fork_of_a_kept_checkpoint_continues_the_run_from_its_step() {
+    use hyar::experiment::run_dir::{FORK_FILE, ForkRecord};
+    let extra = ["hyar.sigma_decay_episodes=10", "train.total_steps=1200"];
+    let plain = tmp("kept-plain");
+    RunDir::new(&plain)
+        .train(small(EnvId::Goal, Algo::HyarTd3, 3, &extra), &mut Quiet)
+        .unwrap();
+    let keeping = tmp("kept-keeping");
+    let keep = [&extra[..], &["train.keep_checkpoint_every=400"]].concat();
+    let cfg = small(EnvId::Goal, Algo::HyarTd3, 3, &keep);
+    RunDir::new(&keeping).train(cfg.clone(), &mut Quiet).unwrap();
+    for f in ["eval.csv", "progress.csv"] {
+        assert_eq!(
+            rows(&plain.join(f)),
+            rows(&keeping.join(f)),
+            "{f}: keeping checkpoints changed the run"
+        );
+    }
+    let src = RunDir::new(&keeping);
+    assert_eq!(src.kept_checkpoints().unwrap(), [0, 400, 800, 1200]);
+    // Each kept state is the first episode end at or past its step (step 0: before any RL step).
+    let steps: Vec<u64> = rows(&keeping.join("progress.csv"))[1..]
+        .iter()
+        .map(|r| r.split(',').nth(1).unwrap().parse().unwrap())
+        .collect();
+    let mut kept_episodes = Vec::new();
+    for step in [0, 400, 800, 1200] {
+        let (run, ..) = src.load_kept_checkpoint_of::<hyar::envs::Env>(step, None).unwrap();
+        let e = run.episodes as usize;
+        if step == 0 {
+            assert_eq!(
+                (run.total_steps, e),
+                (0, 0),
+                "kept at 0: not before the first RL episode"
+            );
+        } else {
+            assert!(run.total_steps >= step, "kept at {step}: step {}", run.total_steps);
+            assert_eq!(steps[e - 1], run.total_steps, "kept at {step}: not at an episode end");
+            assert!(steps[e - 2] < step, "kept at {step}: not the first episode end past it");
+        }
+        kept_episodes.push((step, run.total_steps, run.episodes));
+    }
+    let before = snapshot(&keeping);
+
+    // Forked with nothing changed, at 400 and at 0: the run itself from there on.
+    for (at, at_step, at_episode) in [kept_episodes[1], kept_episodes[0]] {
+        let fork = tmp(&format!("kept-fork-{at}"));
+        let (fork_cfg, rec) = RunDir::new(&fork).fork_from(&src, Some(at), &[]).unwrap();
+        assert_eq!((rec.kept, rec.at_step, rec.at_episode), (Some(at), at_step, at_episode));
+        assert!(rec.changes.is_empty(), "{:?}", rec.changes);
+        let written: ForkRecord =
+            serde_json::from_str(&std::fs::read_to_string(fork.join(FORK_FILE)).unwrap()).unwrap();
+        assert_eq!(written, rec);
+        assert_eq!(
+            rows(&fork.join("progress.csv")).len(),
+            at_episode as usize + 1,
+            "the fork's logs end at the kept checkpoint"
+        );
+        RunDir::new(&fork).train(fork_cfg, &mut Quiet).unwrap();
+        for f in ["eval.csv", "progress.csv"] {
+            assert_eq!(
+                rows(&plain.join(f)),
+                rows(&fork.join(f)),
+                "{f}: the fork of step {at} left the run's path"
+            );
+        }
+        // Resumed from another checkpoint than its own: refused.
+        let err = RunDir::new(&fork).fork_from(&src, None, &[]).unwrap_err().to_string();
+        assert!(
+            err.contains(&format!("checkpoint kept at step {at}, not of its last checkpoint")),
+            "{err}"
+        );
+        let _ = std::fs::remove_dir_all(&fork);
+    }
+
+    // No kept checkpoint at that step: refused, naming the steps kept (or that none are).
+    let refused = tmp("kept-refused");
+    for (from, want) in [
+        (
+            &keeping,
+            "kept no checkpoint at step 500: it keeps those at steps 0, 400, 800, 1200",
+        ),
+        (&plain, "keeps none (train it with --set train.keep_checkpoint_every=N"),
+    ] {
+        let err = RunDir::new(&refused)
+            .fork_from(&RunDir::new(from), Some(500), &[])
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(want), "{err}");
+        assert!(!refused.exists(), "the refused fork wrote {}", refused.display());
+    }
+    assert_eq!(snapshot(&keeping), before, "a fork changed its source");
+    for d in [&plain, &keeping] {
         let _ = std::fs::remove_dir_all(d);
     }
 }
@@ -1516,6 +1625,16 @@ fn fork_command_continues_a_finished_run_under_a_larger_budget() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
         !out.status.success() && stderr.contains("td3.hidden") && stderr.contains("hyar.sigma_end"),
+        "{stderr}"
+    );
+    assert!(!bad.exists());
+    let out = Command::new(bin)
+        .args(["fork", "--from", s, "--out", bad.to_str().unwrap(), "--at", "200"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("kept no checkpoint at step 200: it keeps none"),
         "{stderr}"
     );
     assert!(!bad.exists());

@@ -228,11 +228,13 @@ fn train_builtin(
     finish(py.detach(|| dir.train(cfg, &mut Lines::every(log_secs))))
 }
 
-/// Forks the run in `from` into `out` under `overrides` ([`RunDir::fork_from`]; resuming an
+/// Forks the run in `from` (its checkpoint kept at step `at`, or its last) into `out` under
+/// `overrides` ([`RunDir::fork_from`]; resuming an
 /// interrupted fork) and trains it; returns its final.json and fork.json as JSON strings. The
 /// GIL is released while it trains.
 #[pyfunction]
-#[pyo3(signature = (from, out, overrides, log_secs, threads=1))]
+#[pyo3(signature = (from, out, overrides, log_secs, threads=1, at=None))]
+#[allow(clippy::too_many_arguments)]
 fn fork_builtin(
     py: Python<'_>,
     from: PathBuf,
@@ -240,9 +242,10 @@ fn fork_builtin(
     overrides: Vec<String>,
     log_secs: f64,
     threads: usize,
+    at: Option<u64>,
 ) -> PyResult<(String, String)> {
     let dir = RunDir::new(out).with_threads(threads).map_err(value_error)?;
-    let (cfg, rec) = dir.fork_from(&RunDir::new(from), &overrides).map_err(value_error)?;
+    let (cfg, rec) = dir.fork_from(&RunDir::new(from), at, &overrides).map_err(value_error)?;
     let fin = finish(py.detach(|| dir.train(cfg, &mut Lines::every(log_secs))))?;
     Ok((fin, serde_json::to_string(&rec).expect("fork.json serialises")))
 }

@@ -140,8 +140,10 @@ def test_a_hyar_policy_gives_its_latent_action_and_others_refuse(tmp_path):
 def test_fork_continues_a_run_under_a_changed_schedule_and_refuses_fixed_settings(tmp_path):
     small = SMALL + ["hyar.warmup_episodes=20", "repr.pretrain_steps=20", "repr.lsc_samples=100"]
     source = tmp_path / "source"
-    hyar.train("goal", "hyar-td3", seed=3, steps=400, out=source, set=small, log_secs=0)
-    before = {p.name: p.read_bytes() for p in source.iterdir() if p.name != "lock"}
+    keep = ["train.keep_checkpoint_every=200"]
+    hyar.train("goal", "hyar-td3", seed=3, steps=400, out=source, set=small + keep, log_secs=0)
+    files = lambda d: {str(p.relative_to(d)): p.read_bytes() for p in d.rglob("*") if p.is_file() and p.name != "lock"}
+    before = files(source)
     final, record = hyar.fork(source, tmp_path / "fork", steps=800, set=["hyar.sigma_end=0.05"], log_secs=0)
     assert (final["total_steps"], final["evaluations"]) == (800, 4)
     assert record["at_step"] == 400 and record["from"] == str(source.resolve())
@@ -152,7 +154,16 @@ def test_fork_continues_a_run_under_a_changed_schedule_and_refuses_fixed_setting
     assert json.loads((tmp_path / "fork" / "fork.json").read_text()) == record
     cut = lambda p: [l.rsplit(",", 1)[0] for l in p.read_text().splitlines()]
     assert cut(tmp_path / "fork" / "eval.csv")[:3] == cut(source / "eval.csv")
-    assert {p.name: p.read_bytes() for p in source.iterdir() if p.name != "lock"} == before
+    # From the checkpoint kept at step 200, nothing changed: the source's own evaluations.
+    _, record = hyar.fork(source, tmp_path / "at200", at=200, log_secs=0)
+    assert record["kept"] == 200 and record["at_step"] >= 200 and record["changes"] == []
+    assert cut(tmp_path / "at200" / "eval.csv") == cut(source / "eval.csv")
+    assert files(source) == before
+    with pytest.raises(ValueError, match="kept no checkpoint at step 300: it keeps those at steps 0, 200, 400"):
+        hyar.fork(source, tmp_path / "bad", at=300, log_secs=0)
+    for at in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="at="):
+            hyar.fork(source, tmp_path / "bad", at=at, log_secs=0)
     with pytest.raises(ValueError, match="td3.hidden"):
         hyar.fork(source, tmp_path / "bad", steps=800, set=["td3.hidden=64"], log_secs=0)
     with pytest.raises(ValueError, match="train.total_steps"):

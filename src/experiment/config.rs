@@ -47,6 +47,11 @@ pub struct TrainSettings {
     pub checkpoint_secs: u64,
     /// ... or after this many episodes (0: off); deterministic, used by tests.
     pub checkpoint_episodes: u64,
+    /// Also keep the checkpoint of the first episode end at or past every multiple of this
+    /// many env steps (and the one after warm-up and pre-training, at step 0), as
+    /// `checkpoints/step-<multiple>.bin`, for `hyar fork --at` to continue from (0: off).
+    /// Changes no number of the run.
+    pub keep_checkpoint_every: u64,
 }
 
 /// Keys of HyAR's `[hyar]` section that older configs (checkpoints and `config.toml` files
@@ -93,6 +98,7 @@ impl Default for TrainSettings {
             final_evals: 10,
             checkpoint_secs: 300,
             checkpoint_episodes: 0,
+            keep_checkpoint_every: 0,
         }
     }
 }
@@ -311,15 +317,16 @@ impl RunConfig {
     }
 
     /// What makes two configs the same run: every section the algorithm reads
-    /// ([`Algo::reads`]), with the checkpoint cadence (which changes no number) and the
-    /// sections it never reads reset to their defaults. A checkpoint resumes under any config
-    /// of the same identity.
+    /// ([`Algo::reads`]), with the checkpoint cadence and the checkpoints kept (which change no
+    /// number) and the sections it never reads reset to their defaults. A checkpoint resumes
+    /// under any config of the same identity.
     pub fn identity(&self) -> toml::Table {
         let table = |c: &RunConfig| toml::Table::try_from(c).expect("a run config always serialises");
         let d = RunConfig::placeholder();
         let mut id = self.clone();
         id.train.checkpoint_secs = d.train.checkpoint_secs;
         id.train.checkpoint_episodes = d.train.checkpoint_episodes;
+        id.train.keep_checkpoint_every = d.train.keep_checkpoint_every;
         let (mut id, defaults) = (table(&id), table(&d));
         for sec in Section::ALL.into_iter().filter(|s| !self.algo.reads().contains(s)) {
             let key = sec.key();

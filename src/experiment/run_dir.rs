@@ -106,14 +106,21 @@ pub struct ForkRecord {
     pub from: String,
     /// Env steps of the checkpoint forked from: the fork's logs hold the rows up to it.
     pub at_step: u64,
-    /// Training episodes (warm-up included) of that checkpoint.
+    /// RL episodes of that checkpoint (its progress.csv rows; the warm-up's are not counted).
     pub at_episode: u64,
+    /// The kept checkpoint forked from (`--at`, the multiple of `train.keep_checkpoint_every`
+    /// its file is named by); absent: the source's last checkpoint.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kept: Option<u64>,
     /// The settings the fork changed.
     pub changes: Vec<Change>,
 }
 
 /// A fork's record in its directory.
 pub const FORK_FILE: &str = "fork.json";
+
+/// The folder of the checkpoints a run keeps (`train.keep_checkpoint_every`).
+pub const KEPT_DIR: &str = "checkpoints";
 
 /// The end-of-training score (final.json).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -225,7 +232,8 @@ impl RunDir {
         })
     }
 
-    /// Makes this directory a fork of `from`'s last checkpoint: the same run state (agent,
+    /// Makes this directory a fork of `from`'s last checkpoint, or with `at` of the one it kept
+    /// at that step ([`RunDir::kept_checkpoints`]): the same run state (agent,
     /// buffers, envs, random streams) under `from`'s config with `overrides` (`key=value`, as
     /// `--set` takes them) applied, which may change only the [`FORKABLE`](super::run::FORKABLE)
     /// settings. The directory gets `from`'s logs up to the checkpoint, the new config, the
@@ -239,12 +247,17 @@ impl RunDir {
     /// config under `overrides` is returned, for `train` to resume it (and to refuse other
     /// overrides than it was forked with). A fork of a finished run continues with a new
     /// episode: the budget cut its last one.
-    pub fn fork_from(&self, from: &RunDir, overrides: &[String]) -> Result<(RunConfig, ForkRecord)> {
-        self.fork_from_of::<Env>(from, overrides)
+    pub fn fork_from(&self, from: &RunDir, at: Option<u64>, overrides: &[String]) -> Result<(RunConfig, ForkRecord)> {
+        self.fork_from_of::<Env>(from, at, overrides)
     }
 
     /// [`RunDir::fork_from`] for a run on env type `E` (a custom env's run).
-    pub fn fork_from_of<E: TrainEnv>(&self, from: &RunDir, overrides: &[String]) -> Result<(RunConfig, ForkRecord)> {
+    pub fn fork_from_of<E: TrainEnv>(
+        &self,
+        from: &RunDir,
+        at: Option<u64>,
+        overrides: &[String],
+    ) -> Result<(RunConfig, ForkRecord)> {
         let canonical = |d: &Path| d.canonicalize().map_err(|e| io(d, e));
         let source = canonical(&from.dir)?;
         if self.dir.exists() && canonical(&self.dir)? == source {
@@ -278,6 +291,22 @@ impl RunDir {
                     ),
                 ));
             };
+            if rec.kept != at {
+                let point = |kept: Option<u64>| match kept {
+                    Some(step) => format!("checkpoint kept at step {step}"),
+                    None => "last checkpoint".to_string(),
+                };
+                return Err(Error::config(
+                    "fork",
+                    format!(
+                        "{} is a fork of {}'s {}, not of its {}; fork into another directory",
+                        self.dir.display(),
+                        rec.from,
+                        point(rec.kept),
+                        point(at)
+                    ),
+                ));
+            }
             // Resume: the fork's own config (config.toml, written at each start) under the overrides.
             let config_path = self.path("config.toml");
             let text = fs::read_to_string(&config_path).map_err(|e| io(&config_path, e))?;
@@ -299,7 +328,10 @@ impl RunDir {
                 ));
             }
         }
-        let (mut run, progress_bytes, eval_bytes, wall_s) = from.load_checkpoint_of::<E>(None)?;
+        let (mut run, progress_bytes, eval_bytes, wall_s) = match at {
+            Some(step) => from.load_kept_checkpoint_of::<E>(step, None)?,
+            None => from.load_checkpoint_of::<E>(None)?,
+        };
         let cfg = run.cfg.with_overrides(overrides)?;
         let changes = run.reconfigure(cfg.clone())?;
         if run.total_steps >= cfg.train.total_steps {
@@ -328,6 +360,7 @@ impl RunDir {
             from: source.display().to_string(),
             at_step: run.total_steps,
             at_episode: run.episodes,
+            kept: at,
             changes,
         };
         fs::create_dir_all(&self.dir).map_err(|e| io(&self.dir, e))?;
@@ -376,86 +409,71 @@ impl RunDir {
 
     /// [`RunDir::load_checkpoint`] of a run on env type `E` (a custom env's run).
     pub fn load_checkpoint_of<E: TrainEnv>(&self, cfg: Option<&RunConfig>) -> Result<(Run<E>, u64, u64, f64)> {
-        let path = self.checkpoint_path();
-        let bytes = fs::read(&path).map_err(|e| io(&path, e))?;
-        let damaged = |why: String| {
-            Error::config(
-                "checkpoint",
-                format!(
-                    "{} is damaged or not a hyar checkpoint ({why}); nothing was resumed from it. Restore \
-                     it from a copy, or start the run again under another --out",
-                    path.display()
-                ),
-            )
-        };
-        let payload = if files::is_sealed(&bytes) {
-            files::unseal(&bytes).map_err(|e| damaged(e.to_string()))?
-        } else if bytes.starts_with(LEGACY_PREFIX) {
-            &bytes[..]
-        } else {
-            return Err(damaged(files::SealError::NotSealed.to_string()));
-        };
-        let corrupt = |e: postcard::Error| damaged(format!("its contents do not parse: {e}"));
-        let (head, _) = postcard::take_from_bytes::<Header>(payload).map_err(corrupt)?;
-        let ck_cfg = RunConfig::from_toml(&head.config_toml)?;
-        if !readable(&head.format, ck_cfg.algo) {
-            return Err(Error::config(
-                "checkpoint",
-                format!(
-                    "{}: format {:?} ({}), expected {FORMAT:?}: an older hyar wrote it and this \
-                     algorithm's state has changed since; finish the run with that version or start \
-                     it again under another --out",
-                    path.display(),
-                    head.format,
-                    ck_cfg.algo
-                ),
-            ));
-        }
-        if ck_cfg.env.is_builtin() != E::is_builtin_env() {
-            let what = if ck_cfg.env.is_builtin() {
-                "a built-in"
+        load_checkpoint_file(&self.checkpoint_path(), cfg)
+    }
+
+    /// [`RunDir::load_checkpoint`] of the checkpoint this run kept at `step`
+    /// ([`TrainSettings::keep_checkpoint_every`](super::config::TrainSettings)); one it did not
+    /// keep is an error naming the steps it did.
+    pub fn load_kept_checkpoint_of<E: TrainEnv>(
+        &self,
+        step: u64,
+        cfg: Option<&RunConfig>,
+    ) -> Result<(Run<E>, u64, u64, f64)> {
+        let path = self.kept_checkpoint_path(step);
+        if !path.exists() {
+            let kept = self.kept_checkpoints()?;
+            let has = if kept.is_empty() {
+                "keeps none (train it with --set train.keep_checkpoint_every=N to keep them)".to_string()
             } else {
-                "a custom"
+                let steps: Vec<String> = kept.iter().map(u64::to_string).collect();
+                format!("keeps those at steps {}", steps.join(", "))
             };
             return Err(Error::config(
-                "checkpoint",
-                format!(
-                    "{} holds a run on {what} env ({}), which this caller cannot load{}",
-                    path.display(),
-                    ck_cfg.env,
-                    if ck_cfg.env.is_builtin() {
-                        ""
-                    } else {
-                        ": load it with the env's own type (RunDir::load_checkpoint_of)"
-                    }
-                ),
+                "fork",
+                format!("{} kept no checkpoint at step {step}: it {has}", self.dir.display()),
             ));
         }
-        if let Some(cfg) = cfg {
-            let diff = ck_cfg.differences(cfg);
-            if !diff.is_empty() {
-                return Err(Error::config(
-                    "checkpoint",
-                    format!(
-                        "{} was written by a different configuration ({} differs); use another --out or delete it",
-                        path.display(),
-                        diff.join(", ")
-                    ),
-                ));
-            }
+        load_checkpoint_file(&path, cfg)
+    }
+
+    /// Where the checkpoint kept at `step` (a multiple of `train.keep_checkpoint_every`) is.
+    pub fn kept_checkpoint_path(&self, step: u64) -> PathBuf {
+        self.path(KEPT_DIR).join(format!("step-{step}.bin"))
+    }
+
+    /// The steps of the checkpoints this run kept, in order (empty if it keeps none).
+    pub fn kept_checkpoints(&self) -> Result<Vec<u64>> {
+        let dir = self.path(KEPT_DIR);
+        let entries = match fs::read_dir(&dir) {
+            Ok(e) => e,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+            Err(e) => return Err(io(&dir, e)),
+        };
+        let mut steps = Vec::new();
+        for entry in entries {
+            let name = entry.map_err(|e| io(&dir, e))?.file_name();
+            let step: Option<u64> = name
+                .to_str()
+                .and_then(|n| n.strip_prefix("step-")?.strip_suffix(".bin")?.parse().ok());
+            steps.extend(step);
         }
-        let (ck, rest): (Checkpoint<E>, _) = postcard::take_from_bytes(payload).map_err(corrupt)?;
-        if !rest.is_empty() {
-            return Err(damaged(format!("{} bytes after its end", rest.len())));
-        }
-        let mut run = ck.run;
-        // Same identity: the requested config differs at most in what this run never reads.
-        run.cfg = cfg.cloned().unwrap_or(ck_cfg);
-        run.restore();
-        Ok((run, ck.progress_bytes, ck.eval_bytes, ck.wall_s))
+        steps.sort_unstable();
+        Ok(steps)
     }
 
     fn save_checkpoint<E: TrainEnv>(&self, run: &Run<E>, wall_s: f64) -> Result<()> {
+        self.save_checkpoint_to(&self.checkpoint_path(), run, wall_s)
+    }
+
+    /// Keeps a copy of the run's state as the checkpoint at `step`, beside the last one.
+    fn keep_checkpoint<E: TrainEnv>(&self, step: u64, run: &Run<E>, wall_s: f64) -> Result<()> {
+        let dir = self.path(KEPT_DIR);
+        fs::create_dir_all(&dir).map_err(|e| io(&dir, e))?;
+        self.save_checkpoint_to(&self.kept_checkpoint_path(step), run, wall_s)
+    }
+
+    fn save_checkpoint_to<E: TrainEnv>(&self, path: &Path, run: &Run<E>, wall_s: f64) -> Result<()> {
         let progress_bytes = fs::metadata(self.path("progress.csv")).map(|m| m.len()).unwrap_or(0);
         let eval_bytes = fs::metadata(self.path("eval.csv")).map(|m| m.len()).unwrap_or(0);
         let ck = CheckpointRef {
@@ -468,8 +486,7 @@ impl RunDir {
         };
         let bytes = postcard::to_allocvec(&ck).map_err(|e| Error::config("checkpoint", e.to_string()))?;
         // Sealed, and written atomically: a kill mid-write leaves the previous checkpoint intact.
-        let path = self.checkpoint_path();
-        files::write_atomic_parts(&path, &[&files::header(&bytes), &bytes]).map_err(|e| io(&path, e))
+        files::write_atomic_parts(path, &[&files::header(&bytes), &bytes]).map_err(|e| io(path, e))
     }
 
     /// Both logs checked against `run`, the checkpoint that recorded their lengths
@@ -577,15 +594,19 @@ impl RunDir {
         let tb_path = self.path(EVENTS_FILE);
         let start = Instant::now();
         let wall = |start: &Instant| wall0 + start.elapsed().as_secs_f64();
+        let t = run.cfg.train.clone();
         if !run.prepared {
             run.prepare(&mut |w, d, t| obs.stage(w, d, t))?;
             self.save_checkpoint(&run, wall(&start))?;
+            if t.keep_checkpoint_every > 0 {
+                self.keep_checkpoint(0, &run, wall(&start))?;
+            }
         }
-        let t = run.cfg.train.clone();
         let mut last_ck = Instant::now();
         let mut episodes_since_ck = 0;
         let mut rate = Rate::new(run.total_steps);
         while !run.finished() {
+            let before = run.total_steps;
             let rec = run.train_episode()?;
             let w = wall(&start);
             let line = progress_line(&rec, w);
@@ -625,6 +646,11 @@ impl RunDir {
                 self.save_checkpoint(&run, w)?;
                 last_ck = Instant::now();
                 episodes_since_ck = 0;
+            }
+            let every = t.keep_checkpoint_every;
+            if every > 0 && run.total_steps / every > before / every {
+                // The logs are unbuffered files: the lengths it records are the rows written.
+                self.keep_checkpoint(run.total_steps / every * every, &run, w)?;
             }
         }
         let w = wall(&start);
@@ -780,4 +806,84 @@ fn eval_line(e: &EvalRecord, wall: f64) -> String {
         f(e.train_return_last100),
         wall
     )
+}
+
+/// Loads the checkpoint in `path`, checking it belongs to `cfg` ([`RunDir::load_checkpoint`]).
+fn load_checkpoint_file<E: TrainEnv>(path: &Path, cfg: Option<&RunConfig>) -> Result<(Run<E>, u64, u64, f64)> {
+    let bytes = fs::read(path).map_err(|e| io(path, e))?;
+    let damaged = |why: String| {
+        Error::config(
+            "checkpoint",
+            format!(
+                "{} is damaged or not a hyar checkpoint ({why}); nothing was resumed from it. Restore \
+                 it from a copy, or start the run again under another --out",
+                path.display()
+            ),
+        )
+    };
+    let payload = if files::is_sealed(&bytes) {
+        files::unseal(&bytes).map_err(|e| damaged(e.to_string()))?
+    } else if bytes.starts_with(LEGACY_PREFIX) {
+        &bytes[..]
+    } else {
+        return Err(damaged(files::SealError::NotSealed.to_string()));
+    };
+    let corrupt = |e: postcard::Error| damaged(format!("its contents do not parse: {e}"));
+    let (head, _) = postcard::take_from_bytes::<Header>(payload).map_err(corrupt)?;
+    let ck_cfg = RunConfig::from_toml(&head.config_toml)?;
+    if !readable(&head.format, ck_cfg.algo) {
+        return Err(Error::config(
+            "checkpoint",
+            format!(
+                "{}: format {:?} ({}), expected {FORMAT:?}: an older hyar wrote it and this \
+                 algorithm's state has changed since; finish the run with that version or start \
+                 it again under another --out",
+                path.display(),
+                head.format,
+                ck_cfg.algo
+            ),
+        ));
+    }
+    if ck_cfg.env.is_builtin() != E::is_builtin_env() {
+        let what = if ck_cfg.env.is_builtin() {
+            "a built-in"
+        } else {
+            "a custom"
+        };
+        return Err(Error::config(
+            "checkpoint",
+            format!(
+                "{} holds a run on {what} env ({}), which this caller cannot load{}",
+                path.display(),
+                ck_cfg.env,
+                if ck_cfg.env.is_builtin() {
+                    ""
+                } else {
+                    ": load it with the env's own type (RunDir::load_checkpoint_of)"
+                }
+            ),
+        ));
+    }
+    if let Some(cfg) = cfg {
+        let diff = ck_cfg.differences(cfg);
+        if !diff.is_empty() {
+            return Err(Error::config(
+                "checkpoint",
+                format!(
+                    "{} was written by a different configuration ({} differs); use another --out or delete it",
+                    path.display(),
+                    diff.join(", ")
+                ),
+            ));
+        }
+    }
+    let (ck, rest): (Checkpoint<E>, _) = postcard::take_from_bytes(payload).map_err(corrupt)?;
+    if !rest.is_empty() {
+        return Err(damaged(format!("{} bytes after its end", rest.len())));
+    }
+    let mut run = ck.run;
+    // Same identity: the requested config differs at most in what this run never reads.
+    run.cfg = cfg.cloned().unwrap_or(ck_cfg);
+    run.restore();
+    Ok((run, ck.progress_bytes, ck.eval_bytes, ck.wall_s))
 }

@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import json
+import operator
 import os
 from pathlib import Path
 from typing import Iterable, Optional, Union
@@ -161,12 +162,18 @@ def fork(
     *,
     steps: Optional[int] = None,
     set: Iterable[str] = (),
+    at: Optional[int] = None,
     log_secs: float = 60.0,
     threads: int = 1,
 ) -> tuple:
     """Continue the run in ``source`` (a built-in env's run directory with a checkpoint,
     finished or not) in the new directory ``out``, and return ``(final, fork)``: the fork's
     final.json and fork.json as dicts.
+
+    ``at`` forks the checkpoint ``source`` kept at that step instead of its last one: a run
+    trained with ``set=["train.keep_checkpoint_every=N"]`` keeps one at step 0 (after warm-up
+    and pre-training) and at every multiple of ``N``; a step it did not keep raises
+    ``ValueError`` naming those it did.
 
     The fork starts from the checkpoint's whole state (networks, optimizers, buffers, envs,
     random streams) with the source's logs up to it; ``source`` is not changed. Only what
@@ -179,7 +186,17 @@ def fork(
     """
     overrides = _overrides(set, steps)
     _check_threads(threads)
-    final, record = _hyar.fork_builtin(os.fspath(source), os.fspath(out), overrides, float(log_secs), int(threads))
+    if at is not None:
+        try:
+            step = operator.index(at)
+        except TypeError:
+            step = -1
+        if isinstance(at, bool) or step < 0:
+            raise ValueError(f"at={at!r} must be a step count (an int >= 0)")
+        at = step
+    final, record = _hyar.fork_builtin(
+        os.fspath(source), os.fspath(out), overrides, float(log_secs), int(threads), at
+    )
     return json.loads(final), json.loads(record)
 
 
