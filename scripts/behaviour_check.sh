@@ -3,6 +3,7 @@
 # binary built from REV and with the working tree's, compared row by row (wall-clock column dropped).
 # usage: scripts/behaviour_check.sh REV [STEPS]
 # THREADS=N runs the working tree's side with --threads N (the old side on one thread).
+# OLD_BIN=PATH uses that binary (one built from REV, e.g. a lane's copy) instead of building REV again.
 set -euo pipefail
 rev=${1:?usage: scripts/behaviour_check.sh REV [STEPS]}
 steps=${2:-2000}
@@ -12,12 +13,14 @@ old=$work/old
 mkdir -p "$work"
 git -C "$root" worktree add --detach "$old" "$rev" >/dev/null
 trap 'git -C "$root" worktree remove --force "$old"; rm -rf "$work"' EXIT
-(cd "$old" && CARGO_TARGET_DIR="$root/target/oldtree" cargo build --release --quiet)
+if [ -z "${OLD_BIN:-}" ]; then
+  (cd "$old" && CARGO_TARGET_DIR="$root/target/oldtree" cargo build --release --quiet)
+fi
 (cd "$root" && cargo build --release --quiet)
 # Copies, so a rebuild during the check changes neither side.
 oldbin=$work/hyar-old
 newbin=$work/hyar-new
-cp "$root/target/oldtree/release/hyar" "$oldbin"
+cp "${OLD_BIN:-$root/target/oldtree/release/hyar}" "$oldbin"
 cp "$root/target/release/hyar" "$newbin"
 cases="platform:hppo platform:paddpg platform:pdqn platform:hhqn platform:hyar-ddpg platform:patd3
 platform:pdqn-td3 platform:hhqn-td3 platform:hyar-td3 platform:mpdqn hard-move-4:hyar-td3"
