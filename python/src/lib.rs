@@ -229,12 +229,10 @@ fn train_builtin(
 }
 
 /// Forks the run in `from` (its checkpoint kept at step `at`, or its last) into `out` under
-/// `overrides` ([`RunDir::fork_from`]; resuming an
-/// interrupted fork) and trains it; returns its final.json and fork.json as JSON strings. The
-/// GIL is released while it trains.
+/// `overrides` ([`RunDir::fork_from`]; resuming an interrupted fork) and trains it; returns its
+/// final.json and fork.json as JSON strings. The GIL is released while it trains.
 #[pyfunction]
 #[pyo3(signature = (from, out, overrides, log_secs, threads=1, at=None))]
-#[allow(clippy::too_many_arguments)]
 fn fork_builtin(
     py: Python<'_>,
     from: PathBuf,

@@ -68,6 +68,18 @@ def _overrides(set: Iterable[str], steps: Optional[int]) -> list:
     return overrides
 
 
+def _step(at) -> int:
+    """``at=`` as a step count: any int >= 0 (numpy's too), not a bool or a float."""
+    if not isinstance(at, bool):
+        try:
+            step = operator.index(at)
+        except TypeError:
+            step = -1
+        if step >= 0:
+            return step
+    raise ValueError(f"at={at!r} must be a step count (an int >= 0)")
+
+
 def _check_threads(threads) -> None:
     if isinstance(threads, bool) or int(threads) < 1:
         raise ValueError(f"threads={threads!r} must be a positive int")
@@ -187,13 +199,7 @@ def fork(
     overrides = _overrides(set, steps)
     _check_threads(threads)
     if at is not None:
-        try:
-            step = operator.index(at)
-        except TypeError:
-            step = -1
-        if isinstance(at, bool) or step < 0:
-            raise ValueError(f"at={at!r} must be a step count (an int >= 0)")
-        at = step
+        at = _step(at)
     final, record = _hyar.fork_builtin(
         os.fspath(source), os.fspath(out), overrides, float(log_secs), int(threads), at
     )
