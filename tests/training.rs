@@ -1426,7 +1426,12 @@ fn a_fork_continues_its_source_exactly_under_the_settings_it_changes() {
     // Refused, each before anything is written.
     let refused = tmp("fork-refused");
     for (set, want) in [
-        ("td3.actor_lr=0.001", "td3.actor_lr"),
+        ("td3.policy_noise=0.2", "td3.policy_noise"),
+        (
+            "ddpg.actor_lr=0.001",
+            "ddpg.actor_lr: is a setting hyar-td3 does not read",
+        ),
+        ("pdqn.q_lr=0.01", "pdqn.q_lr: is a setting hyar-td3 does not read"),
         ("repr.fusion=concat", "repr.fusion"),
         ("train.total_steps=100", "train.total_steps"),
         ("train.eval_env=shared", "train.eval_env"),
@@ -1564,6 +1569,133 @@ fn a_fork_of_a_kept_checkpoint_continues_the_run_from_its_step() {
     }
     assert_eq!(snapshot(&keeping), before, "a fork changed its source");
     for d in [&plain, &keeping] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+/// A fork may change HyAR's learner rates and representation schedule, and they take effect
+/// from the fork on exactly: forked from the state kept after warm-up and pre-training (which
+/// none of them has touched yet), each learner's run is the run trained under them from the
+/// start, row for row (HyAR-TD3, HyAR-DDPG, HyAR-DDPG with the twin critic; on Platform, whose
+/// episodes are long enough for the targets' rates to matter: Goal's first ones end after one
+/// step, so that its targets never enter a TD target); the
+/// representation's rate and LSC range are those of its model and optimiser from the fork on;
+/// a baseline's fork refuses HyAR's keys by name.
+#[test]
+fn a_fork_changes_the_learner_rates_and_representation_schedule_from_its_step() {
+    use hyar::experiment::AnyAgent;
+    let base = ["hyar.sigma_decay_episodes=10", "train.total_steps=800"];
+    let keep = [&base[..], &["train.keep_checkpoint_every=400"]].concat();
+    let td3 = [
+        "td3.actor_lr=0.001",
+        "td3.critic_lr=0.0001",
+        "td3.tau=0.02",
+        "td3.tau_actor=0.001",
+        "repr.update_every_episodes=5",
+    ];
+    let ddpg = [
+        "ddpg.actor_lr=0.0003",
+        "ddpg.critic_lr=0.0003",
+        "ddpg.tau_actor=0.001",
+        "ddpg.tau_critic=0.02",
+        "repr.update_every_episodes=5",
+    ];
+    for (name, algo, extra, set) in [
+        ("td3", Algo::HyarTd3, &[][..], &td3[..]),
+        ("ddpg", Algo::HyarDdpg, &[][..], &ddpg[..]),
+        ("twin", Algo::HyarDdpg, &["ddpg.twin_critic=true"][..], &ddpg[..]),
+    ] {
+        // The source: stopped after one RL episode, its state after pre-training kept.
+        let source = tmp(&format!("rates-source-{name}"));
+        let mut stop = StopAfter { after: 1, seen: 0 };
+        let cfg = small(EnvId::Platform, algo, 3, &[&keep[..], extra].concat());
+        let stopped = RunDir::new(&source).train(cfg, &mut stop).unwrap_err();
+        assert!(matches!(stopped, hyar::Error::Stopped { .. }), "{stopped}");
+        let fresh = tmp(&format!("rates-fresh-{name}"));
+        let cfg = small(EnvId::Platform, algo, 3, &[&base[..], extra, set].concat());
+        RunDir::new(&fresh).train(cfg, &mut Quiet).unwrap();
+        let fork = tmp(&format!("rates-fork-{name}"));
+        let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+        let (fork_cfg, rec) = RunDir::new(&fork)
+            .fork_from(&RunDir::new(&source), Some(0), &set)
+            .unwrap();
+        let changed: Vec<&str> = rec.changes.iter().map(|c| c.key.as_str()).collect();
+        let mut want: Vec<&str> = set.iter().map(|s| s.split('=').next().unwrap()).collect();
+        want.sort();
+        assert_eq!(changed, want, "{name}");
+        RunDir::new(&fork).train(fork_cfg, &mut Quiet).unwrap();
+        for f in ["eval.csv", "progress.csv"] {
+            assert_eq!(
+                rows(&fresh.join(f)),
+                rows(&fork.join(f)),
+                "{name} {f}: the fork's rates are not the run's under them"
+            );
+        }
+        for d in [&source, &fresh, &fork] {
+            let _ = std::fs::remove_dir_all(d);
+        }
+    }
+
+    // The representation's rate and LSC range: its model's and optimiser's from the fork on,
+    // the bounds as they were until the next refresh.
+    let source = tmp("rates-repr-source");
+    let cfg = small(EnvId::Goal, Algo::HyarTd3, 3, &keep);
+    RunDir::new(&source).train(cfg, &mut Quiet).unwrap();
+    let fork = tmp("rates-repr-fork");
+    let set = ["repr.lr=0.0003".to_string(), "repr.lsc_range_pct=80".to_string()];
+    let (fork_cfg, _) = RunDir::new(&fork)
+        .fork_from(&RunDir::new(&source), Some(400), &set)
+        .unwrap();
+    let bounds = |dir: &Path, at: Option<u64>| {
+        let d = RunDir::new(dir);
+        let (run, ..) = match at {
+            Some(step) => d.load_kept_checkpoint_of::<hyar::envs::Env>(step, None).unwrap(),
+            None => d.load_checkpoint(None).unwrap(),
+        };
+        let AnyAgent::Hyar(a) = run.agent() else {
+            panic!("a HyAR run")
+        };
+        let r = a.representation();
+        (r.cfg.lr, r.adam.lr, r.cfg.lsc_range_pct, a.latent_bounds().clone())
+    };
+    let (lr, adam_lr, range, kept_bounds) = bounds(&source, Some(400));
+    assert_eq!((lr, adam_lr, range), (1e-4, 1e-4, 96.0));
+    let (lr, adam_lr, range, fork_bounds) = bounds(&fork, None);
+    assert_eq!((lr, adam_lr, range), (3e-4, 3e-4, 80.0));
+    assert_eq!(
+        fork_bounds, kept_bounds,
+        "the bounds change at the next refresh, not at the fork"
+    );
+    RunDir::new(&fork).train(fork_cfg, &mut Quiet).unwrap();
+    let a = rows(&source.join("progress.csv"));
+    let b = rows(&fork.join("progress.csv"));
+    assert_ne!(a, b, "the representation's rate and range changed nothing");
+    let (.., last_bounds) = bounds(&fork, None);
+    let (.., source_bounds) = bounds(&source, None);
+    assert_ne!(last_bounds, source_bounds, "the LSC range changed no bounds");
+
+    // A baseline reads none of HyAR's sections: refused by name, nothing written.
+    let pdqn = tmp("rates-pdqn");
+    RunDir::new(&pdqn)
+        .train(
+            small(EnvId::Goal, Algo::Pdqn, 0, &["train.total_steps=200"]),
+            &mut Quiet,
+        )
+        .unwrap();
+    let refused = tmp("rates-refused");
+    for key in ["td3.critic_lr=0.001", "hyar.sigma_end=0.05", "repr.lr=0.001"] {
+        let err = RunDir::new(&refused)
+            .fork_from(&RunDir::new(&pdqn), None, &[key.to_string()])
+            .unwrap_err()
+            .to_string();
+        let name = key.split('=').next().unwrap();
+        assert!(
+            err.contains(&format!("{name}: is a setting pdqn does not read")),
+            "{err}"
+        );
+        assert!(!refused.exists());
+    }
+    for d in [&source, &fork, &pdqn] {
         let _ = std::fs::remove_dir_all(d);
     }
 }

@@ -570,5 +570,6 @@ fn _hyar(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(load_policy, m)?)?;
     m.add_class::<Policy>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("FORKABLE", hyar::experiment::FORKABLE.to_vec())?;
     Ok(())
 }

@@ -158,7 +158,14 @@ def test_fork_continues_a_run_under_a_changed_schedule_and_refuses_fixed_setting
     _, record = hyar.fork(source, tmp_path / "at200", at=200, log_secs=0)
     assert record["kept"] == 200 and record["at_step"] >= 200 and record["changes"] == []
     assert cut(tmp_path / "at200" / "eval.csv") == cut(source / "eval.csv")
+    # A learner rate from step 200 on: recorded, and the rows after the fork are another run's.
+    assert "td3.critic_lr" in hyar.FORKABLE and "repr.update_every_episodes" in hyar.FORKABLE
+    _, record = hyar.fork(source, tmp_path / "lr", at=200, set=["td3.critic_lr=0.001"], log_secs=0)
+    assert [(c["key"], c["from"], c["to"]) for c in record["changes"]] == [("td3.critic_lr", "0.0003", "0.001")]
+    assert cut(tmp_path / "lr" / "eval.csv") != cut(source / "eval.csv")
     assert files(source) == before
+    with pytest.raises(ValueError, match="ddpg.critic_lr: is a setting hyar-td3 does not read"):
+        hyar.fork(source, tmp_path / "bad", steps=800, set=["ddpg.critic_lr=0.002"], log_secs=0)
     with pytest.raises(ValueError, match="kept no checkpoint at step 300: it keeps those at steps 0, 200, 400"):
         hyar.fork(source, tmp_path / "bad", at=300, log_secs=0)
     for at in (-1, 1.5, True):

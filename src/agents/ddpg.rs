@@ -135,6 +135,19 @@ impl<T: Float> Ddpg<T> {
         self.nets.restore_grads();
     }
 
+    /// A fork's rates (`Run::reconfigure`): the Adam learning rates and the targets'
+    /// soft-update rates of `cfg` from the next update on, as [`Td3::set_rates`](super::Td3::set_rates).
+    pub fn set_rates(&mut self, cfg: &DdpgConfig) -> Result<()> {
+        cfg.check("ddpg")?;
+        self.cfg.actor_lr = cfg.actor_lr;
+        self.cfg.critic_lr = cfg.critic_lr;
+        self.cfg.tau_actor = cfg.tau_actor;
+        self.cfg.tau_critic = cfg.tau_critic;
+        self.nets.actor_opt.lr = cfg.actor_lr;
+        self.nets.critic_opt.lr = cfg.critic_lr;
+        Ok(())
+    }
+
     /// Actor and critic for `state_dim` observations and actions of `embed_dim + latent_dim`.
     pub fn new(cfg: DdpgConfig, state_dim: usize, embed_dim: usize, latent_dim: usize, rng: &mut Rng) -> Result<Self> {
         cfg.check("ddpg")?;

@@ -11,7 +11,7 @@
 //! - every 10 episodes from episode 1000: one VAE step and new LSC bounds.
 
 use crate::agents::agent::{Experience, HybridAgent};
-use crate::agents::registry::{AgentContext, BuildAgent};
+use crate::agents::registry::{AgentContext, Algo, BuildAgent, Sections};
 use crate::agents::replay::StoreRows;
 use crate::agents::schedule::LinearDecay;
 use crate::agents::{
@@ -32,6 +32,16 @@ pub enum LearnerConfig {
     Td3(Td3Config),
     /// DDPG (HyAR-DDPG).
     Ddpg(DdpgConfig),
+}
+
+impl LearnerConfig {
+    /// The section `algo` reads for its learner: `[td3]` for HyAR-TD3, `[ddpg]` for HyAR-DDPG.
+    pub fn of(algo: Algo, s: &Sections<'_>) -> Self {
+        match algo.is_td3_based() {
+            true => LearnerConfig::Td3(s.td3.clone()),
+            false => LearnerConfig::Ddpg(s.ddpg.clone()),
+        }
+    }
 }
 
 /// HyAR's own loop settings, the `[hyar]` section (defaults: the CODE's Platform values; the
@@ -129,6 +139,20 @@ impl LatentAgent {
         }
     }
 
+    /// A fork's rates from the learner's section; a twin-critic HyAR-DDPG's TD3 takes them
+    /// from its `[ddpg]` section as it was built from it.
+    fn set_rates(&mut self, cfg: &LearnerConfig) -> Result<()> {
+        match (self, cfg) {
+            (LatentAgent::Td3(a), LearnerConfig::Td3(c)) => a.set_rates(c),
+            (LatentAgent::Td3(a), LearnerConfig::Ddpg(c)) if c.twin_critic => a.set_rates(&c.as_twin_td3()),
+            (LatentAgent::Ddpg(a), LearnerConfig::Ddpg(c)) if !c.twin_critic => a.set_rates(c),
+            _ => Err(Error::config(
+                "ddpg.twin_critic",
+                "a fork keeps the learner the run was built with (one critic or two)",
+            )),
+        }
+    }
+
     fn restore(&mut self) {
         match self {
             LatentAgent::Td3(a) => a.restore_grads(),
@@ -189,10 +213,7 @@ impl BuildAgent for HyarAgent {
     /// HyAR-DDPG.
     fn from_context(ctx: &AgentContext) -> Result<Self> {
         let s = &ctx.sections;
-        let learner = match ctx.algo.is_td3_based() {
-            true => LearnerConfig::Td3(s.td3.clone()),
-            false => LearnerConfig::Ddpg(s.ddpg.clone()),
-        };
+        let learner = LearnerConfig::of(ctx.algo, s);
         let sizes = ctx.param_sizes.to_vec();
         HyarAgent::new(s.hyar.clone(), s.repr.clone(), learner, ctx.state_dim, sizes, ctx.seed)
     }
@@ -515,16 +536,30 @@ impl HyarAgent {
         self.d_ref
     }
 
+    /// The representation (embedding table, VAE, its Adam and settings), for inspection.
+    pub fn representation(&self) -> &ActionRepr<f32> {
+        &self.repr
+    }
+
     /// The exploration noise's standard deviation for the next training episode.
     pub fn exploration_sigma(&self) -> f64 {
         self.sigma()
     }
 
-    /// Takes `cfg`'s exploration schedule (sigma_start, sigma_end, sigma_decay_episodes) from
-    /// here on, counted from the run's first episode as before: what a fork of a trained run
-    /// may change, since no other state depends on it. The rest of `cfg` is not read.
-    pub fn set_exploration(&mut self, cfg: &HyarConfig) -> Result<()> {
+    /// Continues under a fork's settings (`Run::reconfigure`, which has refused any other
+    /// change): `cfg`'s exploration schedule (sigma_start, sigma_end, sigma_decay_episodes,
+    /// counted from the run's first episode as before), the learner's Adam and soft-update rates
+    /// and the representation's rate, refresh cadence and LSC range. No other state depends on
+    /// them; the rest of each section is not read. Every section is checked before anything
+    /// changes.
+    pub fn reconfigure(&mut self, cfg: &HyarConfig, repr: &ReprConfig, learner: &LearnerConfig) -> Result<()> {
         cfg.check()?;
+        repr.check()?;
+        // Checked whole before anything changes: an error leaves the agent as it was.
+        let mut new = self.learner.clone();
+        new.set_rates(learner)?;
+        self.learner = new;
+        self.repr.set_schedule(repr)?;
         self.cfg.sigma_start = cfg.sigma_start;
         self.cfg.sigma_end = cfg.sigma_end;
         self.cfg.sigma_decay_episodes = cfg.sigma_decay_episodes;

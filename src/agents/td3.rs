@@ -126,6 +126,20 @@ impl<T: Float> Td3<T> {
         self.nets.restore_grads();
     }
 
+    /// A fork's rates (`Run::reconfigure`): the Adam learning rates and the targets'
+    /// soft-update rates of `cfg` from the next update on. Adam's moments are kept (they do not
+    /// depend on the rate); every other setting stays the one the networks were built under.
+    pub fn set_rates(&mut self, cfg: &Td3Config) -> Result<()> {
+        cfg.check("td3")?;
+        self.cfg.actor_lr = cfg.actor_lr;
+        self.cfg.critic_lr = cfg.critic_lr;
+        self.cfg.tau = cfg.tau;
+        self.cfg.tau_actor = cfg.tau_actor;
+        self.nets.actor_opt.lr = cfg.actor_lr;
+        self.nets.critic_opt.lr = cfg.critic_lr;
+        Ok(())
+    }
+
     /// Actor and twin critics for `state_dim` observations and actions of `embed_dim + latent_dim`.
     pub fn new(cfg: Td3Config, state_dim: usize, embed_dim: usize, latent_dim: usize, rng: &mut Rng) -> Result<Self> {
         cfg.check("td3")?;

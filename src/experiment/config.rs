@@ -151,6 +151,28 @@ pub struct RunConfig {
     pub hppo: HppoConfig,
 }
 
+/// The dotted keys at which two TOML tables differ, in key order.
+fn table_differences(a: &toml::Table, b: &toml::Table) -> Vec<String> {
+    fn walk(prefix: &str, a: &toml::Table, b: &toml::Table, out: &mut Vec<String>) {
+        let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+        for k in keys {
+            let key = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            match (a.get(k), b.get(k)) {
+                (Some(toml::Value::Table(x)), Some(toml::Value::Table(y))) => walk(&key, x, y, out),
+                (x, y) if x != y => out.push(key),
+                _ => {}
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk("", a, b, &mut out);
+    out
+}
+
 impl RunConfig {
     /// Load `<dir>/<env stem>.toml` over the shipped config of the env ([`shipped_config`]: a
     /// key the file leaves out keeps its shipped value), set env/algo/seed, then apply
@@ -337,24 +359,23 @@ impl RunConfig {
 
     /// The dotted keys at which two configs' identities differ (empty: the same run).
     pub fn differences(&self, other: &RunConfig) -> Vec<String> {
-        fn walk(prefix: &str, a: &toml::Table, b: &toml::Table, out: &mut Vec<String>) {
-            let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
-            for k in keys {
-                let key = if prefix.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{prefix}.{k}")
-                };
-                match (a.get(k), b.get(k)) {
-                    (Some(toml::Value::Table(x)), Some(toml::Value::Table(y))) => walk(&key, x, y, out),
-                    (x, y) if x != y => out.push(key),
-                    _ => {}
-                }
-            }
-        }
-        let mut out = Vec::new();
-        walk("", &self.identity(), &other.identity(), &mut out);
-        out
+        table_differences(&self.identity(), &other.identity())
+    }
+
+    /// The dotted keys at which `other` differs from this config in sections this config's
+    /// algorithm does not read: settings that would change nothing of its run (a fork refuses
+    /// them, so that a mistyped section is not a silent no-op).
+    pub fn unread_differences(&self, other: &RunConfig) -> Vec<String> {
+        let table = |c: &RunConfig| toml::Table::try_from(c).expect("a run config always serialises");
+        let unread: Vec<&str> = Section::ALL
+            .into_iter()
+            .filter(|s| !self.algo.reads().contains(s))
+            .map(|s| s.key())
+            .collect();
+        table_differences(&table(self), &table(other))
+            .into_iter()
+            .filter(|k| unread.contains(&k.split('.').next().unwrap_or_default()))
+            .collect()
     }
 
     /// The config as TOML (a run directory's config.toml).
@@ -369,18 +390,23 @@ impl RunConfig {
             state_dim,
             param_sizes,
             seed: self.seed,
-            sections: Sections {
-                hyar: &self.hyar,
-                repr: &self.repr,
-                td3: &self.td3,
-                ddpg: &self.ddpg,
-                baseline: &self.baseline,
-                paddpg: &self.paddpg,
-                patd3: &self.patd3,
-                pdqn: &self.pdqn,
-                hhqn: &self.hhqn,
-                hppo: &self.hppo,
-            },
+            sections: self.sections(),
+        }
+    }
+
+    /// The algorithms' sections, as the agents read them.
+    pub fn sections(&self) -> Sections<'_> {
+        Sections {
+            hyar: &self.hyar,
+            repr: &self.repr,
+            td3: &self.td3,
+            ddpg: &self.ddpg,
+            baseline: &self.baseline,
+            paddpg: &self.paddpg,
+            patd3: &self.patd3,
+            pdqn: &self.pdqn,
+            hhqn: &self.hhqn,
+            hppo: &self.hppo,
         }
     }
 

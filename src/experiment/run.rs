@@ -19,6 +19,7 @@
 //! (a Python env is stepped where Python called from).
 
 use super::config::{EvalEnv, RunConfig};
+use crate::agents::hyar::LearnerConfig;
 pub use crate::agents::registry::AnyAgent;
 use crate::agents::{Experience, TrainStats};
 use crate::envs::{Env, EnvInit, HybridEnv, Metric};
@@ -201,9 +202,11 @@ pub struct Run<E = Env> {
 }
 
 /// The settings a fork may change ([`Run::reconfigure`]): the step budget, the evaluations'
-/// cadence, size and scoring window, and HyAR's exploration schedule. Everything else is fixed
-/// by what the run has built (networks, optimizers and buffers sized and trained under it).
-pub const FORKABLE: [&str; 7] = [
+/// cadence, size and scoring window, HyAR's exploration schedule, its learner's Adam and
+/// soft-update rates (HyAR-TD3's `[td3]`, HyAR-DDPG's `[ddpg]`, twin critic or not) and its
+/// representation's rate, refresh cadence and LSC range. Everything else is fixed by what the
+/// run has built (networks, optimizers and buffers sized and trained under it).
+pub const FORKABLE: [&str; 18] = [
     "train.total_steps",
     "train.eval_every",
     "train.eval_episodes",
@@ -211,6 +214,17 @@ pub const FORKABLE: [&str; 7] = [
     "hyar.sigma_start",
     "hyar.sigma_end",
     "hyar.sigma_decay_episodes",
+    "td3.actor_lr",
+    "td3.critic_lr",
+    "td3.tau",
+    "td3.tau_actor",
+    "ddpg.actor_lr",
+    "ddpg.critic_lr",
+    "ddpg.tau_actor",
+    "ddpg.tau_critic",
+    "repr.lr",
+    "repr.update_every_episodes",
+    "repr.lsc_range_pct",
 ];
 
 /// One setting a fork changed, with its value before and after (as TOML writes them).
@@ -393,6 +407,12 @@ impl<E: HybridEnv> Run<E> {
     /// anything else is refused, naming the key, with the run unchanged. Returns the settings
     /// changed, in key order.
     pub fn reconfigure(&mut self, cfg: RunConfig) -> Result<Vec<Change>> {
+        if let Some(k) = self.cfg.unread_differences(&cfg).first() {
+            return Err(Error::config(
+                k.as_str(),
+                format!("is a setting {} does not read: the fork would change nothing", cfg.algo),
+            ));
+        }
         let keys = self.cfg.differences(&cfg);
         if let Some(k) = keys.iter().find(|k| !FORKABLE.contains(&k.as_str())) {
             return Err(Error::config(
@@ -403,16 +423,12 @@ impl<E: HybridEnv> Run<E> {
                 ),
             ));
         }
-        if keys.iter().any(|k| k.starts_with("hyar.")) {
-            match &mut self.agent {
-                AnyAgent::Hyar(a) => a.set_exploration(&cfg.hyar)?,
-                _ => {
-                    return Err(Error::config(
-                        "hyar",
-                        format!("{} has no HyAR exploration schedule", cfg.algo),
-                    ));
-                }
-            }
+        // Only HyAR reads the sections of the agent's forkable keys (the check above).
+        if let AnyAgent::Hyar(a) = &mut self.agent
+            && keys.iter().any(|k| !k.starts_with("train."))
+        {
+            let learner = LearnerConfig::of(cfg.algo, &cfg.sections());
+            a.reconfigure(&cfg.hyar, &cfg.repr, &learner)?;
         }
         let (old, new) = (self.cfg.identity(), cfg.identity());
         let changes = keys

@@ -96,6 +96,18 @@ impl<T: Float> ActionRepr<T> {
         self.embedding.refresh();
     }
 
+    /// A fork's training schedule (`Run::reconfigure`): the learning rate, the refresh cadence
+    /// (`update_every_episodes`, 0 freezing the model from here on) and the LSC range, which the
+    /// next refresh of the bounds uses. Every other setting stays the one the model was built under.
+    pub fn set_schedule(&mut self, cfg: &ReprConfig) -> Result<()> {
+        cfg.check()?;
+        self.cfg.lr = cfg.lr;
+        self.adam.lr = cfg.lr;
+        self.cfg.update_every_episodes = cfg.update_every_episodes;
+        self.cfg.lsc_range_pct = cfg.lsc_range_pct;
+        Ok(())
+    }
+
     fn check_batch(&self, b: &ReprBatch<T>) -> Result<()> {
         let n = b.s.nrows();
         let c = &self.dims;

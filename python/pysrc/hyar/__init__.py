@@ -29,7 +29,10 @@ from .custom import Adapter, check_space, env_name
 from .envs import ENV_IDS, HyarEnv, RawUnits
 
 __version__ = _hyar.__version__
-__all__ = ["HyarEnv", "RawUnits", "ENV_IDS", "train", "fork", "load", "Policy", "ALGOS"]
+__all__ = ["HyarEnv", "RawUnits", "ENV_IDS", "train", "fork", "load", "Policy", "ALGOS", "FORKABLE"]
+
+#: The settings ``fork`` may change (``set=["key=value"]``), as dotted keys.
+FORKABLE = tuple(_hyar.FORKABLE)
 
 #: The algorithms, by the names ``hyar train --algo`` takes.
 ALGOS = (
@@ -192,8 +195,12 @@ def fork(
     that state does not fix may differ: ``steps`` (the budget, counted from the source's
     start; a finished run needs a larger one), ``train.eval_every``, ``train.eval_episodes``,
     ``train.final_evals`` and HyAR's ``hyar.sigma_start``, ``hyar.sigma_end``,
-    ``hyar.sigma_decay_episodes`` in ``set``. Any other key raises ``ValueError`` naming it,
-    before anything is written. Called again, it resumes an interrupted fork (with the same
+    ``hyar.sigma_decay_episodes``, its learner's rates (``td3.actor_lr``, ``td3.critic_lr``,
+    ``td3.tau``, ``td3.tau_actor``; HyAR-DDPG's ``ddpg.actor_lr``, ``ddpg.critic_lr``,
+    ``ddpg.tau_actor``, ``ddpg.tau_critic``) and its representation's ``repr.lr``,
+    ``repr.update_every_episodes`` (0 freezes it) and ``repr.lsc_range_pct`` in ``set``
+    (``hyar.FORKABLE`` lists them). Any other key raises ``ValueError`` naming it, before
+    anything is written. Called again, it resumes an interrupted fork (with the same
     arguments only).
     """
     overrides = _overrides(set, steps)
