@@ -6,7 +6,9 @@
 #   DIR/hyar         the binary the lane runs (copy it there: a rebuild must not change a queued run)
 #   DIR/NAME.queue   one run per line: `ENV ALGO SEED OUT [EXTRA ARGS...]`, `#` starts a comment;
 #                    OUT `-` means DIR/long/ENV/ALGO/seedSEED. Re-read before each run, so lines
-#                    can be added or reordered while the lane runs.
+#                    can be added or reordered while the lane runs. A fork is the line
+#                    `fork - - OUT --from SRC [--at STEP] --steps N [--set KEY=VALUE ...]`
+#                    (`hyar fork`, which resumes an interrupted fork under the same line).
 #   DIR/NAME.log     what the lane did, one line per run started or finished
 #
 # A run whose OUT holds final.json is done and skipped; one with a checkpoint is resumed from it
@@ -55,7 +57,11 @@ while true; do
   echo "$(date -Is) start $line" >> "$log"
   rc=0
   # shellcheck disable=SC2086 # the extra arguments are split on purpose
-  "$bin" train --env "$env" --algo "$algo" --seed "$seed" --out "$out" --quiet $extra || rc=$?
+  if [ "$env" = fork ]; then
+    "$bin" fork --out "$out" --quiet $extra || rc=$?
+  else
+    "$bin" train --env "$env" --algo "$algo" --seed "$seed" --out "$out" --quiet $extra || rc=$?
+  fi
   if [ $rc != 0 ]; then
     echo "$(date -Is) FAILED (exit $rc) $line" >> "$log"
     exit 1
