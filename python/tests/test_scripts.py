@@ -61,3 +61,45 @@ def test_windows_refuses_what_is_not_a_run(tmp_path):
     write_run(tmp_path / "r", [(100, 0.5)], [])
     code, _, err = run(tmp_path / "r", "--every", 0)
     assert code == 2 and "--every must be positive, got 0" in err
+
+
+GEOMETRY = SCRIPT.parent / "geometry_summary.py"
+
+
+def test_geometry_summary_lists_each_checkpoint_with_its_run_success_before_it(tmp_path):
+    import json
+
+    root = tmp_path / "geo"
+    for step, margin in [(100, 0.2), (60, 0.3)]:
+        (root / "tag").mkdir(parents=True, exist_ok=True)
+        g = {
+            "total_steps": step,
+            "row_spacing": {"median": 0.7},
+            "row_norm": {"median": 1.1},
+            "e_norm": {"median": 0.9},
+            "to_nearest": {"median": 0.4},
+            "margin": {"median": margin, "p10": margin / 2},
+            "crossing": [0.01, 0.1, 0.4],
+            "actions_used": 7,
+        }
+        (root / "tag" / f"geometry-{step}.json").write_text(json.dumps(g))
+    write_run(tmp_path / "run", [(50, 0.2), (100, 0.6)], [(40, 0, 0, 0, 0), (90, 1, 5, 1, 0)])
+    out = subprocess.run(
+        [sys.executable, str(GEOMETRY), str(root), f"tag={tmp_path / 'run'}", "--out", "-"],
+        capture_output=True, text=True,
+    )
+    assert out.returncode == 0, out.stderr
+    rows = list(csv.DictReader(out.stdout.splitlines()))
+    # In step order; the success columns average what ended in the 50k steps up to each checkpoint.
+    assert [r["total_steps"] for r in rows] == ["60", "100"]
+    assert rows[1]["margin_median"] == "0.200" and rows[1]["crossing_sigma_0.1"] == "0.100"
+    assert (rows[0]["exploring_success_last_50k"], rows[0]["greedy_success_last_50k"]) == ("0.000", "0.200")
+    assert (rows[1]["exploring_success_last_50k"], rows[1]["greedy_success_last_50k"]) == ("0.500", "0.400")
+    # Without the run's logs: the geometry alone; written to ROOT/summary.csv by default.
+    assert subprocess.run([sys.executable, str(GEOMETRY), str(root)]).returncode == 0
+    rows = list(csv.DictReader(open(root / "summary.csv")))
+    assert rows[0]["greedy_success_last_50k"] == "" and rows[0]["actions_used"] == "7"
+    for bad, want in [("tag", "expected TAG=RUN_DIR"), ("nosuch=" + str(tmp_path / "run"), "nosuch: no such run folder"),
+                      (f"tag={tmp_path}", "has no progress.csv")]:
+        out = subprocess.run([sys.executable, str(GEOMETRY), str(root), bad], capture_output=True, text=True)
+        assert out.returncode == 2 and want in out.stderr, out.stderr
