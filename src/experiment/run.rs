@@ -403,8 +403,9 @@ impl<E: HybridEnv> Run<E> {
     }
 
     /// Continues under `cfg` from here on: the start of a fork. `cfg` may differ from the
-    /// run's config in the [`FORKABLE`] settings only (and in what the algorithm never reads);
-    /// anything else is refused, naming the key, with the run unchanged. Returns the settings
+    /// run's config in the [`FORKABLE`] settings the algorithm reads and in the checkpoint
+    /// cadences only; anything else (a key of a section it never reads included, which would
+    /// change nothing) is refused, naming the key, with the run unchanged. Returns the settings
     /// changed, in key order.
     pub fn reconfigure(&mut self, cfg: RunConfig) -> Result<Vec<Change>> {
         if let Some(k) = self.cfg.unread_differences(&cfg).first() {
