@@ -76,8 +76,8 @@ def main(argv=None):
     for r in a.runs:
         ws = windows(r, a.every, a.start)
         print(r)
-        for name, i, p in [("greedy", 0, 2), ("exploring", 1, 2), ("critic loss", 2, 3), ("rsc discrete %", 3, 1)]:
-            vals = [v[i] * (100 if i == 3 and v[i] is not None else 1) if v[i] is not None else None for v in ws.values()]
+        for name, i, p, scale in [("greedy", 0, 2, 1), ("exploring", 1, 2, 1), ("critic loss", 2, 3, 1), ("rsc discrete %", 3, 1, 100)]:
+            vals = [None if v[i] is None else v[i] * scale for v in ws.values()]
             print(f"  {name:15s}", " ".join(fmt(x, p) for x in vals))
 
 

@@ -553,12 +553,11 @@ impl HyarAgent {
     /// them; the rest of each section is not read. Every section is checked before anything
     /// changes.
     pub fn reconfigure(&mut self, cfg: &HyarConfig, repr: &ReprConfig, learner: &LearnerConfig) -> Result<()> {
+        // Checked whole before anything changes (`set_rates` checks its section, or refuses
+        // another learner, before it sets anything): an error leaves the agent as it was.
         cfg.check()?;
         repr.check()?;
-        // Checked whole before anything changes: an error leaves the agent as it was.
-        let mut new = self.learner.clone();
-        new.set_rates(learner)?;
-        self.learner = new;
+        self.learner.set_rates(learner)?;
         self.repr.set_schedule(repr)?;
         self.cfg.sigma_start = cfg.sigma_start;
         self.cfg.sigma_end = cfg.sigma_end;
