@@ -854,7 +854,14 @@ fn geometry(a: &GeometryArgs) -> Result<bool, hyar::Error> {
         sp(&g.row_norm),
         sp(&g.e_norm)
     );
-    say!("  greedy e to its row: {}", sp(&g.to_nearest));
+    if g.e_mapped {
+        say!("  (distances at e mapped by the LSC on e, as decoding maps it)");
+    }
+    say!(
+        "  greedy e to its row: {}; its nearest row the action taken in {:.1} % of the steps",
+        sp(&g.to_nearest),
+        100.0 * g.nearest_is_taken
+    );
     say!(
         "  greedy e's margin (second-nearest - nearest): p10 {:.3}, {}",
         g.margin.p10,

@@ -175,6 +175,11 @@ fn tmp(name: &str) -> PathBuf {
 
 /// A small trained run of `algo` on Goal.
 fn trained(algo: Algo, name: &str) -> PathBuf {
+    trained_with(EnvId::Goal, algo, name, &[])
+}
+
+/// `trained` on `env` with more `--set` overrides.
+fn trained_with(env: EnvId, algo: Algo, name: &str, more: &[&str]) -> PathBuf {
     let set: Vec<String> = [
         "hyar.warmup_episodes=40",
         "repr.pretrain_steps=40",
@@ -191,9 +196,10 @@ fn trained(algo: Algo, name: &str) -> PathBuf {
         "repr.update_start_episode=10",
     ]
     .iter()
+    .chain(more)
     .map(|s| s.to_string())
     .collect();
-    let cfg = RunConfig::load(Path::new(CONFIGS), EnvId::Goal, algo, 0, &set).unwrap();
+    let cfg = RunConfig::load(Path::new(CONFIGS), env, algo, 0, &set).unwrap();
     let dir = tmp(name);
     RunDir::new(&dir).train(cfg, &mut Quiet).unwrap();
     dir
@@ -342,6 +348,8 @@ fn geometry_command_measures_the_embedding_deterministically_and_never_overwrite
     assert_eq!(json["lsc_width"].as_array().unwrap().len(), 6);
     assert!(json["lsc_width"].as_array().unwrap().iter().all(|w| f(w) > 0.0));
     assert!(f(&json["d_ref"]) > 0.0, "the LSC pass ran after pre-training");
+    assert_eq!(json["e_mapped"], false);
+    assert_eq!(f(&json["nearest_is_taken"]), 1.0, "measured where the decoder searched");
     // Again into another file: the same figures, byte for byte.
     let again = tmp("geometry-again.json");
     let _ = std::fs::remove_file(&again);
@@ -374,6 +382,46 @@ fn geometry_command_measures_the_embedding_deterministically_and_never_overwrite
     assert!(!third.exists());
     let _ = std::fs::remove_dir_all(run);
     let _ = std::fs::remove_file(again);
+}
+
+/// Under the PAPER's LSC on e and raw rows, decoding searches the nearest row at the actor's e
+/// mapped into the rows' central range: the geometry measures there, so each greedy step's
+/// nearest row is the action it took (measured at the actor's e, 75 % of them are not).
+#[test]
+fn geometry_measures_at_the_e_decoding_searches_under_the_papers_lsc_on_e() {
+    let run = trained_with(
+        EnvId::HardMove(4),
+        Algo::HyarTd3,
+        "geometry-paper",
+        // A narrow range (20 %, not 96 %) maps e far from where the actor puts it.
+        &[
+            "repr.lsc_rescale_e=true",
+            "repr.embedding_tanh=false",
+            "repr.lsc_range_pct=20",
+        ],
+    );
+    let out = run.join("g.json");
+    let (ok, stdout, stderr) = hyar(&[
+        "geometry",
+        "--run",
+        run.to_str().unwrap(),
+        "--samples",
+        "200",
+        "--draws",
+        "5",
+        "--sigma",
+        "0,0.1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stdout}{stderr}");
+    assert!(stdout.contains("mapped by the LSC on e"), "{stdout}");
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(json["e_mapped"], true);
+    assert_eq!(json["nearest_is_taken"].as_f64().unwrap(), 1.0);
+    // Noiseless copies decode to the greedy action: the noise path maps e as decoding does.
+    assert_eq!(json["crossing"][0].as_f64().unwrap(), 0.0);
+    let _ = std::fs::remove_dir_all(run);
 }
 
 #[test]

@@ -531,6 +531,12 @@ impl HyarAgent {
         &self.bounds
     }
 
+    /// The LSC bounds the actor's e is mapped into before decoding, when `repr.lsc_rescale_e`
+    /// (the PAPER's variant; `None` under the CODE's, which decodes e as the actor gives it).
+    pub fn e_latent_bounds(&self) -> Option<&LatentBounds<f32>> {
+        self.e_bounds.as_ref()
+    }
+
     /// RSC's reference dynamics error D_ref from the last LSC pass (0 before the first).
     pub fn d_ref(&self) -> f64 {
         self.d_ref

@@ -7,13 +7,17 @@
 //! drifts to their edges as the representation keeps training.
 //!
 //! The states are those the greedy policy visits on the run's evaluation env (as `hyar tsne`).
-//! Distances are Euclidean in e-space, computed in f64 from the rows as decoding uses them.
+//! Distances are Euclidean in e-space, computed in f64 from the rows as decoding uses them and
+//! at the e decoding searches: the actor's e, or under the PAPER's LSC on e
+//! (`repr.lsc_rescale_e`) that e mapped into the rows' central range. Noise is drawn where
+//! exploration draws it, on the actor's e, before that map.
 
 use crate::envs::HybridEnv;
 use crate::error::{Error, Result};
 use crate::experiment::files;
 use crate::experiment::run::{AnyAgent, Run};
 use crate::experiment::tsne::collect;
+use crate::repr::LatentBounds;
 use crate::rng::Rng;
 use ndarray::ArrayView2;
 use serde::{Deserialize, Serialize};
@@ -138,17 +142,38 @@ pub fn row_spacing(table: ArrayView2<f32>) -> Vec<f64> {
         .collect()
 }
 
-/// The share of noisy copies clip(e + N(0, sigma^2), -1, 1) of each e in `es` whose nearest row
-/// is not e's own, over `draws` copies of each.
-pub fn crossing_rate(table: ArrayView2<f32>, es: &[&[f32]], sigma: f64, draws: usize, rng: &mut Rng) -> f64 {
+/// `e` (the actor's, clipped) where decoding searches the nearest row: mapped in place by
+/// `map`, the PAPER's LSC on e, or left as it is (the CODE's).
+pub fn to_decoded(map: Option<&LatentBounds<f32>>, e: &mut [f32]) {
+    if let Some(b) = map {
+        for (j, v) in e.iter_mut().enumerate() {
+            *v = b.to_latent_value(j, *v);
+        }
+    }
+}
+
+/// The share of noisy copies clip(e + N(0, sigma^2), -1, 1) of each actor-space e in `es`
+/// that decode to another action than `own` (the action each e decodes to), over `draws`
+/// copies of each; the nearest row searched at the e decoding searches (`map`: see
+/// [`to_decoded`]).
+pub fn crossing_rate(
+    table: ArrayView2<f32>,
+    es: &[&[f32]],
+    own: &[usize],
+    map: Option<&LatentBounds<f32>>,
+    sigma: f64,
+    draws: usize,
+    rng: &mut Rng,
+) -> f64 {
+    assert_eq!(es.len(), own.len());
     let mut noisy = vec![0.0f32; table.ncols()];
     let mut crossed = 0usize;
-    for e in es {
-        let (k, ..) = two_nearest(table, e);
+    for (e, &k) in es.iter().zip(own) {
         for _ in 0..draws {
             for (n, &v) in noisy.iter_mut().zip(e.iter()) {
                 *n = (v as f64 + sigma * rng.normal()).clamp(-1.0, 1.0) as f32;
             }
+            to_decoded(map, &mut noisy);
             if two_nearest(table, &noisy).0 != k {
                 crossed += 1;
             }
@@ -182,6 +207,15 @@ pub struct Geometry {
     pub row_norm: Spread,
     /// How many actions the greedy policy chose over the samples.
     pub actions_used: usize,
+    /// Whether decoding maps the actor's e into the rows' range first (the PAPER's LSC on e);
+    /// the distances below are taken at the mapped e if so.
+    #[serde(default)]
+    pub e_mapped: bool,
+    /// The share of the greedy samples whose nearest row, as measured here, is the action the
+    /// policy took (1 but for ties that f32 and f64 distances break apart): the distances are
+    /// taken where decoding takes them.
+    #[serde(default)]
+    pub nearest_is_taken: f64,
     /// Over the greedy samples: e's Euclidean norm (rows on a shell of radius r and e near 0
     /// put e about r from every row, on the edge of many cells).
     pub e_norm: Spread,
@@ -230,8 +264,20 @@ pub fn geometry<E: HybridEnv>(
         unreachable!("collect refuses runs without latent actions")
     };
     let table = agent.embedding_rows();
-    let es: Vec<&[f32]> = samples.iter().map(|p| p.e.as_slice()).collect();
+    let map = agent.e_latent_bounds();
+    let actor_es: Vec<&[f32]> = samples.iter().map(|p| p.e.as_slice()).collect();
+    let decoded: Vec<Vec<f32>> = actor_es
+        .iter()
+        .map(|e| {
+            let mut v = e.to_vec();
+            to_decoded(map, &mut v);
+            v
+        })
+        .collect();
+    let es: Vec<&[f32]> = decoded.iter().map(Vec::as_slice).collect();
     let near: Vec<(usize, f64, f64)> = es.iter().map(|e| two_nearest(table, e)).collect();
+    let taken = near.iter().zip(&samples).filter(|(n, p)| n.0 == p.k).count();
+    let own: Vec<usize> = near.iter().map(|n| n.0).collect();
     let mut used: Vec<usize> = samples.iter().map(|p| p.k).collect();
     used.sort_unstable();
     used.dedup();
@@ -240,7 +286,7 @@ pub fn geometry<E: HybridEnv>(
     let mut crossing = Vec::with_capacity(s.sigmas.len());
     for &sigma in &s.sigmas {
         progress(&format!("cell crossings at sigma {sigma}"));
-        crossing.push(crossing_rate(table, &es, sigma, s.draws, &mut rng));
+        crossing.push(crossing_rate(table, &actor_es, &own, map, sigma, s.draws, &mut rng));
     }
     let b = agent.latent_bounds();
     Ok(Geometry {
@@ -255,6 +301,8 @@ pub fn geometry<E: HybridEnv>(
         row_spacing: Spread::of(&row_spacing(table)),
         row_norm: Spread::of(&norms),
         actions_used: used.len(),
+        e_mapped: map.is_some(),
+        nearest_is_taken: taken as f64 / samples.len() as f64,
         e_norm: Spread::of(&es.iter().map(|&e| norm(e)).collect::<Vec<_>>()),
         to_nearest: Spread::of(&near.iter().map(|n| n.1).collect::<Vec<_>>()),
         margin: Spread::of(&near.iter().map(|n| n.2 - n.1).collect::<Vec<_>>()),
@@ -319,19 +367,45 @@ mod tests {
         let t = array![[-1.0f32, 0.0], [1.0, 0.0]];
         let e = [0.5f32, 0.3];
         let mut rng = Rng::new(1);
-        assert_eq!(crossing_rate(t.view(), &[&e], 0.0, 100, &mut rng), 0.0);
+        assert_eq!(crossing_rate(t.view(), &[&e], &[1], None, 0.0, 100, &mut rng), 0.0);
         // Phi(-1) and Phi(-2.5).
         for (sigma, want) in [(0.5, 0.158_655), (0.2, 0.006_210)] {
-            let got = crossing_rate(t.view(), &[&e, &e], sigma, 10_000, &mut rng);
+            let got = crossing_rate(t.view(), &[&e, &e], &[1, 1], None, sigma, 10_000, &mut rng);
             assert!((got - want).abs() < 0.012, "sigma {sigma}: {got} against {want}");
         }
         // Noise far larger than the table: about half the draws land on the other side.
-        let got = crossing_rate(t.view(), &[&e], 100.0, 20_000, &mut rng);
+        let got = crossing_rate(t.view(), &[&e], &[1], None, 100.0, 20_000, &mut rng);
         assert!((got - 0.5).abs() < 0.012, "{got}");
         // The noisy e is clipped to [-1, 1], as exploration clips it: a row whose cell starts
         // beyond 1 (the edge at x = 1.05) is never reached.
         let far = array![[0.5f32, 0.0], [1.6, 0.0]];
-        assert_eq!(crossing_rate(far.view(), &[&[0.5, 0.0]], 100.0, 1000, &mut rng), 0.0);
+        assert_eq!(
+            crossing_rate(far.view(), &[&[0.5, 0.0]], &[0], None, 100.0, 1000, &mut rng),
+            0.0
+        );
+    }
+
+    /// Under the PAPER's LSC on e the noise is drawn on the actor's e and the row searched at
+    /// the mapped e: here the map takes [-1, 1] onto [0.1, 1], right of the edge at x = 0, so
+    /// no noise, however large, crosses, where unmapped half the draws do.
+    #[test]
+    fn crossing_rate_searches_where_decoding_searches() {
+        let t = array![[-1.0f32, 0.0], [1.0, 0.0]];
+        let map = LatentBounds::new(vec![0.1f32, -1.0], vec![1.0, 1.0]).unwrap();
+        let e = [-0.5f32, 0.3];
+        let mut rng = Rng::new(3);
+        assert_eq!(
+            crossing_rate(t.view(), &[&e], &[1], Some(&map), 100.0, 2000, &mut rng),
+            0.0
+        );
+        let got = crossing_rate(t.view(), &[&e], &[0], None, 100.0, 2000, &mut rng);
+        assert!((got - 0.5).abs() < 0.04, "{got}");
+        // e = -0.5 maps to 0.325, nearer the right row; unmapped it is nearer the left one.
+        let mut v = e;
+        to_decoded(Some(&map), &mut v);
+        assert!((v[0] - 0.325).abs() < 1e-6 && (v[1] - 0.3).abs() < 1e-6, "{v:?}");
+        assert_eq!(two_nearest(t.view(), &v).0, 1);
+        assert_eq!(two_nearest(t.view(), &e).0, 0);
     }
 
     #[test]

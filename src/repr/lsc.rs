@@ -98,6 +98,11 @@ impl<T: Float> LatentBounds<T> {
         }
     }
 
+    /// `to_latent` of one value of dimension j.
+    pub fn to_latent_value(&self, j: usize, z_actor: T) -> T {
+        z_actor * self.half[j] + self.mid[j]
+    }
+
     /// `to_actor` of one value of dimension j.
     pub fn to_actor_value(&self, j: usize, z: T) -> T {
         (z - self.mid[j]) / self.half[j]
