@@ -281,8 +281,9 @@ struct ForkArgs {
     steps: Option<u64>,
     /// Change a setting, e.g. --set hyar.sigma_end=0.05. Only the step budget, the evaluation
     /// settings (train.eval_every, eval_episodes, final_evals) and HyAR's exploration schedule
-    /// (hyar.sigma_start, sigma_end, sigma_decay_episodes), learner rates (td3.actor_lr,
-    /// critic_lr, tau, tau_actor; ddpg.actor_lr, critic_lr, tau_actor, tau_critic) and
+    /// (hyar.sigma_start, sigma_end, sigma_decay_episodes), learner rates and actor update rule
+    /// (td3.actor_lr, critic_lr, tau, tau_actor, actor_update; ddpg.actor_lr, critic_lr,
+    /// tau_actor, tau_critic, actor_update) and
     /// representation schedule (repr.lr, update_every_episodes, lsc_range_pct) may change: the
     /// rest is fixed by the state the run has built.
     #[arg(long = "set", value_name = "KEY=VALUE")]

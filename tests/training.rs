@@ -1591,6 +1591,7 @@ fn a_fork_changes_the_learner_rates_and_representation_schedule_from_its_step() 
         "td3.critic_lr=0.0001",
         "td3.tau=0.02",
         "td3.tau_actor=0.001",
+        "td3.actor_update=dpg",
         "repr.update_every_episodes=5",
     ];
     let ddpg = [
@@ -1598,6 +1599,7 @@ fn a_fork_changes_the_learner_rates_and_representation_schedule_from_its_step() 
         "ddpg.critic_lr=0.0003",
         "ddpg.tau_actor=0.001",
         "ddpg.tau_critic=0.02",
+        "ddpg.actor_update=dpg",
         "repr.update_every_episodes=5",
     ];
     for (name, algo, extra, set) in [

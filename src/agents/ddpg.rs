@@ -135,14 +135,16 @@ impl<T: Float> Ddpg<T> {
         self.nets.restore_grads();
     }
 
-    /// A fork's rates (`Run::reconfigure`): the Adam learning rates and the targets'
-    /// soft-update rates of `cfg` from the next update on, as [`Td3::set_rates`](super::Td3::set_rates).
-    pub fn set_rates(&mut self, cfg: &DdpgConfig) -> Result<()> {
+    /// A fork's learner settings (`Run::reconfigure`): the Adam learning rates, the targets'
+    /// soft-update rates and the actor's update rule of `cfg` from the next update on, as
+    /// [`Td3::retune`](super::Td3::retune).
+    pub fn retune(&mut self, cfg: &DdpgConfig) -> Result<()> {
         cfg.check("ddpg")?;
         self.cfg.actor_lr = cfg.actor_lr;
         self.cfg.critic_lr = cfg.critic_lr;
         self.cfg.tau_actor = cfg.tau_actor;
         self.cfg.tau_critic = cfg.tau_critic;
+        self.cfg.actor_update = cfg.actor_update;
         self.nets.actor_opt.lr = cfg.actor_lr;
         self.nets.critic_opt.lr = cfg.critic_lr;
         Ok(())

@@ -139,13 +139,13 @@ impl LatentAgent {
         }
     }
 
-    /// A fork's rates from the learner's section; a twin-critic HyAR-DDPG's TD3 takes them
-    /// from its `[ddpg]` section as it was built from it.
-    fn set_rates(&mut self, cfg: &LearnerConfig) -> Result<()> {
+    /// A fork's learner settings from the learner's section; a twin-critic HyAR-DDPG's TD3
+    /// takes them from its `[ddpg]` section as it was built from it.
+    fn retune(&mut self, cfg: &LearnerConfig) -> Result<()> {
         match (self, cfg) {
-            (LatentAgent::Td3(a), LearnerConfig::Td3(c)) => a.set_rates(c),
-            (LatentAgent::Td3(a), LearnerConfig::Ddpg(c)) if c.twin_critic => a.set_rates(&c.as_twin_td3()),
-            (LatentAgent::Ddpg(a), LearnerConfig::Ddpg(c)) if !c.twin_critic => a.set_rates(c),
+            (LatentAgent::Td3(a), LearnerConfig::Td3(c)) => a.retune(c),
+            (LatentAgent::Td3(a), LearnerConfig::Ddpg(c)) if c.twin_critic => a.retune(&c.as_twin_td3()),
+            (LatentAgent::Ddpg(a), LearnerConfig::Ddpg(c)) if !c.twin_critic => a.retune(c),
             _ => Err(Error::config(
                 "ddpg.twin_critic",
                 "a fork keeps the learner the run was built with (one critic or two)",
@@ -555,15 +555,15 @@ impl HyarAgent {
     /// Continues under a fork's settings (`Run::reconfigure`, which has refused any other
     /// change): `cfg`'s exploration schedule (sigma_start, sigma_end, sigma_decay_episodes,
     /// counted from the run's first episode as before), the learner's Adam and soft-update rates
-    /// and the representation's rate, refresh cadence and LSC range. No other state depends on
-    /// them; the rest of each section is not read. Every section is checked before anything
-    /// changes.
+    /// and actor update rule, and the representation's rate, refresh cadence and LSC range. No
+    /// other state depends on them; the rest of each section is not read. Every section is
+    /// checked before anything changes.
     pub fn reconfigure(&mut self, cfg: &HyarConfig, repr: &ReprConfig, learner: &LearnerConfig) -> Result<()> {
-        // Checked whole before anything changes (`set_rates` checks its section, or refuses
+        // Checked whole before anything changes (`retune` checks its section, or refuses
         // another learner, before it sets anything): an error leaves the agent as it was.
         cfg.check()?;
         repr.check()?;
-        self.learner.set_rates(learner)?;
+        self.learner.retune(learner)?;
         self.repr.set_schedule(repr)?;
         self.cfg.sigma_start = cfg.sigma_start;
         self.cfg.sigma_end = cfg.sigma_end;

@@ -126,15 +126,17 @@ impl<T: Float> Td3<T> {
         self.nets.restore_grads();
     }
 
-    /// A fork's rates (`Run::reconfigure`): the Adam learning rates and the targets'
-    /// soft-update rates of `cfg` from the next update on. Adam's moments are kept (they do not
-    /// depend on the rate); every other setting stays the one the networks were built under.
-    pub fn set_rates(&mut self, cfg: &Td3Config) -> Result<()> {
+    /// A fork's learner settings (`Run::reconfigure`): the Adam learning rates, the targets'
+    /// soft-update rates and the actor's update rule (inverting gradients or plain DPG) of
+    /// `cfg` from the next update on. Adam's moments are kept (they do not depend on the rate);
+    /// every other setting stays the one the networks were built under.
+    pub fn retune(&mut self, cfg: &Td3Config) -> Result<()> {
         cfg.check("td3")?;
         self.cfg.actor_lr = cfg.actor_lr;
         self.cfg.critic_lr = cfg.critic_lr;
         self.cfg.tau = cfg.tau;
         self.cfg.tau_actor = cfg.tau_actor;
+        self.cfg.actor_update = cfg.actor_update;
         self.nets.actor_opt.lr = cfg.actor_lr;
         self.nets.critic_opt.lr = cfg.critic_lr;
         Ok(())

@@ -203,10 +203,11 @@ pub struct Run<E = Env> {
 
 /// The settings a fork may change ([`Run::reconfigure`]): the step budget, the evaluations'
 /// cadence, size and scoring window, HyAR's exploration schedule, its learner's Adam and
-/// soft-update rates (HyAR-TD3's `[td3]`, HyAR-DDPG's `[ddpg]`, twin critic or not) and its
-/// representation's rate, refresh cadence and LSC range. Everything else is fixed by what the
-/// run has built (networks, optimizers and buffers sized and trained under it).
-pub const FORKABLE: [&str; 18] = [
+/// soft-update rates and actor update rule (HyAR-TD3's `[td3]`, HyAR-DDPG's `[ddpg]`, twin
+/// critic or not) and its representation's rate, refresh cadence and LSC range. Everything else
+/// is fixed by what the run has built (networks, optimizers and buffers sized and trained under
+/// it).
+pub const FORKABLE: [&str; 20] = [
     "train.total_steps",
     "train.eval_every",
     "train.eval_episodes",
@@ -218,10 +219,12 @@ pub const FORKABLE: [&str; 18] = [
     "td3.critic_lr",
     "td3.tau",
     "td3.tau_actor",
+    "td3.actor_update",
     "ddpg.actor_lr",
     "ddpg.critic_lr",
     "ddpg.tau_actor",
     "ddpg.tau_critic",
+    "ddpg.actor_update",
     "repr.lr",
     "repr.update_every_episodes",
     "repr.lsc_range_pct",

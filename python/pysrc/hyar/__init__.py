@@ -195,9 +195,10 @@ def fork(
     that state does not fix may differ: ``steps`` (the budget, counted from the source's
     start; a finished run needs a larger one), ``train.eval_every``, ``train.eval_episodes``,
     ``train.final_evals`` and HyAR's ``hyar.sigma_start``, ``hyar.sigma_end``,
-    ``hyar.sigma_decay_episodes``, its learner's rates (``td3.actor_lr``, ``td3.critic_lr``,
-    ``td3.tau``, ``td3.tau_actor``; HyAR-DDPG's ``ddpg.actor_lr``, ``ddpg.critic_lr``,
-    ``ddpg.tau_actor``, ``ddpg.tau_critic``) and its representation's ``repr.lr``,
+    ``hyar.sigma_decay_episodes``, its learner's rates and actor update rule
+    (``td3.actor_lr``, ``td3.critic_lr``, ``td3.tau``, ``td3.tau_actor``,
+    ``td3.actor_update``; HyAR-DDPG's ``ddpg.actor_lr``, ``ddpg.critic_lr``,
+    ``ddpg.tau_actor``, ``ddpg.tau_critic``, ``ddpg.actor_update``) and its representation's ``repr.lr``,
     ``repr.update_every_episodes`` (0 freezes it) and ``repr.lsc_range_pct`` in ``set``
     (``hyar.FORKABLE`` lists them). Any other key raises ``ValueError`` naming it, before
     anything is written. Called again, it resumes an interrupted fork (with the same
