@@ -90,6 +90,10 @@ struct GeometryArgs {
     /// Seeds the noise draws.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Read the checkpoint the run kept at this step (`--set train.keep_checkpoint_every=N`)
+    /// instead of its last.
+    #[arg(long)]
+    at: Option<u64>,
 }
 
 #[derive(clap::Args)]
@@ -828,7 +832,14 @@ fn geometry(a: &GeometryArgs) -> Result<bool, hyar::Error> {
         // Refused before the checkpoint is read, and again by `write`.
         refuse_existing(out)?;
     }
-    let (mut run, ..) = RunDir::new(&a.run).load_checkpoint(None)?;
+    let dir = RunDir::new(&a.run);
+    let (mut run, ..) = match a.at {
+        None => dir.load_checkpoint(None)?,
+        Some(step) => {
+            dir.require_kept(step, "--at")?;
+            dir.load_kept_checkpoint_of::<hyar::envs::Env>(step, None)?
+        }
+    };
     let name = a.run.display().to_string();
     let g = geometry(&mut run, &name, &s, &mut |what| eprintln!("geometry: {what}"))?;
     let out = a
@@ -867,6 +878,11 @@ fn geometry(a: &GeometryArgs) -> Result<bool, hyar::Error> {
         "  greedy e's margin (second-nearest - nearest): p10 {:.3}, {}",
         g.margin.p10,
         sp(&g.margin)
+    );
+    say!(
+        "  the critic's push on the greedy e towards the origin (-1 outward .. 1 inward): {:.3} as dQ/de, {:.3} after inverting gradients",
+        g.inward_push_dpg,
+        g.inward_push_inverting
     );
     for (sigma, c) in s.sigmas.iter().zip(&g.crossing) {
         say!(

@@ -348,6 +348,12 @@ fn geometry_command_measures_the_embedding_deterministically_and_never_overwrite
     assert_eq!(json["lsc_width"].as_array().unwrap().len(), 6);
     assert!(json["lsc_width"].as_array().unwrap().iter().all(|w| f(w) > 0.0));
     assert!(f(&json["d_ref"]) > 0.0, "the LSC pass ran after pre-training");
+    let (dpg, inv) = (f(&json["inward_push_dpg"]), f(&json["inward_push_inverting"]));
+    assert!(
+        (-1.0..=1.0).contains(&dpg) && (-1.0..=1.0).contains(&inv) && dpg != inv,
+        "{dpg} {inv}"
+    );
+    assert!(stdout.contains("after inverting gradients"), "{stdout}");
     assert_eq!(json["e_mapped"], false);
     assert_eq!(f(&json["nearest_is_taken"]), 1.0, "measured where the decoder searched");
     // Again into another file: the same figures, byte for byte.
@@ -421,6 +427,32 @@ fn geometry_measures_at_the_e_decoding_searches_under_the_papers_lsc_on_e() {
     assert_eq!(json["nearest_is_taken"].as_f64().unwrap(), 1.0);
     // Noiseless copies decode to the greedy action: the noise path maps e as decoding does.
     assert_eq!(json["crossing"][0].as_f64().unwrap(), 0.0);
+    let _ = std::fs::remove_dir_all(run);
+}
+
+/// `--at` reads a kept checkpoint (its step in the file's name and figures); a step the run
+/// did not keep is refused by name, with the steps it did keep, and nothing written.
+#[test]
+fn geometry_reads_a_kept_checkpoint_at_a_step() {
+    let run = trained_with(
+        EnvId::Goal,
+        Algo::HyarTd3,
+        "geometry-kept",
+        &["train.keep_checkpoint_every=150"],
+    );
+    let r = run.to_str().unwrap();
+    let (ok, stdout, stderr) = hyar(&["geometry", "--run", r, "--samples", "20", "--at", "150"]);
+    assert!(ok, "{stdout}{stderr}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("geometry-150.json")).unwrap()).unwrap();
+    assert_eq!(json["total_steps"], 150);
+    let (ok, _, stderr) = hyar(&["geometry", "--run", r, "--samples", "20", "--at", "140"]);
+    assert!(!ok, "no checkpoint was kept at 140");
+    assert!(
+        stderr.contains("--at") && stderr.contains("step 140") && stderr.contains("150, 300"),
+        "{stderr}"
+    );
+    assert!(!run.join("geometry-140.json").exists());
     let _ = std::fs::remove_dir_all(run);
 }
 

@@ -15,8 +15,8 @@ use crate::agents::registry::{AgentContext, Algo, BuildAgent, Sections};
 use crate::agents::replay::StoreRows;
 use crate::agents::schedule::LinearDecay;
 use crate::agents::{
-    Ddpg, DdpgConfig, LatentActor, LatentBatch, LatentDims, LatentReplay, LatentTransition, Rsc, Td3, Td3Config,
-    TrainStats,
+    Critic, Ddpg, DdpgConfig, LatentActor, LatentBatch, LatentDims, LatentReplay, LatentTransition, Rsc, Td3,
+    Td3Config, TrainStats,
 };
 use crate::error::{Error, Result};
 use crate::repr::{ActionRepr, LatentBounds, ReprBatch, ReprConfig, ReprDims};
@@ -125,6 +125,14 @@ enum LatentAgent {
 }
 
 impl LatentAgent {
+    /// The critic that drives the actor step (TD3's Q1, DDPG's one).
+    fn actor_critic(&self) -> &Critic<f32> {
+        match self {
+            LatentAgent::Td3(a) => &a.nets.critic.q1,
+            LatentAgent::Ddpg(a) => &a.nets.critic,
+        }
+    }
+
     fn actor_mut(&mut self) -> &mut LatentActor<f32> {
         match self {
             LatentAgent::Td3(a) => &mut a.nets.actor,
@@ -529,6 +537,16 @@ impl HyarAgent {
     /// The LSC bounds the actor's z is mapped into (identity before the first LSC pass).
     pub fn latent_bounds(&self) -> &LatentBounds<f32> {
         &self.bounds
+    }
+
+    /// Per row, dQ(s, a)/da of the critic that drives the actor step (HyAR-TD3's Q1), at the
+    /// actor-space latent actions `a` = [e | z_a] (rows of `s`'s length): the push the actor step
+    /// gives each output before its update rule (inverting gradients or plain DPG) and the
+    /// chain through the actor. On a copy of the critic: the agent is unchanged.
+    pub fn action_gradient(&self, s: ArrayView2<f32>, a: ArrayView2<f32>) -> Result<Array2<f32>> {
+        let mut q = self.learner.actor_critic().clone();
+        q.forward(s, a)?;
+        Ok(q.action_grad(1.0)?.to_owned())
     }
 
     /// The LSC bounds the actor's e is mapped into before decoding, when `repr.lsc_rescale_e`

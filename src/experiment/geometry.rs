@@ -16,10 +16,11 @@ use crate::envs::HybridEnv;
 use crate::error::{Error, Result};
 use crate::experiment::files;
 use crate::experiment::run::{AnyAgent, Run};
-use crate::experiment::tsne::collect;
+use crate::experiment::tsne::{LatentSample, collect};
+use crate::nn::grad_ops::invert_gradients;
 use crate::repr::LatentBounds;
 use crate::rng::Rng;
-use ndarray::ArrayView2;
+use ndarray::{Array2, ArrayView2, s};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -182,6 +183,23 @@ pub fn crossing_rate(
     crossed as f64 / (es.len() * draws) as f64
 }
 
+/// How much of a set of pushes `g` on actions `a` (rows, each in [-1, 1]^d) points towards the
+/// box's centre, the origin: -mean_n <g_n, a_n>/|a_n| / mean_n |g_n|, from -1 (all outward) to
+/// 1 (all inward); 0 for pushes that are on average tangential or for pushes (or actions) of
+/// zero. The actor step moves each output along its push, so a positive figure drifts the
+/// greedy e towards the origin, where the rows' cells meet.
+pub fn inward_push(g: ArrayView2<f32>, a: ArrayView2<f32>) -> f64 {
+    let (mut radial, mut size) = (0.0, 0.0);
+    for (g, a) in g.rows().into_iter().zip(a.rows()) {
+        let an = norm(a);
+        if an > 0.0 {
+            radial -= g.iter().zip(a).map(|(&g, &a)| g as f64 * a as f64).sum::<f64>() / an;
+        }
+        size += norm(g);
+    }
+    if size > 0.0 { radial / size } else { 0.0 }
+}
+
 /// What `hyar geometry` measures on one checkpoint.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Geometry {
@@ -226,6 +244,15 @@ pub struct Geometry {
     pub margin: Spread,
     /// Per sigma of the settings, the share of noisy e decoding to another action.
     pub crossing: Vec<f64>,
+    /// [`inward_push`] of the critic's dQ/de at the greedy e (the actor step's push under
+    /// plain DPG): its own pull of e towards the origin.
+    #[serde(default)]
+    pub inward_push_dpg: f64,
+    /// [`inward_push`] of that dQ/de after inverting gradients (bounds [-1, 1], the CODE's
+    /// actor step): each push shrunk as e nears the bound it points to and grown on the way
+    /// back, so pushes of either sign in equal measure pull e inwards.
+    #[serde(default)]
+    pub inward_push_inverting: f64,
     /// The run's own exploration sigma for its next training episode.
     pub exploration_sigma: f64,
     /// Per latent dimension, the LSC range (upper - lower) the actor's z maps into.
@@ -288,6 +315,19 @@ pub fn geometry<E: HybridEnv>(
         progress(&format!("cell crossings at sigma {sigma}"));
         crossing.push(crossing_rate(table, &actor_es, &own, map, sigma, s.draws, &mut rng));
     }
+    // The critic's push on the greedy actions, e's part of it before and after inverting
+    // gradients.
+    let (d1, d2) = (table.ncols(), samples[0].z.len());
+    let rows = |f: &dyn Fn(&LatentSample) -> Vec<f32>, w: usize| {
+        Array2::from_shape_vec((samples.len(), w), samples.iter().flat_map(f).collect())
+            .expect("every sample has the same dimensions")
+    };
+    let states = rows(&|p| p.s.clone(), samples[0].s.len());
+    let actions = rows(&|p| [&p.e[..], &p.z[..]].concat(), d1 + d2);
+    let g = agent.action_gradient(states.view(), actions.view())?;
+    let (a_e, g_e) = (actions.slice(s![.., ..d1]), g.slice(s![.., ..d1]));
+    let mut g_inv = g_e.to_owned();
+    invert_gradients(g_inv.view_mut(), a_e, -1.0, 1.0);
     let b = agent.latent_bounds();
     Ok(Geometry {
         run: run_name.to_string(),
@@ -307,6 +347,8 @@ pub fn geometry<E: HybridEnv>(
         to_nearest: Spread::of(&near.iter().map(|n| n.1).collect::<Vec<_>>()),
         margin: Spread::of(&near.iter().map(|n| n.2 - n.1).collect::<Vec<_>>()),
         crossing,
+        inward_push_dpg: inward_push(g_e, a_e),
+        inward_push_inverting: inward_push(g_inv.view(), a_e),
         exploration_sigma: agent.exploration_sigma(),
         lsc_width: b.lower.iter().zip(&b.upper).map(|(&l, &u)| (u - l) as f64).collect(),
         d_ref: agent.d_ref(),
@@ -406,6 +448,42 @@ mod tests {
         assert!((v[0] - 0.325).abs() < 1e-6 && (v[1] - 0.3).abs() < 1e-6, "{v:?}");
         assert_eq!(two_nearest(t.view(), &v).0, 1);
         assert_eq!(two_nearest(t.view(), &e).0, 0);
+    }
+
+    /// A push of either sign in equal measure is no pull under plain DPG and a pull inwards
+    /// after inverting gradients: at a = 0.5, +1 shrinks to 0.25 and -1 grows to -0.75.
+    #[test]
+    fn inward_push_measures_the_pull_towards_the_centre() {
+        let a = array![[0.5f32, 0.0], [0.5, 0.0]];
+        let g = array![[1.0f32, 0.0], [-1.0, 0.0]];
+        assert_eq!(inward_push(g.view(), a.view()), 0.0);
+        let mut gi = g.clone();
+        invert_gradients(gi.view_mut(), a.view(), -1.0, 1.0);
+        assert_eq!(gi, array![[0.25f32, 0.0], [-0.75, 0.0]]);
+        // -mean(<g, a>/|a|) / mean |g| = -(0.25 - 0.75)/2 / 0.5.
+        assert!((inward_push(gi.view(), a.view()) - 0.5).abs() < 1e-12);
+        // All outward, all inward, all tangential; nothing to measure.
+        assert_eq!(
+            inward_push(array![[2.0f32, 0.0]].view(), array![[0.5f32, 0.0]].view()),
+            -1.0
+        );
+        assert_eq!(
+            inward_push(array![[0.0f32, -3.0]].view(), array![[0.0f32, 0.2]].view()),
+            1.0
+        );
+        assert_eq!(
+            inward_push(array![[0.0f32, 1.0]].view(), array![[0.7f32, 0.0]].view()),
+            0.0
+        );
+        assert_eq!(
+            inward_push(array![[0.0f32, 0.0]].view(), array![[0.7f32, 0.0]].view()),
+            0.0
+        );
+        // At the origin there is no inward, only the push's size.
+        assert_eq!(
+            inward_push(array![[1.0f32, 0.0]].view(), array![[0.0f32, 0.0]].view()),
+            0.0
+        );
     }
 
     #[test]

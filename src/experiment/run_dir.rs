@@ -420,21 +420,27 @@ impl RunDir {
         step: u64,
         cfg: Option<&RunConfig>,
     ) -> Result<(Run<E>, u64, u64, f64)> {
-        let path = self.kept_checkpoint_path(step);
-        if !path.exists() {
-            let kept = self.kept_checkpoints()?;
-            let has = if kept.is_empty() {
-                "keeps none (train it with --set train.keep_checkpoint_every=N to keep them)".to_string()
-            } else {
-                let steps: Vec<String> = kept.iter().map(u64::to_string).collect();
-                format!("keeps those at steps {}", steps.join(", "))
-            };
-            return Err(Error::config(
-                "fork",
-                format!("{} kept no checkpoint at step {step}: it {has}", self.dir.display()),
-            ));
+        self.require_kept(step, "fork")?;
+        load_checkpoint_file(&self.kept_checkpoint_path(step), cfg)
+    }
+
+    /// A typed error naming `key` (the option that asked for it) and the steps this run did
+    /// keep, unless it kept a checkpoint at `step`.
+    pub fn require_kept(&self, step: u64, key: &str) -> Result<()> {
+        if self.kept_checkpoint_path(step).exists() {
+            return Ok(());
         }
-        load_checkpoint_file(&path, cfg)
+        let kept = self.kept_checkpoints()?;
+        let has = if kept.is_empty() {
+            "keeps none (train it with --set train.keep_checkpoint_every=N to keep them)".to_string()
+        } else {
+            let steps: Vec<String> = kept.iter().map(u64::to_string).collect();
+            format!("keeps those at steps {}", steps.join(", "))
+        };
+        Err(Error::config(
+            key,
+            format!("{} kept no checkpoint at step {step}: it {has}", self.dir.display()),
+        ))
     }
 
     /// Where the checkpoint kept at `step` (a multiple of `train.keep_checkpoint_every`) is.

@@ -105,6 +105,8 @@ impl TsneSettings {
 /// One greedy step of the trained agent.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LatentSample {
+    /// The observation the action was chosen at.
+    pub s: Vec<f32>,
     /// The discrete action e decoded to.
     pub k: usize,
     /// The actor's e.
@@ -136,6 +138,7 @@ pub fn collect<E: HybridEnv>(run: &mut Run<E>, n: usize) -> Result<Vec<LatentSam
         let step = env.step(la.k, &la.x)?;
         let next = env.obs();
         out.push(LatentSample {
+            s: obs.iter().map(|&v| v as f32).collect(),
             k: la.k,
             e: la.e,
             z: la.z,
