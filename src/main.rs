@@ -65,8 +65,10 @@ enum Command {
     Tsne(TsneArgs),
     /// The geometry of a trained HyAR run's discrete embedding, over states its greedy policy
     /// visits: the rows' spacing, how near the greedy e sits to the edge of its action's cell,
-    /// and how often exploration noise carries e into another action's cell; printed, and
-    /// written as JSON (to read checkpoints along a run against each other).
+    /// how often exploration noise carries e into another action's cell, and which way the
+    /// critic pushes e (towards the origin, where the cells meet, or away; before and after
+    /// inverting gradients); printed, and written as JSON (to read checkpoints along a run
+    /// against each other).
     Geometry(GeometryArgs),
 }
 

@@ -4,7 +4,9 @@
 //! cells are the rows' Voronoi cells), and how often exploration noise of a given sigma carries
 //! e into another action's cell (HyAR explores with N(0, sigma^2) added to e, then clipped to
 //! [-1, 1]). Read at checkpoints along a run, these say whether the cells shrink or the policy
-//! drifts to their edges as the representation keeps training.
+//! drifts to their edges as the representation keeps training; the critic's push on the greedy
+//! e towards the origin (where the cells meet) or away, as dQ/de and after the CODE's inverting
+//! gradients, says what moves it.
 //!
 //! The states are those the greedy policy visits on the run's evaluation env (as `hyar tsne`).
 //! Distances are Euclidean in e-space, computed in f64 from the rows as decoding uses them and
