@@ -430,6 +430,66 @@ fn geometry_measures_at_the_e_decoding_searches_under_the_papers_lsc_on_e() {
     let _ = std::fs::remove_dir_all(run);
 }
 
+/// The critic's push `hyar geometry` reads is dQ/da of the critic it evaluates: central
+/// differences of `q_value` agree with `action_gradient` in every component, e's and z's, where
+/// no ReLU of the critic switches within the step (the two one-sided differences agree; a
+/// kink makes the central one a blend of two slopes).
+#[test]
+fn the_action_gradient_is_the_critics_slope() {
+    use hyar::experiment::AnyAgent;
+    use ndarray::Array2;
+    let run = trained(Algo::HyarTd3, "action-gradient");
+    let (run_state, ..) = RunDir::new(&run).load_checkpoint(None).unwrap();
+    let AnyAgent::Hyar(agent) = run_state.agent() else {
+        panic!("a HyAR run")
+    };
+    let mut rng = Rng::new(5);
+    // Goal: 17 observations, d1 = d2 = 6.
+    let (n, sd, ad) = (8, 17, 12);
+    let s = Array2::from_shape_fn((n, sd), |_| rng.normal() as f32);
+    let a = Array2::from_shape_fn((n, ad), |_| (rng.uniform() * 1.6 - 0.8) as f32);
+    let g = agent.action_gradient(s.view(), a.view()).unwrap();
+    assert_eq!(g.dim(), (n, ad));
+    let q0 = agent.q_value(s.view(), a.view()).unwrap();
+    let h = 1e-2f32;
+    let mut checked = 0;
+    for i in 0..n {
+        for j in 0..ad {
+            let (mut up, mut down) = (a.clone(), a.clone());
+            up[[i, j]] += h;
+            down[[i, j]] -= h;
+            let qu = agent.q_value(s.view(), up.view()).unwrap()[[i, 0]] as f64;
+            let qd = agent.q_value(s.view(), down.view()).unwrap()[[i, 0]] as f64;
+            let q = q0[[i, 0]] as f64;
+            let (fwd, bwd) = ((qu - q) / h as f64, (q - qd) / h as f64);
+            if (fwd - bwd).abs() > 1e-2 {
+                continue;
+            }
+            let fd = (qu - qd) / (2.0 * h as f64);
+            let gj = g[[i, j]] as f64;
+            assert!(
+                (fd - gj).abs() <= 2e-3 + 1e-2 * gj.abs(),
+                "row {i}, a[{j}]: {fd} against {gj}"
+            );
+            checked += 1;
+        }
+    }
+    assert!(
+        checked >= n * ad * 3 / 4,
+        "{checked} of {} components away from kinks",
+        n * ad
+    );
+    // Rows are independent: one state's slope does not depend on the others in the batch (up
+    // to rounding: a single row takes the matrix-vector kernels, a batch the GEMM).
+    let one = agent
+        .action_gradient(s.slice(ndarray::s![..1, ..]), a.slice(ndarray::s![..1, ..]))
+        .unwrap();
+    for (x, y) in one.row(0).iter().zip(g.row(0)) {
+        assert!((x - y).abs() <= 1e-5 * (1.0 + y.abs()), "{x} against {y}");
+    }
+    let _ = std::fs::remove_dir_all(run);
+}
+
 /// `--at` reads a kept checkpoint (its step in the file's name and figures); a step the run
 /// did not keep is refused by name, with the steps it did keep, and nothing written.
 #[test]

@@ -549,6 +549,14 @@ impl HyarAgent {
         Ok(q.action_grad(1.0)?.to_owned())
     }
 
+    /// Q(s, a) (B x 1) of the critic that drives the actor step (HyAR-TD3's Q1), at the
+    /// actor-space latent actions `a` = [e | z_a]; on a copy of the critic, as
+    /// [`HyarAgent::action_gradient`].
+    pub fn q_value(&self, s: ArrayView2<f32>, a: ArrayView2<f32>) -> Result<Array2<f32>> {
+        let mut q = self.learner.actor_critic().clone();
+        Ok(q.forward(s, a)?.to_owned())
+    }
+
     /// The LSC bounds the actor's e is mapped into before decoding, when `repr.lsc_rescale_e`
     /// (the PAPER's variant; `None` under the CODE's, which decodes e as the actor gives it).
     pub fn e_latent_bounds(&self) -> Option<&LatentBounds<f32>> {
