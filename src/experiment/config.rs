@@ -473,6 +473,7 @@ pub const BUILTIN_PROFILES: &[(&str, &str, &str)] = &[
     builtin_profile!("ablation-no-dynamics", "hyar-td3.toml"),
     builtin_profile!("ablation-no-rsc", "hyar-td3.toml"),
     builtin_profile!("ablation-parallel-head", "hyar-td3.toml"),
+    builtin_profile!("dpg-actor", "hyar-td3.toml"),
     builtin_profile!("paper", "hhqn.toml"),
     builtin_profile!("paper", "hppo.toml"),
     builtin_profile!("paper", "hyar-ddpg.toml"),
@@ -753,6 +754,7 @@ mod tests {
                 "ablation-no-dynamics",
                 "ablation-no-rsc",
                 "ablation-parallel-head",
+                "dpg-actor",
                 "paper",
                 "paper-ddpg-tau",
                 "release",
@@ -802,6 +804,34 @@ mod tests {
             "{e}"
         );
         std::fs::remove_dir_all(&bare).unwrap();
+    }
+
+    /// `dpg-actor` is the CODE with one switch: HyAR-TD3's actor step on every env, and no
+    /// other algorithm's run.
+    #[test]
+    fn the_dpg_actor_profile_changes_only_the_latent_actor_step() {
+        let set = ["profile=dpg-actor".to_string()];
+        for env in [
+            EnvId::Platform,
+            EnvId::Goal,
+            EnvId::HardGoal,
+            EnvId::CatchPoint,
+            EnvId::HardMove(4),
+            EnvId::HardMove(10),
+        ] {
+            for algo in Algo::ALL {
+                let code = RunConfig::load_builtin(env, algo, 0, &[]).unwrap();
+                let cfg = RunConfig::load_builtin(env, algo, 0, &set).unwrap();
+                let want: &[&str] = if algo == Algo::HyarTd3 {
+                    &["td3.actor_update"]
+                } else {
+                    &[]
+                };
+                assert_eq!(code.differences(&cfg), want, "{env} {algo}");
+            }
+            let cfg = RunConfig::load_builtin(env, Algo::HyarTd3, 0, &set).unwrap();
+            assert_eq!(cfg.td3.actor_update, crate::agents::ActorUpdate::Dpg, "{env}");
+        }
     }
 
     /// A new config section must be registered (and so named in some algorithm's `reads`),
