@@ -134,7 +134,8 @@ struct ReproduceArgs {
     #[arg(long)]
     algos: Option<String>,
     /// A config profile for every run (`paper`: the paper's hyperparameter table; `release`: the
-    /// baselines' release bugs switched back on); runs then go under runs/<profile>/.
+    /// baselines' release bugs switched back on; the others as `train --help` lists them); runs
+    /// then go under runs/<profile>/.
     #[arg(long)]
     profile: Option<String>,
     /// Comma-separated envs (default: the paper's eight).
@@ -236,7 +237,10 @@ struct TrainArgs {
     set: Vec<String>,
     /// A config profile merged before the --set overrides: `paper` uses the paper's table
     /// values where they differ from the official code's; `release` switches the baselines'
-    /// release bugs back on (PDQN's always-random exploration, HHQN-TD3's identical twins, ...).
+    /// release bugs back on (PDQN's always-random exploration, HHQN-TD3's identical twins, ...);
+    /// `dpg-actor`: HyAR-TD3 with the plain DPG actor step; `twin-critic`, `paper-ddpg-tau`:
+    /// HyAR-DDPG with two critics, with the paper's actor target rate; `ablation-*`: Table 8's
+    /// rows (data/configs/profiles/).
     #[arg(long)]
     profile: Option<String>,
     /// Run directory (default runs/<env>/<algo>/seed<seed>).
