@@ -492,6 +492,7 @@ pub const BUILTIN_PROFILES: &[(&str, &str, &str)] = &[
     builtin_profile!("release", "pdqn.hard_goal.toml"),
     builtin_profile!("release", "pdqn.platform.toml"),
     builtin_profile!("twin-critic", "hyar-ddpg.toml"),
+    builtin_profile!("twin-critic-dpg", "hyar-ddpg.toml"),
 ];
 
 /// The names of the built-in profiles, each once, in order.
@@ -758,7 +759,8 @@ mod tests {
                 "paper",
                 "paper-ddpg-tau",
                 "release",
-                "twin-critic"
+                "twin-critic",
+                "twin-critic-dpg"
             ]
         );
 
@@ -806,11 +808,19 @@ mod tests {
         std::fs::remove_dir_all(&bare).unwrap();
     }
 
-    /// `dpg-actor` is the CODE with one switch: HyAR-TD3's actor step on every env, and no
-    /// other algorithm's run.
+    /// `dpg-actor` is the CODE with one switch, HyAR-TD3's actor step, and `twin-critic-dpg`
+    /// the `twin-critic` profile with the same switch for HyAR-DDPG: on every env, and no other
+    /// algorithm's run changes.
     #[test]
-    fn the_dpg_actor_profile_changes_only_the_latent_actor_step() {
-        let set = ["profile=dpg-actor".to_string()];
+    fn the_dpg_profiles_change_only_the_latent_actor_step() {
+        let profiles: [(&str, Algo, &[&str]); 2] = [
+            ("dpg-actor", Algo::HyarTd3, &["td3.actor_update"]),
+            (
+                "twin-critic-dpg",
+                Algo::HyarDdpg,
+                &["ddpg.actor_update", "ddpg.twin_critic"],
+            ),
+        ];
         for env in [
             EnvId::Platform,
             EnvId::Goal,
@@ -819,18 +829,22 @@ mod tests {
             EnvId::HardMove(4),
             EnvId::HardMove(10),
         ] {
-            for algo in Algo::ALL {
-                let code = RunConfig::load_builtin(env, algo, 0, &[]).unwrap();
-                let cfg = RunConfig::load_builtin(env, algo, 0, &set).unwrap();
-                let want: &[&str] = if algo == Algo::HyarTd3 {
-                    &["td3.actor_update"]
-                } else {
-                    &[]
-                };
-                assert_eq!(code.differences(&cfg), want, "{env} {algo}");
+            for (profile, changed, keys) in profiles {
+                let set = [format!("profile={profile}")];
+                for algo in Algo::ALL {
+                    let code = RunConfig::load_builtin(env, algo, 0, &[]).unwrap();
+                    let cfg = RunConfig::load_builtin(env, algo, 0, &set).unwrap();
+                    let want: &[&str] = if algo == changed { keys } else { &[] };
+                    assert_eq!(code.differences(&cfg), want, "{profile} {env} {algo}");
+                }
             }
-            let cfg = RunConfig::load_builtin(env, Algo::HyarTd3, 0, &set).unwrap();
-            assert_eq!(cfg.td3.actor_update, crate::agents::ActorUpdate::Dpg, "{env}");
+            let dpg = crate::agents::ActorUpdate::Dpg;
+            let td3 = RunConfig::load_builtin(env, Algo::HyarTd3, 0, &["profile=dpg-actor".into()]).unwrap();
+            assert_eq!(td3.td3.actor_update, dpg, "{env}");
+            let load = |p: &str| RunConfig::load_builtin(env, Algo::HyarDdpg, 0, &[format!("profile={p}")]).unwrap();
+            let (twin, twin_dpg) = (load("twin-critic"), load("twin-critic-dpg"));
+            assert_eq!(twin.differences(&twin_dpg), ["ddpg.actor_update"], "{env}");
+            assert_eq!(twin_dpg.ddpg.actor_update, dpg, "{env}");
         }
     }
 
