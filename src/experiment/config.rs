@@ -809,7 +809,7 @@ mod tests {
     }
 
     /// `dpg-actor` is the CODE with one switch, HyAR-TD3's actor step, and `twin-critic-dpg`
-    /// the `twin-critic` profile with the same switch for HyAR-DDPG: on every env, and no other
+    /// the `twin-critic` profile with the same switch for HyAR-DDPG: on Table 2's eight envs, and no other
     /// algorithm's run changes.
     #[test]
     fn the_dpg_profiles_change_only_the_latent_actor_step() {
@@ -821,14 +821,7 @@ mod tests {
                 &["ddpg.actor_update", "ddpg.twin_critic"],
             ),
         ];
-        for env in [
-            EnvId::Platform,
-            EnvId::Goal,
-            EnvId::HardGoal,
-            EnvId::CatchPoint,
-            EnvId::HardMove(4),
-            EnvId::HardMove(10),
-        ] {
+        for env in EnvId::TABLE2 {
             for (profile, changed, keys) in profiles {
                 let set = [format!("profile={profile}")];
                 for algo in Algo::ALL {
