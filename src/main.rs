@@ -1051,11 +1051,16 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
     let failed = if a.summarise_only { 0 } else { run_grid(&grid)? };
     // The table covers every finished run on disk, not only this grid's: running a subset
     // (ALGOS=, ENVS=) updates its cells and keeps the others.
-    let table = grid.widened_to_runs_on_disk().summarise()?;
+    let widened = grid.widened_to_runs_on_disk();
+    let table = widened.summarise()?;
     say!(
         "wrote {} and, beside it, curves.{{png,svg}}, curves/<env>.{{png,svg}} and scaling.{{png,svg}}",
         table.display()
     );
+    // The CODE defaults' grid also sets each HyAR cell beside the profiles' runs of it.
+    if a.profile.is_none() && !a.quick {
+        say!("wrote {}", widened.summarise_profiles()?.display());
+    }
     if failed > 0 {
         eprintln!("error: {failed} run(s) failed; their directories keep the last good checkpoint");
     }

@@ -7,14 +7,13 @@
 //! `runs/<profile>/`. The first row, HyAR as it is, is Table 2's HyAR-TD3 cell: the same runs,
 //! shared, never trained twice.
 
-use super::table::{mean_std, read_curve, results_io, tail_mean};
+use super::table::{mean_std, read_curve, results_io};
 use super::{Grid, Job};
 use crate::envs::EnvId;
 use crate::error::Result;
 use crate::experiment::config::Algo;
 use crate::experiment::files;
 use crate::experiment::plot::{both_formats, font, plot_err};
-use crate::experiment::run_dir::RunDir;
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -159,7 +158,7 @@ impl Grid {
         let mut scores: Vec<Vec<Vec<(u64, f64, f64)>>> = vec![Vec::new(); self.envs.len()];
         for g in &rows {
             for (e, &env) in self.envs.iter().enumerate() {
-                scores[e].push(g.finished_runs(env, &mut details)?);
+                scores[e].push(g.finished_runs(env, Algo::HyarTd3, &mut details)?.0);
             }
         }
         for (i, a) in TABLE8.iter().enumerate() {
@@ -185,40 +184,6 @@ impl Grid {
         files::write_atomic(&path, md.as_bytes()).map_err(|e| results_io(&path, e))?;
         self.plot_ablations(&rows)?;
         Ok(path)
-    }
-
-    /// This grid's finished HyAR-TD3 runs on `env` as (seed, score, mean of the last 10 % of
-    /// training), with a line per run (finished or not) appended to `details`.
-    fn finished_runs(&self, env: EnvId, details: &mut String) -> Result<Vec<(u64, f64, f64)>> {
-        let mut out = Vec::new();
-        for &seed in &self.seeds {
-            let j = Job {
-                env,
-                algo: Algo::HyarTd3,
-                seed,
-            };
-            let dir = RunDir::new(self.run_dir(&j));
-            let label = self.label(&j);
-            match super::status::finished(&dir, &self.config(&j)?)? {
-                Some((f, differs)) => {
-                    let note = super::another_config(&differs).map_or_else(String::new, |n| format!(", {n}"));
-                    writeln!(
-                        details,
-                        "- {label}: {:.4} ({} steps, {} episodes, {:.0} s{note})",
-                        f.score, f.total_steps, f.episodes, f.wall_s
-                    )
-                    .unwrap();
-                    let tail = tail_mean(&read_curve(&dir.dir)?, f.total_steps).unwrap_or(f64::NAN);
-                    out.push((seed, f.score, tail));
-                }
-                None => {
-                    if let Some(last) = read_curve(&dir.dir)?.last() {
-                        writeln!(details, "- {label} unfinished, at {} steps: {:.3}", last.0, last.1).unwrap();
-                    }
-                }
-            }
-        }
-        Ok(out)
     }
 
     /// One figure per env: a panel per comparison of Table 8, the default row's curve and each

@@ -5,11 +5,13 @@
 
 mod ablations;
 mod figures;
+mod profiles;
 mod slurm;
 mod status;
 mod table;
 
 pub use ablations::{ABLATION_ENVS, Ablation, TABLE8};
+pub use profiles::CLOSING_SEEDS;
 pub use slurm::{SlurmOptions, SlurmScripts, absolute, shell_word};
 pub use status::{Progress, another_config, another_run};
 pub use table::{read_curve, trailing_mean};

@@ -8,7 +8,7 @@ use crate::experiment::config::Algo;
 use crate::experiment::files;
 use crate::experiment::paper;
 use crate::experiment::run::warmup_steps;
-use crate::experiment::run_dir::{FinalScore, RunDir};
+use crate::experiment::run_dir::RunDir;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -27,6 +27,12 @@ impl Cell {
         (!self.runs.is_empty()).then(|| mean_std(&self.runs.iter().map(|r| r.1).collect::<Vec<_>>()))
     }
 }
+
+/// A cell's finished runs: (seed, end-of-training score, mean of the last [`TAIL`] of training).
+pub(super) type SeedScores = Vec<(u64, f64, f64)>;
+
+/// What a table says after a score when some of its runs ran under another config.
+pub(super) const STALE: &str = " (another config, see Runs)";
 
 /// The second end-of-training window the table reports: the last tenth of the env steps.
 pub const TAIL: f64 = 0.1;
@@ -95,55 +101,58 @@ impl Grid {
     /// One cell of the table: its text (ours over the paper's), the finished runs' scores, and
     /// a line per run (finished or not) appended to `details`.
     fn cell(&self, env: EnvId, algo: Algo, steps: u64, details: &mut String) -> Result<(String, Cell)> {
-        let mut finals: Vec<FinalScore> = Vec::new();
-        let mut runs = Vec::new();
-        let mut partial = Vec::new();
-        let mut stale = false;
         // The algorithm's own budget: a profile may give it another one than the
         // env's (the release's 2e5-step Goal runs of PDQN and HPPO).
         let budget = self.config(&Job { env, algo, seed: 0 })?.train.total_steps;
-        for &seed in &self.seeds {
-            let j = Job { env, algo, seed };
-            let dir = RunDir::new(self.run_dir(&j));
-            match finished(&dir, &self.config(&j)?)? {
-                Some((f, differs)) => {
-                    let note = another_config(&differs).map_or_else(String::new, |n| format!(", {n}"));
-                    stale |= !differs.is_empty();
-                    writeln!(
-                        details,
-                        "- {env} {algo} seed {}: {:.4} ({} steps, {} episodes, {:.0} s{note})",
-                        f.seed, f.score, f.total_steps, f.episodes, f.wall_s
-                    )
-                    .unwrap();
-                    let tail = tail_mean(&read_curve(&dir.dir)?, f.total_steps).unwrap_or(f64::NAN);
-                    runs.push((seed, f.score, tail));
-                    finals.push(f);
-                }
-                None => {
-                    if let Some(last) = read_curve(&self.run_dir(&j))?.last() {
-                        partial.push(format!("seed {seed} at {} steps: {:.3}", last.0, last.1));
-                    }
-                }
-            }
-        }
-        let ours = if finals.is_empty() {
+        let (runs, stale) = self.finished_runs(env, algo, details)?;
+        let ours = if runs.is_empty() {
             "-".to_string()
         } else {
-            let v: Vec<f64> = finals.iter().map(|f| f.score).collect();
+            let v: Vec<f64> = runs.iter().map(|r| r.1).collect();
             let (m, s) = mean_std(&v);
             let at = if budget != steps {
                 format!(" at {budget} steps")
             } else {
                 String::new()
             };
-            let mark = if stale { " (another config, see Runs)" } else { "" };
+            let mark = if stale { STALE } else { "" };
             format!("{m:.3} +- {s:.3} ({}){at}{mark}", v.len())
         };
         let theirs = paper::reference(env, algo).unwrap_or_else(|| "paper -".into());
-        for p in partial {
-            writeln!(details, "- {env} {algo} unfinished, {p}").unwrap();
-        }
         Ok((format!("{ours}<br>{theirs}"), Cell { env, algo, runs }))
+    }
+
+    /// This grid's finished runs of `algo` on `env` as (seed, score, mean of the last 10 % of
+    /// training), and whether any of them ran under another config than the grid's (its line in
+    /// `details` says which keys differ); a line per run (finished or not) is appended to `details`.
+    pub(super) fn finished_runs(&self, env: EnvId, algo: Algo, details: &mut String) -> Result<(SeedScores, bool)> {
+        let mut out = Vec::new();
+        let mut stale = false;
+        for &seed in &self.seeds {
+            let j = Job { env, algo, seed };
+            let dir = RunDir::new(self.run_dir(&j));
+            let label = self.label(&j);
+            match finished(&dir, &self.config(&j)?)? {
+                Some((f, differs)) => {
+                    let note = another_config(&differs).map_or_else(String::new, |n| format!(", {n}"));
+                    stale |= !differs.is_empty();
+                    writeln!(
+                        details,
+                        "- {label}: {:.4} ({} steps, {} episodes, {:.0} s{note})",
+                        f.score, f.total_steps, f.episodes, f.wall_s
+                    )
+                    .unwrap();
+                    let tail = tail_mean(&read_curve(&dir.dir)?, f.total_steps).unwrap_or(f64::NAN);
+                    out.push((seed, f.score, tail));
+                }
+                None => {
+                    if let Some(last) = read_curve(&dir.dir)?.last() {
+                        writeln!(details, "- {label} unfinished, at {} steps: {:.3}", last.0, last.1).unwrap();
+                    }
+                }
+            }
+        }
+        Ok((out, stale))
     }
 
     /// HyAR's random warm-up episodes are not in the step budget (nor on the curves' x axis);
