@@ -1059,7 +1059,10 @@ fn reproduce(a: &ReproduceArgs) -> Result<bool, hyar::Error> {
     );
     // The CODE defaults' grid also sets each HyAR cell beside the profiles' runs of it.
     if a.profile.is_none() && !a.quick {
-        say!("wrote {}", widened.summarise_profiles()?.display());
+        say!(
+            "wrote {} and, beside it, scaling-profiles.{{png,svg}}",
+            widened.summarise_profiles()?.display()
+        );
     }
     if failed > 0 {
         eprintln!("error: {failed} run(s) failed; their directories keep the last good checkpoint");

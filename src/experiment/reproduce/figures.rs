@@ -122,7 +122,13 @@ impl Grid {
                 .iter()
                 .filter_map(|&n| paper::table2(EnvId::HardMove(n), algo).map(|(m, _)| (n, m)))
                 .collect();
-            lines.push(ScalingLine { algo, ours, theirs });
+            lines.push(ScalingLine {
+                algo,
+                label: algo.to_string(),
+                color: color(algo),
+                ours,
+                theirs,
+            });
         }
         font();
         let size = (1200, 520);
@@ -134,13 +140,27 @@ impl Grid {
 }
 
 /// The Hard Move sizes of the paper's Table 2.
-const SCALING_N: [u32; 4] = [4, 6, 8, 10];
+pub(super) const SCALING_N: [u32; 4] = [4, 6, 8, 10];
 
-/// One algorithm in the scaling figure: ours as (n, mean, std, seeds), the paper's as (n, mean).
-struct ScalingLine {
-    algo: Algo,
-    ours: Vec<(u32, f64, f64, usize)>,
-    theirs: Vec<(u32, f64)>,
+/// One line of a scaling figure: an algorithm (under a configuration, in the profiles' figure)
+/// as (n, mean, std, seeds), the paper's values for it as (n, mean) (none: not drawn).
+pub(super) struct ScalingLine {
+    pub algo: Algo,
+    pub label: String,
+    pub color: RGBColor,
+    pub ours: Vec<(u32, f64, f64, usize)>,
+    pub theirs: Vec<(u32, f64)>,
+}
+
+/// Writes `<name>.{svg,png}`: one scaling panel per (title, lines), a legend of every line's
+/// label beside them (each label once).
+pub(super) fn write_scaling(name: &Path, panels: &[(String, Vec<ScalingLine>)]) -> Result<()> {
+    font();
+    let size = (1200, 520);
+    both_formats(name, "results", |svg, png| {
+        draw_scaling_panels(SVGBackend::new(svg, size).into_drawing_area(), panels)?;
+        draw_scaling_panels(BitMapBackend::new(png, size).into_drawing_area(), panels)
+    })
 }
 
 /// Width in pixels of the scaling figure's legend column.
@@ -150,16 +170,47 @@ fn draw_scaling<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift
 where
     DB::ErrorType: 'static,
 {
+    // HyAR in one panel, the baselines in the other: nine lines in one panel hide each other.
+    let hyar: Vec<&ScalingLine> = lines.iter().filter(|l| l.algo.is_hyar()).collect();
+    let others: Vec<&ScalingLine> = lines.iter().filter(|l| !l.algo.is_hyar()).collect();
+    let legend: Vec<&ScalingLine> = lines.iter().collect();
+    draw_panels(root, &[("HyAR", hyar), ("baselines", others)], &legend)
+}
+
+/// [`draw_scaling`] for panels of the caller's choosing.
+fn draw_scaling_panels<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    panels: &[(String, Vec<ScalingLine>)],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let refs: Vec<(&str, Vec<&ScalingLine>)> = panels.iter().map(|(t, l)| (t.as_str(), l.iter().collect())).collect();
+    let mut legend: Vec<&ScalingLine> = Vec::new();
+    for l in panels.iter().flat_map(|(_, lines)| lines) {
+        if !legend.iter().any(|a| a.label == l.label) {
+            legend.push(l);
+        }
+    }
+    draw_panels(root, &refs, &legend)
+}
+
+/// Scaling panels side by side, then the legend column of `legend`'s lines.
+fn draw_panels<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    panels: &[(&str, Vec<&ScalingLine>)],
+    legend_lines: &[&ScalingLine],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
     let err = plot_err("scaling");
     root.fill(&WHITE).map_err(&err)?;
     let (w, _) = root.dim_in_pixel();
     let (plots, legend) = root.split_horizontally(w.saturating_sub(SCALING_LEGEND_W));
-    let (left, right) = plots.split_horizontally(plots.dim_in_pixel().0 / 2);
-    // HyAR in one panel, the baselines in the other: nine lines in one panel hide each other.
-    let hyar: Vec<&ScalingLine> = lines.iter().filter(|l| l.algo.is_hyar()).collect();
-    let others: Vec<&ScalingLine> = lines.iter().filter(|l| !l.algo.is_hyar()).collect();
-    for (area, title, lines) in [(left, "HyAR", hyar), (right, "baselines", others)] {
-        let mut chart = scaling_axes(&area, title)?;
+    let areas = plots.split_evenly((1, panels.len().max(1)));
+    for (area, (title, lines)) in areas.iter().zip(panels) {
+        let mut chart = scaling_axes(area, title)?;
         if lines.is_empty() {
             chart
                 .draw_series(std::iter::once(Text::new(
@@ -175,7 +226,7 @@ where
             scaling_line(&mut chart, l, shift(i))?;
         }
     }
-    scaling_legend(&legend, lines)?;
+    scaling_legend(&legend, legend_lines)?;
     root.present().map_err(&err)?;
     Ok(())
 }
@@ -227,7 +278,7 @@ where
     DB::ErrorType: 'static,
 {
     let err = plot_err("scaling");
-    let c = color(l.algo);
+    let c = l.color;
     let at = |n: u32| n as f64 + dx;
     chart
         .draw_series(DashedLineSeries::new(
@@ -278,7 +329,7 @@ where
 /// marker kinds.
 fn scaling_legend<DB: DrawingBackend>(
     legend: &DrawingArea<DB, plotters::coord::Shift>,
-    lines: &[ScalingLine],
+    lines: &[&ScalingLine],
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -287,11 +338,13 @@ where
     let text = |s: &str, x: i32, y: i32| Text::new(s.to_string(), (x, y), ("sans-serif", 13).into_font().color(&BLACK));
     let mut y = 50;
     for l in lines {
-        let c = color(l.algo);
         legend
-            .draw(&PathElement::new(vec![(4, y + 7), (28, y + 7)], c.stroke_width(3)))
+            .draw(&PathElement::new(
+                vec![(4, y + 7), (28, y + 7)],
+                l.color.stroke_width(3),
+            ))
             .map_err(&err)?;
-        legend.draw(&text(&l.algo.to_string(), 34, y)).map_err(&err)?;
+        legend.draw(&text(&l.label, 34, y)).map_err(&err)?;
         y += 24;
     }
     y += 16;

@@ -1,14 +1,52 @@
 //! `results/profiles.md`: every HyAR cell of Table 2 under the CODE defaults and under each
 //! profile that has finished runs of it, against the paper's mean - std: which cells a profile
-//! closes, on how many seeds, and what the CODE scores on the same seeds.
+//! closes, on how many seeds, and what the CODE scores on the same seeds; and
+//! `results/scaling-profiles.{png,svg}`, Hard Move's cells of each as the scaling figure.
 
 use super::Grid;
+use super::figures::{SCALING_N, ScalingLine, write_scaling};
 use super::table::{STALE, SeedScores, mean_std, results_io};
+use crate::envs::EnvId;
 use crate::error::Result;
 use crate::experiment::config::{Algo, builtin_profile_names};
 use crate::experiment::{files, paper};
+use plotters::style::RGBColor;
 use std::fmt::Write as _;
 use std::path::PathBuf;
+
+/// The CODE defaults' line in the profiles' scaling figure (and the paper's markers with it).
+const CODE_COLOR: RGBColor = RGBColor(0, 0, 0);
+
+/// Whether a profile's Hard Move cells go into the profiles' scaling figure: every profile but
+/// Table 8's rows (`ablation-*`), which have their own figures (`ablations/<env>.png`) and would
+/// crowd this one at n = 8.
+fn in_scaling_figure(name: &str) -> bool {
+    !name.starts_with("ablation-")
+}
+
+/// A profile's colour in the profiles' scaling figure, by its place among the built-in profiles
+/// drawn there (others after them), so a profile keeps its colour as others gain runs (Okabe and
+/// Ito's colour-blind-safe palette, then a few more).
+fn profile_color(name: &str) -> RGBColor {
+    const PALETTE: [RGBColor; 10] = [
+        RGBColor(230, 159, 0),
+        RGBColor(86, 180, 233),
+        RGBColor(0, 158, 115),
+        RGBColor(213, 94, 0),
+        RGBColor(0, 114, 178),
+        RGBColor(204, 121, 167),
+        RGBColor(160, 160, 0),
+        RGBColor(120, 120, 120),
+        RGBColor(150, 75, 0),
+        RGBColor(100, 50, 160),
+    ];
+    let names: Vec<&str> = builtin_profile_names()
+        .into_iter()
+        .filter(|n| in_scaling_figure(n))
+        .collect();
+    let i = names.iter().position(|&n| n == name).unwrap_or(names.len());
+    PALETTE[i % PALETTE.len()]
+}
 
 /// Finished seeds a configuration needs, their mean at or above the paper's mean - std, to close
 /// a cell (the HyAR-everywhere issue asks for every remedy on at least 3 seeds).
@@ -16,6 +54,9 @@ pub const CLOSING_SEEDS: usize = 3;
 
 /// One cell's finished runs under one configuration.
 type Runs = SeedScores;
+
+/// A configuration's Hard Move cells in the scaling figure: (n, mean, std, seeds).
+type Points = Vec<(u32, f64, f64, usize)>;
 
 /// Whether a mean reaches the paper's mean - std (to rounding: the threshold is a difference of
 /// two decimals, and 0.46 - 0.25, say, is 0.21000000000000002 in f64).
@@ -67,13 +108,17 @@ impl Grid {
     /// Writes `profiles.md` from the runs on disk: for each HyAR cell of this grid's envs, the
     /// CODE defaults' score (this grid's runs), every profile's (its runs under
     /// `<runs>/<profile>/`) with the CODE's over the same seeds, and which of them reach the
-    /// paper's mean - std on at least [`CLOSING_SEEDS`] seeds. Returns the file's path.
+    /// paper's mean - std on at least [`CLOSING_SEEDS`] seeds; and beside it
+    /// `scaling-profiles.{png,svg}`, the scaling figure per HyAR algorithm with a line per
+    /// configuration (Table 8's rows left out). Returns the table's path.
     pub fn summarise_profiles(&self) -> Result<PathBuf> {
         std::fs::create_dir_all(&self.results_dir).map_err(|e| results_io(&self.results_dir, e))?;
         let names = self.profiles_with_runs();
         let grids: Vec<Grid> = names.iter().map(|n| self.under_profile(n)).collect();
         let mut details = String::new();
         let (mut standing, mut every) = (String::new(), String::new());
+        // Hard Move cells per algorithm and configuration (None: the CODE), for the figure.
+        let mut scaling: Vec<(Algo, Option<&str>, Points)> = Vec::new();
         let algos = Algo::TABLE2.iter().filter(|a| a.is_hyar());
         for &env in self.envs.iter().filter(|e| e.is_builtin()) {
             for &algo in algos.clone() {
@@ -89,6 +134,18 @@ impl Grid {
                     }
                 }
                 let mark = |stale: bool| if stale { STALE } else { "" };
+                if let EnvId::HardMove(n) = env {
+                    let configs = std::iter::once((None, &code)).chain(tried.iter().map(|(c, r, _)| (Some(*c), r)));
+                    let drawn = |(c, r): &(Option<&str>, &Runs)| !r.is_empty() && c.is_none_or(in_scaling_figure);
+                    for (config, runs) in configs.filter(drawn) {
+                        let (m, sd) = mean_std(&runs.iter().map(|r| r.1).collect::<Vec<_>>());
+                        let point = (n, m, sd, runs.len());
+                        match scaling.iter_mut().find(|l| l.0 == algo && l.1 == config) {
+                            Some(line) => line.2.push(point),
+                            None => scaling.push((algo, config, vec![point])),
+                        }
+                    }
+                }
                 if code.is_empty() && tried.is_empty() {
                     continue;
                 }
@@ -196,6 +253,32 @@ impl Grid {
         writeln!(md, "## Runs\n\n{details}").unwrap();
         let path = self.results_dir.join("profiles.md");
         files::write_atomic(&path, md.as_bytes()).map_err(|e| results_io(&path, e))?;
+        let panels: Vec<(String, Vec<ScalingLine>)> = Algo::TABLE2
+            .iter()
+            .filter(|a| a.is_hyar())
+            .map(|&algo| {
+                let lines = scaling
+                    .iter()
+                    .filter(|l| l.0 == algo)
+                    .map(|(_, config, ours)| ScalingLine {
+                        algo,
+                        label: config.map_or_else(|| "CODE defaults".to_string(), str::to_string),
+                        color: config.map_or(CODE_COLOR, profile_color),
+                        ours: ours.clone(),
+                        // The paper's values once per panel, with the CODE's line.
+                        theirs: match config {
+                            None => SCALING_N
+                                .iter()
+                                .filter_map(|&n| paper::table2(EnvId::HardMove(n), algo).map(|(m, _)| (n, m)))
+                                .collect(),
+                            Some(_) => Vec::new(),
+                        },
+                    })
+                    .collect();
+                (algo.to_string(), lines)
+            })
+            .collect();
+        write_scaling(&self.results_dir.join("scaling-profiles"), &panels)?;
         Ok(path)
     }
 }
@@ -264,6 +347,9 @@ mod tests {
             &[],
             0.20,
         );
+        // A Table 8 row: in the table, not in the scaling figure.
+        let dir = at("ablation-concat", Algo::HyarTd3, 0);
+        finished_run(&dir, hm4, Algo::HyarTd3, 0, &["profile=ablation-concat"], 0.5);
         let grid = Grid {
             envs: vec![hm4],
             algos: Algo::HYAR.to_vec(),
@@ -285,7 +371,7 @@ mod tests {
         );
         has(
             "| hard-move-4 | hyar-td3 | 0.93 +- 0.02 | 0.91 | 0.740 +- 0.241 (3) below | `dpg-actor` 0.927 +- 0.021 \
-             (3) | - |",
+             (3) | `ablation-concat` 0.500 (1) |",
         );
         has(
             "| hard-move-4 | hyar-td3 | `dpg-actor` | 1, 2, 3 | 0.927 +- 0.021 (3) | 0.927 +- 0.021 (3) | 0.660 +- \
@@ -305,6 +391,20 @@ mod tests {
             !md.contains("`release`"),
             "a profile without runs of a HyAR cell is not listed"
         );
+        has("| hard-move-4 | hyar-td3 | `ablation-concat` | 0 | 0.500 (1) | 0.500 (1) | 0.900 (1) | no |");
+        // The figure: a line per configuration with Hard Move runs, Table 8's rows left out.
+        let svg = std::fs::read_to_string(root.join("results/scaling-profiles.svg")).unwrap();
+        let labels: Vec<&str> = svg.lines().map(str::trim).collect();
+        for want in ["CODE defaults", "dpg-actor", "twin-critic", "paper-ddpg-tau"] {
+            assert!(labels.contains(&want), "{want} in the legend");
+        }
+        assert!(
+            !svg.contains("ablation-concat"),
+            "Table 8's rows have their own figures"
+        );
+        // The paper's hollow markers (radius 6) once per panel, with the CODE's line: its four Hard
+        // Move values in each of the two panels, and the legend's key.
+        assert_eq!(svg.matches("r=\"6\"").count(), 2 * 4 + 1, "{svg}");
         std::fs::remove_dir_all(&root).unwrap();
     }
 
