@@ -75,7 +75,7 @@ fn score(runs: &Runs) -> String {
 
 /// Whether `runs` close a cell whose paper value is `p`: enough seeds, their mean at the line.
 fn closes(runs: &Runs, p: (f64, f64)) -> bool {
-    runs.len() >= CLOSING_SEEDS && reaches(mean_std(&runs.iter().map(|r| r.1).collect::<Vec<_>>()).0, p)
+    runs.len() >= CLOSING_SEEDS && reaches(mean(runs), p)
 }
 
 impl Grid {
@@ -119,23 +119,21 @@ impl Grid {
         let (mut standing, mut every) = (String::new(), String::new());
         // Hard Move cells per algorithm and configuration (None: the CODE), for the figure.
         let mut scaling: Vec<(Algo, Option<&str>, Points)> = Vec::new();
-        let algos = Algo::TABLE2.iter().filter(|a| a.is_hyar());
         for &env in self.envs.iter().filter(|e| e.is_builtin()) {
-            for &algo in algos.clone() {
+            for &algo in Algo::TABLE2.iter().filter(|a| a.is_hyar()) {
                 let Some(p) = paper::table2(env, algo) else {
                     continue;
                 };
-                let (code, code_stale) = self.finished_runs(env, algo, &mut details)?;
-                let mut tried: Vec<(&str, Runs, bool)> = Vec::new();
+                let code = self.finished_runs(env, algo, &mut details)?;
+                let mut tried: Vec<Config<'_>> = Vec::new();
                 for (name, g) in names.iter().zip(&grids) {
                     let (runs, stale) = g.finished_runs(env, algo, &mut details)?;
                     if !runs.is_empty() {
-                        tried.push((name, runs, stale));
+                        tried.push((Some(name), runs, stale));
                     }
                 }
-                let mark = |stale: bool| if stale { STALE } else { "" };
                 if let EnvId::HardMove(n) = env {
-                    let configs = std::iter::once((None, &code)).chain(tried.iter().map(|(c, r, _)| (Some(*c), r)));
+                    let configs = std::iter::once((None, &code.0)).chain(tried.iter().map(|(c, r, _)| (*c, r)));
                     let drawn = |(c, r): &(Option<&str>, &Runs)| !r.is_empty() && c.is_none_or(in_scaling_figure);
                     for (config, runs) in configs.filter(drawn) {
                         let (m, sd) = mean_std(&runs.iter().map(|r| r.1).collect::<Vec<_>>());
@@ -146,80 +144,17 @@ impl Grid {
                         }
                     }
                 }
-                if code.is_empty() && tried.is_empty() {
+                if code.0.is_empty() && tried.is_empty() {
                     continue;
                 }
-                let line = format!("{:.2}", p.0 - p.1);
-                let code_text = if code.is_empty() {
-                    "-".to_string()
-                } else {
-                    let mean = mean_std(&code.iter().map(|r| r.1).collect::<Vec<_>>()).0;
-                    let at = if reaches(mean, p) { "at or above" } else { "below" };
-                    format!("{}{} {at}", score(&code), mark(code_stale))
-                };
-                let (closing, other): (Vec<_>, Vec<_>) = tried.iter().partition(|(_, r, _)| closes(r, p));
-                let list = |v: &[&(&str, Runs, bool)], few: bool| -> String {
-                    if v.is_empty() {
-                        return "-".into();
-                    }
-                    v.iter()
-                        .map(|(n, r, stale)| {
-                            let mean = mean_std(&r.iter().map(|x| x.1).collect::<Vec<_>>()).0;
-                            let note = if few && reaches(mean, p) {
-                                format!(", at the line on fewer than {CLOSING_SEEDS} seeds")
-                            } else {
-                                String::new()
-                            };
-                            format!("`{n}` {}{}{note}", score(r), mark(*stale))
-                        })
-                        .collect::<Vec<_>>()
-                        .join("; ")
-                };
-                writeln!(
-                    standing,
-                    "| {env} | {algo} | {:.2} +- {:.2} | {line} | {code_text} | {} | {} |",
-                    p.0,
-                    p.1,
-                    list(&closing, false),
-                    list(&other, true)
-                )
-                .unwrap();
-                let mut rows: Vec<(String, &Runs, bool)> = Vec::new();
-                if !code.is_empty() {
-                    rows.push(("CODE defaults".into(), &code, code_stale));
-                }
-                rows.extend(tried.iter().map(|(n, r, stale)| (format!("`{n}`"), r, *stale)));
-                for (i, (under, runs, stale)) in rows.iter().enumerate() {
-                    let seeds: Vec<String> = runs.iter().map(|r| r.0.to_string()).collect();
-                    let tails: Runs = runs.iter().map(|r| (r.0, r.2, r.2)).collect();
-                    let same: Runs = code
-                        .iter()
-                        .filter(|c| runs.iter().any(|r| r.0 == c.0))
-                        .copied()
-                        .collect();
-                    let beside = if i == 0 && !code.is_empty() {
-                        "-".to_string()
-                    } else if same.is_empty() {
-                        "no CODE run of these seeds".to_string()
-                    } else {
-                        score(&same)
-                    };
-                    let mean = mean_std(&runs.iter().map(|r| r.1).collect::<Vec<_>>()).0;
-                    let verdict = match (reaches(mean, p), runs.len() >= CLOSING_SEEDS) {
-                        (true, true) => "yes".to_string(),
-                        (true, false) => format!("yes, on fewer than {CLOSING_SEEDS} seeds"),
-                        (false, _) => "no".to_string(),
-                    };
-                    writeln!(
-                        every,
-                        "| {env} | {algo} | {under} | {} | {}{} | {} | {beside} | {verdict} |",
-                        seeds.join(", "),
-                        score(runs),
-                        mark(*stale),
-                        score(&tails)
-                    )
-                    .unwrap();
-                }
+                standing.push_str(&standing_row(env, algo, p, &code, &tried));
+                every.push_str(&configuration_rows(
+                    env,
+                    algo,
+                    p,
+                    (None, code.0.clone(), code.1),
+                    &tried,
+                ));
             }
         }
         let mut md = String::new();
@@ -253,34 +188,130 @@ impl Grid {
         writeln!(md, "## Runs\n\n{details}").unwrap();
         let path = self.results_dir.join("profiles.md");
         files::write_atomic(&path, md.as_bytes()).map_err(|e| results_io(&path, e))?;
-        let panels: Vec<(String, Vec<ScalingLine>)> = Algo::TABLE2
-            .iter()
-            .filter(|a| a.is_hyar())
-            .map(|&algo| {
-                let lines = scaling
-                    .iter()
-                    .filter(|l| l.0 == algo)
-                    .map(|(_, config, ours)| ScalingLine {
-                        algo,
-                        label: config.map_or_else(|| "CODE defaults".to_string(), str::to_string),
-                        color: config.map_or(CODE_COLOR, profile_color),
-                        ours: ours.clone(),
-                        // The paper's values once per panel, with the CODE's line.
-                        theirs: match config {
-                            None => SCALING_N
-                                .iter()
-                                .filter_map(|&n| paper::table2(EnvId::HardMove(n), algo).map(|(m, _)| (n, m)))
-                                .collect(),
-                            Some(_) => Vec::new(),
-                        },
-                    })
-                    .collect();
-                (algo.to_string(), lines)
-            })
-            .collect();
-        write_scaling(&self.results_dir.join("scaling-profiles"), &panels)?;
+        write_scaling(&self.results_dir.join("scaling-profiles"), &scaling_panels(&scaling))?;
         Ok(path)
     }
+}
+
+/// A cell's runs under one configuration (None: the CODE defaults), and whether any of them ran
+/// under another config than its folder's.
+type Config<'a> = (Option<&'a str>, Runs, bool);
+
+/// The mean of the runs' end-of-training scores.
+fn mean(runs: &Runs) -> f64 {
+    mean_std(&runs.iter().map(|r| r.1).collect::<Vec<_>>()).0
+}
+
+/// What a score is followed by when some of its runs ran under another config.
+fn mark(stale: bool) -> &'static str {
+    if stale { STALE } else { "" }
+}
+
+/// The cell's row of "Where each cell stands": the paper's value and line, the CODE's score, the
+/// profiles that close the cell and those tried that do not.
+fn standing_row(env: EnvId, algo: Algo, p: (f64, f64), code: &(Runs, bool), tried: &[Config<'_>]) -> String {
+    let code_text = if code.0.is_empty() {
+        "-".to_string()
+    } else {
+        let at = if reaches(mean(&code.0), p) {
+            "at or above"
+        } else {
+            "below"
+        };
+        format!("{}{} {at}", score(&code.0), mark(code.1))
+    };
+    let (closing, other): (Vec<&Config<'_>>, Vec<&Config<'_>>) = tried.iter().partition(|(_, r, _)| closes(r, p));
+    let list = |v: &[&Config<'_>], few: bool| -> String {
+        if v.is_empty() {
+            return "-".into();
+        }
+        v.iter()
+            .map(|(n, r, stale)| {
+                let note = if few && reaches(mean(r), p) {
+                    format!(", at the line on fewer than {CLOSING_SEEDS} seeds")
+                } else {
+                    String::new()
+                };
+                format!("`{}` {}{}{note}", n.unwrap_or("CODE"), score(r), mark(*stale))
+            })
+            .collect::<Vec<_>>()
+            .join("; ")
+    };
+    format!(
+        "| {env} | {algo} | {:.2} +- {:.2} | {:.2} | {code_text} | {} | {} |\n",
+        p.0,
+        p.1,
+        p.0 - p.1,
+        list(&closing, false),
+        list(&other, true)
+    )
+}
+
+/// The cell's rows of "Every configuration of every cell": the CODE's (if it has runs), then each
+/// profile's, with the CODE's score over the same seeds beside a profile's.
+fn configuration_rows(env: EnvId, algo: Algo, p: (f64, f64), code: Config<'_>, tried: &[Config<'_>]) -> String {
+    let mut out = String::new();
+    let code_runs = code.1.clone();
+    let rows = std::iter::once(&code).filter(|c| !c.1.is_empty()).chain(tried);
+    for (config, runs, stale) in rows {
+        let seeds: Vec<String> = runs.iter().map(|r| r.0.to_string()).collect();
+        let tails: Runs = runs.iter().map(|r| (r.0, r.2, r.2)).collect();
+        let same: Runs = code_runs
+            .iter()
+            .filter(|c| runs.iter().any(|r| r.0 == c.0))
+            .copied()
+            .collect();
+        let beside = match (config, same.is_empty()) {
+            (None, _) => "-".to_string(),
+            (Some(_), true) => "no CODE run of these seeds".to_string(),
+            (Some(_), false) => score(&same),
+        };
+        let verdict = match (reaches(mean(runs), p), runs.len() >= CLOSING_SEEDS) {
+            (true, true) => "yes".to_string(),
+            (true, false) => format!("yes, on fewer than {CLOSING_SEEDS} seeds"),
+            (false, _) => "no".to_string(),
+        };
+        let under = config.map_or_else(|| "CODE defaults".to_string(), |n| format!("`{n}`"));
+        writeln!(
+            out,
+            "| {env} | {algo} | {under} | {} | {}{} | {} | {beside} | {verdict} |",
+            seeds.join(", "),
+            score(runs),
+            mark(*stale),
+            score(&tails)
+        )
+        .unwrap();
+    }
+    out
+}
+
+/// The profiles' scaling figure: a panel per HyAR algorithm, a line per configuration with Hard
+/// Move cells; the paper's values once per panel, with the CODE's line.
+fn scaling_panels(scaling: &[(Algo, Option<&str>, Points)]) -> Vec<(String, Vec<ScalingLine>)> {
+    Algo::TABLE2
+        .iter()
+        .filter(|a| a.is_hyar())
+        .map(|&algo| {
+            let lines = scaling
+                .iter()
+                .filter(|l| l.0 == algo)
+                .map(|(_, config, ours)| ScalingLine {
+                    algo,
+                    label: config.map_or_else(|| "CODE defaults".to_string(), str::to_string),
+                    color: config.map_or(CODE_COLOR, profile_color),
+                    ours: ours.clone(),
+                    theirs: match config {
+                        None => SCALING_N
+                            .iter()
+                            .filter_map(|&n| paper::table2(EnvId::HardMove(n), algo).map(|(m, _)| (n, m)))
+                            .collect(),
+                        Some(_) => Vec::new(),
+                    },
+                })
+                .collect();
+            (algo.to_string(), lines)
+        })
+        .collect()
 }
 
 #[cfg(test)]
