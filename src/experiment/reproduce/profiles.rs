@@ -148,13 +148,7 @@ impl Grid {
                     continue;
                 }
                 standing.push_str(&standing_row(env, algo, p, &code, &tried));
-                every.push_str(&configuration_rows(
-                    env,
-                    algo,
-                    p,
-                    (None, code.0.clone(), code.1),
-                    &tried,
-                ));
+                every.push_str(&configuration_rows(env, algo, p, (None, code.0, code.1), &tried));
             }
         }
         let mut md = String::new();
@@ -251,7 +245,7 @@ fn standing_row(env: EnvId, algo: Algo, p: (f64, f64), code: &(Runs, bool), trie
 /// profile's, with the CODE's score over the same seeds beside a profile's.
 fn configuration_rows(env: EnvId, algo: Algo, p: (f64, f64), code: Config<'_>, tried: &[Config<'_>]) -> String {
     let mut out = String::new();
-    let code_runs = code.1.clone();
+    let code_runs = &code.1;
     let rows = std::iter::once(&code).filter(|c| !c.1.is_empty()).chain(tried);
     for (config, runs, stale) in rows {
         let seeds: Vec<String> = runs.iter().map(|r| r.0.to_string()).collect();
