@@ -103,3 +103,59 @@ def test_geometry_summary_lists_each_checkpoint_with_its_run_success_before_it(t
                       (f"tag={tmp_path}", "has no progress.csv")]:
         out = subprocess.run([sys.executable, str(GEOMETRY), str(root), bad], capture_output=True, text=True)
         assert out.returncode == 2 and want in out.stderr, out.stderr
+
+
+SHORT = SCRIPT.parent / "short_protocol.py"
+
+
+def write_full_run(d: Path, env, algo, seed, evals, fork=False):
+    """A finished run at `env`'s paper budget: config.toml, eval.csv, final.json (and fork.json)."""
+    budget = {"goal": 300_000}.get(env, 1_000_000)
+    write_run(d, [(int(f * budget), s) for f, s in evals], [])
+    (d / "config.toml").write_text(f'env = "{env}"\nalgo = "{algo}"\nseed = {seed}\n\n[train]\ntotal_steps = {budget}\n')
+    (d / "final.json").write_text("{}")
+    if fork:
+        (d / "fork.json").write_text("{}")
+
+
+def test_short_protocol_counts_the_pairs_an_early_window_ranks_as_the_last_10_percent(tmp_path):
+    # Hard Move 8: the CODE's seeds 0 and 1 and a profile's seed 0. At 20 % of the budget the
+    # profile's seed 0 is behind the CODE's seed 0, at the end ahead (a slower rise, no decline):
+    # the 20 % window gets that pair wrong and the two pairs with the CODE's seed 1 right.
+    hm = [
+        ("code/s0", 0, [(0.2, 0.9), (0.5, 0.9), (1.0, 0.7)]),
+        ("code/s1", 1, [(0.2, 0.1), (0.5, 0.3), (1.0, 0.3)]),
+        ("profile/s0", 0, [(0.2, 0.6), (0.5, 0.9), (1.0, 0.9)]),
+    ]
+    for name, seed, evals in hm:
+        write_full_run(tmp_path / name, "hard-move-8", "hyar-td3", seed, evals)
+    # Left out: a fork (its log begins with its source's rows), a run short of the paper's budget
+    # (Goal at 30k steps), a tie at the end (both 0.5), and an algorithm not asked for.
+    write_full_run(tmp_path / "fork", "hard-move-8", "hyar-td3", 0, [(0.2, 0.0), (1.0, 1.0)], fork=True)
+    short = tmp_path / "short"
+    write_run(short, [(30000, 1.0)], [])
+    (short / "config.toml").write_text('env = "goal"\nalgo = "hyar-td3"\nseed = 0\n\n[train]\ntotal_steps = 30000\n')
+    (short / "final.json").write_text("{}")
+    write_full_run(tmp_path / "g0", "goal", "hyar-td3", 0, [(0.2, 0.1), (1.0, 0.5)])
+    write_full_run(tmp_path / "g1", "goal", "hyar-td3", 1, [(0.2, 0.9), (1.0, 0.52)])
+    write_full_run(tmp_path / "other", "hard-move-8", "hppo", 0, [(0.2, 0.0), (1.0, 1.0)])
+    code, out, err = run_short(tmp_path, "--at", "0.2,0.5", "--algos", "hyar-td3")
+    assert code == 0, err
+    lines = out.splitlines()
+    assert lines[0] == "| env | algorithm | runs | pairs | agree at 20% | agree at 50% |"
+    # At 50 %: code/s0 and profile/s0 tie (0.9, 0.9): not agreeing; the other two pairs agree.
+    assert "| hard-move-8 | hyar-td3 | 3 | 3 | 2/3 (same seed 0/1) | 2/3 (same seed 0/1) |" in lines
+    assert not any(l.startswith("| goal |") or "hppo" in l for l in lines)
+    assert lines[-1] == "| all | | 5 | 3 | 2/3 (same seed 0/1) | 2/3 (same seed 0/1) |"
+
+
+def test_short_protocol_refuses_a_missing_directory_and_a_window_outside_the_budget(tmp_path):
+    code, _, err = run_short(tmp_path / "nope")
+    assert code == 2 and "no such directory" in err and "nope" in err
+    code, _, err = run_short(tmp_path, "--at", "0.05")
+    assert code == 2 and "--at 0.05: each fraction must lie in [0.1, 0.9]" in err
+
+
+def run_short(*args):
+    out = subprocess.run([sys.executable, str(SHORT), *map(str, args)], capture_output=True, text=True)
+    return out.returncode, out.stdout, out.stderr
