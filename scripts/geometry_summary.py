@@ -8,8 +8,9 @@ steps before the checkpoint (the decline's two faces).
 usage: scripts/geometry_summary.py ROOT [TAG=RUN_DIR ...] [--out FILE]
 ROOT holds one folder per run (its tag), each with geometry-<step>.json (`hyar geometry --run RUN_DIR --out
 ROOT/TAG/geometry-<step>.json`, one per checkpoint along the run). TAG=RUN_DIR names the run directory
-(progress.csv, eval.csv) of a tag; a tag without one gets empty success columns. Writes ROOT/summary.csv
-(or --out; `-` for stdout)."""
+(progress.csv, eval.csv) of a tag; a tag without one keeps the success columns ROOT/summary.csv already
+holds for its checkpoints (a run's logs need not outlive the machine it ran on; the summary's figures must),
+and gets empty ones where it holds none. Writes ROOT/summary.csv (or --out; `-` for stdout)."""
 import argparse
 import csv
 import json
@@ -51,6 +52,17 @@ def summary_rows(root: Path, logs: dict):
     return rows
 
 
+def keep_success(rows, previous: Path, logs: dict):
+    """The success columns of `previous` (an earlier summary) for each row of a tag without logs."""
+    if not previous.is_file():
+        return
+    old = {(r["run"], r["total_steps"]): r for r in csv.DictReader(open(previous))}
+    for row in rows:
+        before = old.get((row[0], str(row[1])))
+        if row[0] not in logs and before is not None:
+            row[-2:] = [before["exploring_success_last_50k"], before["greedy_success_last_50k"]]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("root", type=Path, help="the folder of per-run geometry folders")
@@ -71,6 +83,7 @@ def main(argv=None):
                 ap.error(f"{tag}={d}: {d} has no {f}")
         logs[tag] = Path(d)
     rows = summary_rows(a.root, logs)
+    keep_success(rows, a.root / "summary.csv", logs)
     out = sys.stdout if a.out == "-" else open(a.out or a.root / "summary.csv", "w", newline="")
     w = csv.writer(out)
     w.writerow(HEADER)

@@ -99,6 +99,15 @@ def test_geometry_summary_lists_each_checkpoint_with_its_run_success_before_it(t
     assert subprocess.run([sys.executable, str(GEOMETRY), str(root)]).returncode == 0
     rows = list(csv.DictReader(open(root / "summary.csv")))
     assert rows[0]["greedy_success_last_50k"] == "" and rows[0]["actions_used"] == "7"
+    # Once the summary holds a run's success columns, a later call without its logs (gone with the
+    # machine the run was on) keeps them, checkpoint by checkpoint; a new checkpoint gets none.
+    assert subprocess.run([sys.executable, str(GEOMETRY), str(root), f"tag={tmp_path / 'run'}"]).returncode == 0
+    g = json.loads((root / "tag" / "geometry-100.json").read_text())
+    (root / "tag" / "geometry-150.json").write_text(json.dumps({**g, "total_steps": 150}))
+    out = subprocess.run([sys.executable, str(GEOMETRY), str(root), "--out", "-"], capture_output=True, text=True)
+    rows = list(csv.DictReader(out.stdout.splitlines()))
+    assert [(r["total_steps"], r["exploring_success_last_50k"], r["greedy_success_last_50k"]) for r in rows] == [
+        ("60", "0.000", "0.200"), ("100", "0.500", "0.400"), ("150", "", "")]
     for bad, want in [("tag", "expected TAG=RUN_DIR"), ("nosuch=" + str(tmp_path / "run"), "nosuch: no such run folder"),
                       (f"tag={tmp_path}", "has no progress.csv")]:
         out = subprocess.run([sys.executable, str(GEOMETRY), str(root), bad], capture_output=True, text=True)
