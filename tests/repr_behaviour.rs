@@ -1250,6 +1250,7 @@ fn twin_critic_ddpg_is_the_latent_td3_with_its_settings() {
         policy_noise: 0.0,
         noise_clip: Td3Config::default().noise_clip,
         policy_freq: 1,
+        clipped_double_q: true,
         actor_clip_norm: 2.0,
         actor_update: ActorUpdate::Dpg,
         rsc: ddpg.rsc,
@@ -1308,10 +1309,17 @@ fn td3_critic_loss_is_the_clipped_double_q_target_by_hand() {
     // smoothing noise eps = clip(N(0, 1) * policy_noise, +-noise_clip) drawn per element in row
     // order (without RSC, the update's first draws), loss = MSE(Q1(s, a), y) + MSE(Q2(s, a), y)
     // on the stored a = [e | z], recomputed from copies of the networks taken before the update.
-    // No noise, the CODE's (the clip never binds), and a wide one where it does.
-    for (policy_noise, binds) in [(0.0, false), (0.1, false), (2.0, true)] {
+    // No noise, the CODE's (the clip never binds), and a wide one where it does; without the
+    // clipped double Q (`clipped_double_q = false`) the target is Q1' alone.
+    for (policy_noise, binds, cdq) in [
+        (0.0, false, true),
+        (0.1, false, true),
+        (2.0, true, true),
+        (0.1, false, false),
+    ] {
         let mut fx = UpdateFixture::<f64>::new(Shape::PLATFORM, 32, 8);
         fx.agent.cfg.policy_noise = policy_noise;
+        fx.agent.cfg.clipped_double_q = cdq;
         let clip = fx.agent.cfg.noise_clip;
         fx.replay.sample(&mut fx.rng, &mut fx.batch).unwrap();
         let b = fx.batch.clone();
@@ -1342,8 +1350,12 @@ fn td3_critic_loss_is_the_clipped_double_q_target_by_hand() {
             .unwrap()
             .to_owned();
         let gamma = fx.agent.cfg.gamma;
+        // The min must bind on some rows and not on others, or the two targets would agree.
+        let q2_lower = q1n.iter().zip(&q2n).filter(|(q1, q2)| q2 < q1).count();
+        assert!(0 < q2_lower && q2_lower < b.len(), "Q2' below Q1' on {q2_lower} rows");
         let y = Array2::from_shape_fn((b.len(), 1), |(i, _)| {
-            b.r[[i, 0]] + b.not_done[[i, 0]] * gamma * q1n[[i, 0]].min(q2n[[i, 0]])
+            let q = if cdq { q1n[[i, 0]].min(q2n[[i, 0]]) } else { q1n[[i, 0]] };
+            b.r[[i, 0]] + b.not_done[[i, 0]] * gamma * q
         });
         let a = ndarray::concatenate(ndarray::Axis(1), &[b.e.view(), b.z.view()]).unwrap();
         let mse = |q: ndarray::ArrayView2<f64>| (&q - &y).mapv(|d| d * d).mean().unwrap();
@@ -1353,7 +1365,7 @@ fn td3_critic_loss_is_the_clipped_double_q_target_by_hand() {
         let got = fx.agent.train(&b, None, &mut fx.rng).unwrap().critic_loss;
         assert!(
             (got - want).abs() <= 1e-12 * (1.0 + want),
-            "noise {policy_noise}: critic loss {got}, by hand {want}"
+            "noise {policy_noise}, clipped double Q {cdq}: critic loss {got}, by hand {want}"
         );
     }
 }

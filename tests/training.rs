@@ -368,54 +368,51 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
     let pdqn_b = small(EnvId::CatchPoint, Algo::Pdqn, 0, &["pdqn.hidden=8", "td3.tau=0.01"]);
     assert_eq!(pdqn_a.differences(&pdqn_b), vec!["pdqn.hidden".to_string()]);
     let ck = dir.join("checkpoint.bin");
-    // Older formats load where only another family's state changed since: format 9 changed
-    // the TD3 learners', 8 the DDPG learners', 6 and 7 HyAR's, 4 and 5 the PDQN family's, so
-    // HyAR-TD3's, HyAR-DDPG's and PATD3's format-8 checkpoints are refused, PADDPG's format-7
-    // ones, PDQN's load from 5 only, and the others' from 3 on.
-    // The older formats were written before checkpoints were sealed: the payload alone.
+    // Older formats load where only another family's state changed since: format 10 changed
+    // the TD3 learners' again (`clipped_double_q`), 9 the TD3 learners', 8 the DDPG learners', 6
+    // and 7 HyAR's, 4 and 5 the PDQN family's, so HyAR-TD3's, HyAR-DDPG's and PATD3's format-9
+    // checkpoints are refused, PADDPG's format-7 ones, PDQN's load from 5 only, and the others'
+    // from 3 on. The older formats were written before checkpoints were sealed: the payload
+    // alone, its format name a postcard string (a length byte, then the name).
+    let current = 10u8;
+    let name = |format: u8| format!("hyar-checkpoint-{format}");
     let as_format = |path: &Path, from: u8, to: u8| {
         let file = std::fs::read(path).unwrap();
-        let mut b = if files::is_sealed(&file) {
+        let b = if files::is_sealed(&file) {
             files::unseal(&file).unwrap().to_vec()
         } else {
             file
         };
-        let at = b
-            .windows(17)
-            .position(|w| &w[..16] == b"hyar-checkpoint-" && w[16] == from)
-            .unwrap();
-        b[at + 16] = to;
-        std::fs::write(path, &b).unwrap();
+        let (old, new) = (name(from), name(to));
+        let old = [&[old.len() as u8][..], old.as_bytes()].concat();
+        let at = b.windows(old.len()).position(|w| w == &old[..]).unwrap();
+        let b = [&b[..at], &[new.len() as u8][..], new.as_bytes(), &b[at + old.len()..]].concat();
+        std::fs::write(path, if to == current { files::seal(&b) } else { b }).unwrap();
     };
     let refused = |dir: &Path, cfg: &RunConfig, format: u8| {
         let e = RunDir::new(dir).load_checkpoint(Some(cfg)).unwrap_err().to_string();
-        let want = format!("format \"hyar-checkpoint-{}\" ({})", format as char, cfg.algo);
+        let want = format!("format \"{}\" ({})", name(format), cfg.algo);
         assert!(e.contains(&want), "{e}");
     };
-    as_format(&ck, b'9', b'8');
-    refused(&dir, &cfg, b'8');
-    as_format(&ck, b'8', b'9');
+    as_format(&ck, current, 9);
+    refused(&dir, &cfg, 9);
+    as_format(&ck, 9, current);
     assert!(RunDir::new(&dir).load_checkpoint(Some(&cfg)).is_ok());
+    as_format(&ck, current, 8);
+    refused(&dir, &cfg, 8);
     for (algo, loads_from) in [
-        (Algo::Pdqn, b'5'),
-        (Algo::Hppo, b'3'),
-        (Algo::HyarDdpg, b'9'),
-        (Algo::Paddpg, b'8'),
-        (Algo::Patd3, b'9'),
+        (Algo::Pdqn, 5),
+        (Algo::Hppo, 3),
+        (Algo::HyarDdpg, 10),
+        (Algo::Paddpg, 8),
+        (Algo::Patd3, 10),
     ] {
         let other_dir = tmp(&format!("format-{algo}"));
         let other = small(EnvId::CatchPoint, algo, 0, &["pdqn.hidden=16"]);
         RunDir::new(&other_dir).train(other.clone(), &mut Quiet).unwrap();
         let ck_other = other_dir.join("checkpoint.bin");
-        for (from, to) in [
-            (b'9', b'8'),
-            (b'8', b'7'),
-            (b'7', b'6'),
-            (b'6', b'5'),
-            (b'5', b'4'),
-            (b'4', b'3'),
-        ] {
-            as_format(&ck_other, from, to);
+        for to in (3..current).rev() {
+            as_format(&ck_other, to + 1, to);
             if to >= loads_from {
                 assert!(
                     RunDir::new(&other_dir).load_checkpoint(Some(&other)).is_ok(),
@@ -425,14 +422,21 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
                 refused(&other_dir, &other, to);
             }
         }
+        if algo == Algo::Hppo {
+            // An unsealed (older) checkpoint must parse to its last byte: cut or extended,
+            // refused (HPPO's, readable in every older format).
+            let legacy = std::fs::read(&ck_other).unwrap();
+            assert!(!files::is_sealed(&legacy));
+            for bad in [legacy[..legacy.len() / 2].to_vec(), [&legacy[..], &[0u8; 100]].concat()] {
+                std::fs::write(&ck_other, &bad).unwrap();
+                let e = RunDir::new(&other_dir)
+                    .load_checkpoint(Some(&other))
+                    .unwrap_err()
+                    .to_string();
+                assert!(e.contains("is damaged or not a hyar checkpoint"), "{e}");
+            }
+        }
         let _ = std::fs::remove_dir_all(&other_dir);
-    }
-    // An unsealed (older) checkpoint must parse to its last byte: cut or extended, refused.
-    let legacy = std::fs::read(&ck).unwrap();
-    for bad in [legacy[..legacy.len() / 2].to_vec(), [&legacy[..], &[0u8; 100]].concat()] {
-        std::fs::write(&ck, &bad).unwrap();
-        let e = RunDir::new(&dir).load_checkpoint(Some(&cfg)).unwrap_err().to_string();
-        assert!(e.contains("is damaged or not a hyar checkpoint"), "{e}");
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -99,6 +99,7 @@ impl DdpgConfig {
             policy_noise: 0.0,
             noise_clip: Td3Config::default().noise_clip,
             policy_freq: 1,
+            clipped_double_q: true,
             actor_clip_norm: self.actor_clip_norm,
             actor_update: self.actor_update,
             rsc: self.rsc,

@@ -48,6 +48,12 @@ pub struct Td3Config {
     pub noise_clip: f64,
     /// Actor (and target) update every this many critic updates.
     pub policy_freq: u64,
+    /// The target's clipped double Q (Eq. 7): the smaller of the two target critics' values
+    /// (on in the CODE and sfujim). Off, the target is the first critic's alone, which makes
+    /// the update a single-critic DDPG with TD3's delay and target smoothing (the second critic
+    /// still trained, never read): the ablation that tells the min's part in keeping a critic in
+    /// range from the delay's and the smoothing's (results/README.md, Catch Point).
+    pub clipped_double_q: bool,
     /// Global norm limit of the actor gradient (CODE 10).
     pub actor_clip_norm: f64,
     /// How the actor's gradient is formed (the CODE's or the plain DPG).
@@ -68,6 +74,7 @@ impl Default for Td3Config {
             policy_noise: 0.1,
             noise_clip: 0.5,
             policy_freq: 2,
+            clipped_double_q: true,
             actor_clip_norm: 10.0,
             actor_update: ActorUpdate::InvertingGradients,
             rsc: RscConfig::default(),
@@ -234,8 +241,8 @@ impl<T: Float> Td3<T> {
 }
 
 /// The regression target y = r + gamma (1 - done) min(Q1', Q2')(s', a_next + clipped noise)
-/// (Eq. 7: target policy smoothing and clipped double Q), with `a_next` the target actor's
-/// action on s', written to the scratch.
+/// (Eq. 7: target policy smoothing and clipped double Q; Q1' alone without `clipped_double_q`),
+/// with `a_next` the target actor's action on s', written to the scratch.
 fn target_q<T: Float>(
     cfg: &Td3Config,
     critic_target: &mut TwinCritic<T>,
@@ -256,14 +263,17 @@ fn target_q<T: Float>(
     let (s_next, a_next) = (batch.s_next.view(), sc.a_next.view());
     let (q1n, q2n) = par::join(|| q1.forward(s_next, a_next), || q2.forward(s_next, a_next));
     let (q1n, q2n) = (q1n?, q2n?);
-    let gamma = T::from_f64(cfg.gamma);
+    let (gamma, cdq) = (T::from_f64(cfg.gamma), cfg.clipped_double_q);
     let mut y = sc.y.rows(batch.len(), 1);
     Zip::from(&mut y)
         .and(&batch.r)
         .and(&batch.not_done)
         .and(&q1n)
         .and(&q2n)
-        .for_each(|y, &r, &nd, &q1, &q2| *y = r + nd * gamma * q1.min(q2));
+        .for_each(|y, &r, &nd, &q1, &q2| {
+            let q = if cdq { q1.min(q2) } else { q1 };
+            *y = r + nd * gamma * q
+        });
     Ok(())
 }
 
