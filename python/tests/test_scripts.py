@@ -1,4 +1,6 @@
-"""scripts/windows.py: a run's figures per window of env steps, as results/README.md quotes them."""
+"""The analysis scripts: windows.py (a run's figures per window of env steps, as results/README.md
+quotes them), geometry_summary.py (the embedding geometry along runs) and short_protocol.py (how an
+early window ranks runs against the end of training)."""
 import csv
 import subprocess
 import sys
