@@ -164,7 +164,7 @@ impl<T: Float> Linear<T> {
         let y = self.y.view();
         let gb = self.b.grad.as_slice_mut().expect("bias is contiguous");
         let act = self.act;
-        let blocks = par::blocks(expected.0 * expected.1, par::MIN_ELEMENTS, expected.1, 16);
+        let blocks = backward_blocks(expected.0, expected.1);
         par::for_column_blocks(dpre, gb, blocks, &|off, mut dpre, gb| {
             let cols = off..off + dpre.ncols();
             for (r, mut d) in dpre.axis_iter_mut(Axis(0)).enumerate() {
@@ -223,6 +223,13 @@ impl<T: Float> Linear<T> {
 }
 
 crate::impl_module!(Linear { w, b });
+
+/// How many column blocks a backward's dL/dpre pass over `rows x cols` splits into on the
+/// caller's pool (`nn::par`): at most one per thread, each at least `par::MIN_ELEMENTS` elements
+/// and 16 columns. The split never changes the bits, so only this count says it happens.
+fn backward_blocks(rows: usize, cols: usize) -> usize {
+    par::blocks(rows * cols, par::MIN_ELEMENTS, cols, 16)
+}
 
 #[cfg(test)]
 mod tests {
@@ -304,7 +311,12 @@ mod tests {
         let layer = Linear::<f64>::new("l", 32, 128, Activation::Tanh, &mut rng).unwrap();
         let x = Array2::from_shape_fn((128, 32), |_| rng.normal());
         let wide = Array2::from_shape_fn((128, 256), |_| rng.normal());
-        const { assert!(128 * 128 >= 2 * par::MIN_ELEMENTS, "large enough to split") };
+        let pool = par::pool(2).unwrap();
+        let in_pool = |rows, cols| pool.install(|| backward_blocks(rows, cols));
+        assert_eq!(in_pool(128, 128), 2, "two blocks of 64 columns");
+        assert_eq!(backward_blocks(128, 128), 1, "outside a pool: one");
+        assert_eq!(in_pool(1024, 24), 1, "under 2 x 16 columns: one");
+        assert_eq!(in_pool(16, 128), 1, "under 2 x MIN_ELEMENTS: one");
         let grads = |strided: bool| {
             let mut l = layer.clone();
             l.forward(x.view()).unwrap();
@@ -318,7 +330,7 @@ mod tests {
         };
         for strided in [false, true] {
             let one = grads(strided);
-            let two = par::pool(2).unwrap().install(|| grads(strided));
+            let two = pool.install(|| grads(strided));
             assert!(one == two, "strided {strided}");
         }
     }
