@@ -70,7 +70,7 @@ fn keep_busy(done: &std::sync::atomic::AtomicBool, home: Option<usize>, helpers:
             }
             while !done.load(Ordering::Acquire) {
                 if rayon::yield_now() != Some(rayon::Yield::Executed) {
-                    std::hint::spin_loop();
+                    spin();
                 }
             }
         }
@@ -242,6 +242,18 @@ where
     );
 }
 
+/// A spinner's pause between polls of an empty queue (counted in tests, to see it spin).
+#[inline(always)]
+fn spin() {
+    #[cfg(test)]
+    SPINS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    std::hint::spin_loop();
+}
+
+/// Pauses of every spinner so far (tests only).
+#[cfg(test)]
+static SPINS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -260,8 +272,27 @@ mod tests {
         assert_eq!(install(&pool, || 5), 5, "the pool still works");
     }
 
+    /// While `f` runs, `install` keeps the pool's other worker awake, polling the queues and
+    /// pausing between empty polls, instead of letting it fall asleep; `f` here waits (at most
+    /// 10 s) until some spinner has paused. (Other tests' spinners count too: with spinning
+    /// broken, none does.) A spinner that never stopped would hang `install`.
+    #[test]
+    fn install_keeps_the_other_worker_spinning_while_f_runs() {
+        use std::sync::atomic::Ordering::Relaxed;
+        let pool = pool(2).unwrap();
+        let before = SPINS.load(Relaxed);
+        let spun = install(&pool, || {
+            let start = std::time::Instant::now();
+            while SPINS.load(Relaxed) == before && start.elapsed().as_secs() < 10 {
+                std::thread::sleep(std::time::Duration::from_millis(1));
+            }
+            SPINS.load(Relaxed) > before
+        });
+        assert!(spun, "no spinner paused while f ran");
+    }
+
     /// Outside a pool `join` runs `a` then `b` on the calling thread (never on rayon's global
-    /// pool); inside one of two threads both run and return their values.
+    /// pool); inside one of two threads both run, side by side, and return their values.
     #[test]
     fn join_runs_in_order_outside_a_pool_and_both_inside() {
         use std::sync::Mutex;
@@ -288,6 +319,25 @@ mod tests {
         let pool = pool(2).unwrap();
         let (a, b) = install(&pool, || join(|| threads() * 3, || threads() * 5));
         assert_eq!((a, b), (6, 10));
+        // Inside the pool side by side: each side waits (at most 10 s) for the other to start.
+        use std::sync::atomic::{AtomicBool, Ordering::SeqCst};
+        let started = [AtomicBool::new(false), AtomicBool::new(false)];
+        let meet = |me: usize| {
+            started[me].store(true, SeqCst);
+            let start = std::time::Instant::now();
+            while !started[1 - me].load(SeqCst) {
+                if start.elapsed().as_secs() >= 10 {
+                    return false;
+                }
+                std::thread::yield_now();
+            }
+            true
+        };
+        assert_eq!(
+            install(&pool, || join(|| meet(0), || meet(1))),
+            (true, true),
+            "side by side"
+        );
     }
 
     #[test]
