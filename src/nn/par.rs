@@ -451,6 +451,20 @@ mod tests {
         });
     }
 
+    /// `ranges` asked for more blocks than its slices can share (counts `for_ranges` never asks
+    /// for, since it gives each block at least `MIN_ELEMENTS`) runs them whole, in one call: a
+    /// cut at 0 would hand out an empty piece.
+    #[test]
+    fn ranges_too_short_to_cut_run_whole() {
+        use std::sync::Mutex;
+        for (len, blocks) in [(0, 2), (1, 2), (1, 3)] {
+            let mut v = vec![0u32; len];
+            let calls = Mutex::new(Vec::new());
+            ranges(&mut v[..], blocks, &|p: &mut [u32]| calls.lock().unwrap().push(p.len()));
+            assert_eq!(calls.into_inner().unwrap(), [len], "{len} in {blocks}");
+        }
+    }
+
     /// `for_column_blocks` hands each piece of columns its own elements of `v` and its first
     /// column, cut at multiples of 16 columns.
     #[test]
