@@ -272,6 +272,19 @@ mod tests {
         assert_eq!(install(&pool, || 5), 5, "the pool still works");
     }
 
+    /// Whether `cond` holds within 10 s, polled every millisecond (a broken pool shows as false,
+    /// not as a hang).
+    fn within_10_s(cond: impl Fn() -> bool) -> bool {
+        let start = std::time::Instant::now();
+        while !cond() {
+            if start.elapsed().as_secs() >= 10 {
+                return false;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        true
+    }
+
     /// While `f` runs, `install` keeps the pool's other worker awake, polling the queues and
     /// pausing between empty polls, instead of letting it fall asleep; `f` here waits (at most
     /// 10 s) until some spinner has paused. (Other tests' spinners count too: with spinning
@@ -281,13 +294,7 @@ mod tests {
         use std::sync::atomic::Ordering::Relaxed;
         let pool = pool(2).unwrap();
         let before = SPINS.load(Relaxed);
-        let spun = install(&pool, || {
-            let start = std::time::Instant::now();
-            while SPINS.load(Relaxed) == before && start.elapsed().as_secs() < 10 {
-                std::thread::sleep(std::time::Duration::from_millis(1));
-            }
-            SPINS.load(Relaxed) > before
-        });
+        let spun = install(&pool, || within_10_s(|| SPINS.load(Relaxed) > before));
         assert!(spun, "no spinner paused while f ran");
     }
 
@@ -324,14 +331,7 @@ mod tests {
         let started = [AtomicBool::new(false), AtomicBool::new(false)];
         let meet = |me: usize| {
             started[me].store(true, SeqCst);
-            let start = std::time::Instant::now();
-            while !started[1 - me].load(SeqCst) {
-                if start.elapsed().as_secs() >= 10 {
-                    return false;
-                }
-                std::thread::yield_now();
-            }
-            true
+            within_10_s(|| started[1 - me].load(SeqCst))
         };
         assert_eq!(
             install(&pool, || join(|| meet(0), || meet(1))),
