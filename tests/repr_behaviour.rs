@@ -1396,3 +1396,71 @@ fn decoder_refuses_any_one_input_of_another_batch_size() {
         "s of another width"
     );
 }
+
+#[test]
+fn encoder_refuses_any_one_input_of_another_batch_size() {
+    // s, e, x and eps must share B, and s must be state-wide: each one off alone is the
+    // encoder's own shape error, before any layer sees the batch (not a layer's error, nor a panic).
+    let mut rng = Rng::new(13);
+    let mut repr = separated_repr(&mut rng);
+    let (s, e, x, eps) = (
+        Array2::<f64>::zeros((2, 2)),
+        Array2::<f64>::zeros((2, 2)),
+        Array2::<f64>::zeros((2, 1)),
+        Array2::<f64>::zeros((2, 2)),
+    );
+    repr.encoder.forward(s.view(), e.view(), x.view(), eps.view()).unwrap();
+    let (three2, three1, wide_s) = (
+        Array2::<f64>::zeros((3, 2)),
+        Array2::<f64>::zeros((3, 1)),
+        Array2::<f64>::zeros((2, 3)),
+    );
+    let cases = [
+        ("e", (&s, &three2, &x, &eps)),
+        ("x", (&s, &e, &three1, &eps)),
+        ("eps", (&s, &e, &x, &three2)),
+        ("s wide", (&wide_s, &e, &x, &eps)),
+    ];
+    for (what, (ss, ee, xx, ep)) in cases {
+        match repr.encoder.forward(ss.view(), ee.view(), xx.view(), ep.view()) {
+            Err(Error::Shape { layer, .. }) => assert_eq!(layer, "encoder", "{what} off"),
+            other => panic!("{what} off: {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn set_schedule_takes_the_schedule_only_and_refuses_a_bad_config_unchanged() {
+    // A fork's new schedule: the learning rate (the config's and Adam's), the refresh cadence and
+    // the LSC range; the sizes it also carries are not the built model's to change.
+    let mut rng = Rng::new(3);
+    let mut repr = ActionRepr::<f64>::new(dims(2, 3, 1), ReprConfig::sized(2, 2), &mut rng).unwrap();
+    let built = repr.cfg.clone();
+    let sched = ReprConfig {
+        lr: built.lr * 0.5,
+        update_every_episodes: built.update_every_episodes + 3,
+        lsc_range_pct: 80.0,
+        ..ReprConfig::sized(5, 7)
+    };
+    repr.set_schedule(&sched).unwrap();
+    assert_eq!((repr.cfg.lr, repr.adam.lr), (sched.lr, sched.lr));
+    assert_eq!(repr.cfg.update_every_episodes, built.update_every_episodes + 3);
+    assert_eq!(repr.cfg.lsc_range_pct, 80.0);
+    assert_ne!(built.lsc_range_pct, 80.0);
+    let want = ReprConfig {
+        lr: sched.lr,
+        update_every_episodes: sched.update_every_episodes,
+        lsc_range_pct: 80.0,
+        ..built.clone()
+    };
+    assert_eq!(repr.cfg, want);
+
+    let bad = ReprConfig {
+        lr: -1.0,
+        ..sched.clone()
+    };
+    let err = repr.set_schedule(&bad).unwrap_err().to_string();
+    assert!(err.contains("lr"), "{err}");
+    assert_eq!(repr.cfg, want);
+    assert_eq!(repr.adam.lr, sched.lr);
+}

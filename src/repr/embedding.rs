@@ -139,6 +139,7 @@ mod tests {
     fn nearest_matches_brute_force_and_breaks_ties_low() {
         let mut rng = Rng::new(5);
         let mut emb = Embedding::<f64>::new(37, 6, true, &mut rng);
+        assert_eq!((emb.num_actions(), emb.dim()), (37, 6));
         let e = Array2::from_shape_fn((50, 6), |_| rng.uniform() * 2.0 - 1.0);
         let mut k = vec![0; 50];
         emb.nearest(e.view(), &mut k);

@@ -84,3 +84,40 @@ impl LossParts {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::array;
+
+    /// A 2 x 3 batch by hand: the CODE's mean divides by the 6 elements, the PAPER's sum over
+    /// dimensions by the 2 rows, the value and the gradient alike.
+    #[test]
+    fn each_reduction_divides_by_its_own_count() {
+        let pred = array![[1.0, 0.0, 2.0], [0.5, -1.0, 0.0]];
+        let target = array![[0.0, 0.0, 1.0], [0.5, 1.0, 0.0]];
+        // (p - t)^2 sums to 1 + 0 + 1 + 0 + 4 + 0 = 6.
+        let mut grad = Buf::<f64>::new();
+        for (r, denom) in [(Reduction::Mean, 6.0), (Reduction::Sum, 2.0)] {
+            let l = squared_error(pred.view(), target.view(), 3.0, r, &mut grad);
+            assert_eq!(l, 6.0 / denom, "{r:?}");
+            let want = (&pred - &target) * (2.0 * 3.0 / denom);
+            assert_eq!(grad.view(), want.view(), "{r:?}");
+        }
+        // KL per element -1/2 (1 + 2 l - m^2 - s^2): 0 at (m, l) = (0, 0); 1/2 at (1, 0);
+        // -1/2 (1 + 2 ln 2 - 4) at (0, ln 2) (s^2 as exp rounds it); 0 elsewhere.
+        let ln2 = 2f64.ln();
+        let mu = array![[0.0, 1.0, 0.0], [0.0, 0.0, 0.0]];
+        let log_std = array![[0.0, 0.0, ln2], [0.0, 0.0, 0.0]];
+        let std = log_std.mapv(f64::exp);
+        let sum = 0.5 - 0.5 * (1.0 + 2.0 * ln2 - std[[0, 2]] * std[[0, 2]]);
+        let (mut d_mu, mut d_log_std) = (Buf::<f64>::new(), Buf::<f64>::new());
+        for (r, denom) in [(Reduction::Mean, 6.0), (Reduction::Sum, 2.0)] {
+            let kl = kl_divergence(mu.view(), log_std.view(), std.view(), 0.5, r, &mut d_mu, &mut d_log_std);
+            assert!((kl - sum / denom).abs() < 1e-15, "{r:?}: {kl} against {}", sum / denom);
+            assert_eq!(d_mu.view(), (&mu * (0.5 / denom)).view(), "{r:?}");
+            let want = std.mapv(|s| (s * s - 1.0) * (0.5 / denom));
+            assert_eq!(d_log_std.view(), want.view(), "{r:?}");
+        }
+    }
+}
