@@ -1464,3 +1464,27 @@ fn set_schedule_takes_the_schedule_only_and_refuses_a_bad_config_unchanged() {
     assert_eq!(repr.cfg, want);
     assert_eq!(repr.adam.lr, sched.lr);
 }
+
+#[test]
+fn restore_rebuilds_what_a_saved_model_does_not_carry() {
+    // A checkpoint keeps the tables, not the caches (the embedding's rows as used) nor the
+    // gradient buffers: after `restore` the loaded model trains exactly as the saved one.
+    let mut rng = Rng::new(4);
+    let mut repr = ActionRepr::<f32>::new(dims(3, 3, 1), ReprConfig::sized(4, 4), &mut rng).unwrap();
+    let (s, k, x, d) = toy_batch(&mut rng, 8);
+    let batch = ReprBatch {
+        s: s.view(),
+        k: &k,
+        x: x.view(),
+        delta: d.view(),
+    };
+    repr.train_step(batch, &mut rng).unwrap();
+    let mut back: ActionRepr<f32> = postcard::from_bytes(&postcard::to_allocvec(&repr).unwrap()).unwrap();
+    assert_eq!(back.embedding.squashed().dim(), (0, 0), "the cache is not saved");
+    back.restore();
+    assert_eq!(back.embedding.squashed(), repr.embedding.squashed());
+    let (mut r1, mut r2) = (Rng::new(8), Rng::new(8));
+    let want = repr.train_step(batch, &mut r1).unwrap();
+    assert_eq!(back.train_step(batch, &mut r2).unwrap(), want);
+    assert_eq!(back.embedding.table.value, repr.embedding.table.value);
+}
