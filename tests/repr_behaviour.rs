@@ -580,7 +580,9 @@ fn rsc_relabels_exactly_the_stale_latents() {
             repr: &mut repr,
             bounds: &bounds,
             e_bounds: None,
-            d_ref: 0.01,
+            // Rows 0 and 1 miss by exactly 0: any threshold above 0 keeps them, however
+            // small (an error of |pred + delta|, say, would not).
+            d_ref: 1e-9,
         },
         batch,
         &mut rng,
@@ -1487,4 +1489,5 @@ fn restore_rebuilds_what_a_saved_model_does_not_carry() {
     let want = repr.train_step(batch, &mut r1).unwrap();
     assert_eq!(back.train_step(batch, &mut r2).unwrap(), want);
     assert_eq!(back.embedding.table.value, repr.embedding.table.value);
+    assert_eq!((repr.steps, back.steps), (2, 2), "optimiser steps counted");
 }
