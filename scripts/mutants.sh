@@ -153,14 +153,17 @@ fi
 # cargo-mutants keeps only the last call's lists (it moves mutants.out aside): keep each call's.
 save_call
 mkdir -p "$out"
-# A fresh clone (no output directory, but records): --iterate skips the mutants whose latest
-# recorded outcome is caught or unviable; missed ones are tried again.
-if [ ! -d "$list" ] && ls -d "$records"/*/ >/dev/null 2>&1; then
+# Every call: --iterate skips the mutants whose latest recorded outcome is caught or unviable, on
+# top of what this pass's own lists hold. The records matter for a fresh clone (no output directory)
+# and for a shard run from a second clone (its outcomes reach this pass only through the records).
+if ls -d "$records"/*/ >/dev/null 2>&1; then
   mkdir -p "$list"
+  touch "$list/previously_caught.txt"
   # shellcheck disable=SC2046 # as above
   outcomes $(records_oldest_first) | awk '{ kind = $1; m = substr($0, length(kind) + 2); last[m] = kind }
     END { for (m in last) if (last[m] == "caught" || last[m] == "unviable") print m }' |
-    sort > "$list/previously_caught.txt"
+    sort -u - "$list/previously_caught.txt" > "$out/seed.txt"
+  mv "$out/seed.txt" "$list/previously_caught.txt"
   echo "mutants: seeded --iterate with $(wc -l < "$list/previously_caught.txt") recorded outcomes"
 fi
 # Missed mutants are tried again by default (a test added since may catch them); with
