@@ -971,6 +971,45 @@ fn rsc_with_lsc_on_e_maps_the_stored_e_before_the_nearest_check() {
     assert_eq!((a, ea), (b, eb));
 }
 
+/// Under LSC on e with tanh rows, a relabelled e is e_k + noise clamped to the rows' own
+/// [-1, 1] and then mapped to the actor's space: exactly, with draws that push rows at
+/// +-tanh(3) past both ends of that range (a one-sided or missing clamp would show there).
+#[test]
+fn rsc_with_lsc_on_e_clamps_tanh_rows_at_both_ends_before_the_map() {
+    let mut rng = Rng::new(9);
+    let mut repr = separated_repr(&mut rng);
+    let case = DiscreteCase::new(&mut repr, &mut rng);
+    // Bounds [-2, 2] per dim (mid 0, half 2): the stored 0.9 maps to 1.8, nearest to action 0,
+    // so rows 1 and 2 are relabelled; a clamped latent v arrives as v / 2, inside [-1, 1].
+    let eb = LatentBounds::new(vec![-2.0, -2.0], vec![2.0, 2.0]).unwrap();
+    let e = Array2::from_elem((3, 2), 0.9);
+    let wide = RscConfig {
+        disc_noise_std: 2.0,
+        disc_noise_clip: 0.3,
+        ..RscConfig::default()
+    };
+    let (mut low, mut high) = (0, 0);
+    for seed in 0..6 {
+        let (relabelled, e_new) = case.relabel_e_with(&mut repr, &e, Some(&eb), &wide, seed);
+        assert_eq!(relabelled, 2, "seed {seed}");
+        let mut stream = Rng::new(seed);
+        for r in 0..3 {
+            for j in 0..2 {
+                let noise = (stream.normal() * wide.disc_noise_std).clamp(-0.3, 0.3);
+                let raw = case.e_tab[[r, j]] + noise;
+                let want = match r {
+                    0 => e[[0, j]],
+                    _ => raw.clamp(-1.0, 1.0) / 2.0,
+                };
+                low += usize::from(r > 0 && raw < -1.0);
+                high += usize::from(r > 0 && raw > 1.0);
+                assert_eq!(e_new[[r, j]], want, "seed {seed}: row {r}, dim {j}");
+            }
+        }
+    }
+    assert!(low > 0 && high > 0, "draws past -1: {low}, past 1: {high}");
+}
+
 #[test]
 fn raw_embedding_rows_decode_and_relabel_in_their_own_range() {
     // The PAPER's raw rows (repr.embedding_tanh = false): rows at +-3 are used as they are, so
