@@ -1,6 +1,6 @@
 """The analysis scripts: windows.py (a run's figures per window of env steps, as results/README.md
-quotes them), geometry_summary.py (the embedding geometry along runs) and short_protocol.py (how an
-early window ranks runs against the end of training)."""
+quotes them), geometry_summary.py (the embedding geometry along runs), short_protocol.py (how an
+early window ranks runs against the end of training) and core_hours.py (the compute behind the runs)."""
 import csv
 import subprocess
 import sys
@@ -170,3 +170,51 @@ def test_short_protocol_refuses_a_missing_directory_and_a_window_outside_the_bud
 def run_short(*args):
     out = subprocess.run([sys.executable, str(SHORT), *map(str, args)], capture_output=True, text=True)
     return out.returncode, out.stdout, out.stderr
+
+
+CORE_HOURS = SCRIPT.parent / "core_hours.py"
+
+
+def write_costed_run(d: Path, algo, seed, evals, final_wall=None, fork_at=None):
+    """A run directory with eval.csv rows (step, wall_s), its config, a final.json when final_wall
+    is given (finished) and a fork record when fork_at is."""
+    d.mkdir(parents=True)
+    with open(d / "eval.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["total_steps", "episode", "score", "mean_return", "success_rate", "mean_length", "train_return_last100", "wall_s"])
+        for step, wall in evals:
+            w.writerow([step, 0, 0.5, 0, 0.5, 0, 0, wall])
+    (d / "config.toml").write_text(f'env = "goal"\nalgo = "{algo}"\nseed = {seed}\n\n[train]\ntotal_steps = 200\n')
+    if final_wall is not None:
+        (d / "final.json").write_text(f'{{"total_steps": {evals[-1][0]}, "wall_s": {final_wall}}}')
+    if fork_at is not None:
+        (d / "fork.json").write_text(f'{{"from": "src", "at_step": {fork_at}}}')
+
+
+def test_core_hours_counts_each_run_once_by_purpose_and_a_fork_for_its_own_steps(tmp_path):
+    evals = [(100, 1000.0), (200, 3500.0)]
+    # A Table 2 run (3600 s) and its copy kept in a check: counted once, where it is found first.
+    write_costed_run(tmp_path / "runs/goal/hyar-td3/seed0", "hyar-td3", 0, evals, final_wall=3600.0)
+    write_costed_run(tmp_path / "checks/copy/seed0", "hyar-td3", 0, evals, final_wall=3600.0)
+    # A profile's run (2 h), a baseline (0.5 h) and a run stopped early (its last row: 1800 s).
+    write_costed_run(tmp_path / "runs/twin-critic/goal/hyar-ddpg/seed1", "hyar-ddpg", 1, evals, final_wall=7200.0)
+    write_costed_run(tmp_path / "runs/goal/pdqn/seed0", "pdqn", 0, evals, final_wall=1800.0)
+    write_costed_run(tmp_path / "checks/stopped/seed2", "hyar-td3", 2, [(100, 900.0), (150, 1800.0)])
+    # A fork at step 120 of a source whose row at 100 says 1000 s: it adds 4600 - 1000 s.
+    write_costed_run(tmp_path / "checks/forks/f", "hyar-td3", 0, [(100, 1000.0), (200, 4000.0)], 4600.0, fork_at=120)
+    # The mutation pass's records are not runs.
+    write_costed_run(tmp_path / "mutants/x", "hyar-td3", 5, evals, final_wall=36000.0)
+    out = subprocess.run([sys.executable, str(CORE_HOURS), str(tmp_path)], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert lines[2] == "| Table 2 (CODE defaults) | 1 | 1.0 | 1 | 0.5 |"
+    assert lines[3] == "| profile twin-critic | 1 | 2.0 | 0 | 0.0 |"
+    assert "| diagnosis (checks/forks) | 1 | 1.0 | 0 | 0.0 |" in lines
+    assert "| diagnosis (checks/stopped) | 1 | 0.5 | 0 | 0.0 |" in lines
+    assert not any("checks/copy" in l or "mutants" in l for l in lines)
+    assert lines[-1] == "| all | 4 | 4.5 | 1 | 0.5 |"
+
+
+def test_core_hours_refuses_a_missing_directory(tmp_path):
+    out = subprocess.run([sys.executable, str(CORE_HOURS), str(tmp_path / "nope")], capture_output=True, text=True)
+    assert out.returncode == 2 and "no such directory" in out.stderr and "nope" in out.stderr
