@@ -25,15 +25,15 @@ HYAR = {"hyar-td3", "hyar-ddpg"}
 DIAGNOSES = {"checks", "options", "sanity"}
 
 
-def last_wall(eval_csv: Path, at_step=None):
-    """wall_s of eval.csv's last row (the last at or before at_step when given), or None."""
-    wall = None
+def last_row(eval_csv: Path, at_step=None):
+    """(total_steps, wall_s) of eval.csv's last row (the last at or before at_step when given), or None."""
+    last = None
     with open(eval_csv) as f:
         for row in csv.DictReader(f):
             if at_step is not None and int(row["total_steps"]) > at_step:
                 break
-            wall = float(row["wall_s"])
-    return wall
+            last = int(row["total_steps"]), float(row["wall_s"])
+    return last
 
 
 def run_cost(run: Path):
@@ -47,18 +47,18 @@ def run_cost(run: Path):
         f = json.loads(final.read_text())
         wall, steps = float(f["wall_s"]), int(f["total_steps"])
     else:
-        wall = last_wall(run / "eval.csv")
-        if wall is None:
+        last = last_row(run / "eval.csv")
+        if last is None:
             return None
-        with open(run / "eval.csv") as f:
-            steps = max(int(r["total_steps"]) for r in csv.DictReader(f))
+        steps, wall = last
     # A copy of the same run holds the same config, fork record, step count and wall time to the
     # microsecond (the wall time as recorded: a fork's own share could match another run's).
     fork = run / "fork.json"
     record = fork.read_text() if fork.exists() else ""
     key = (cfg["env"], cfg["algo"], cfg["seed"], steps, round(wall, 3), cfg_path.read_text(), record)
     if record:
-        wall -= last_wall(run / "eval.csv", json.loads(record)["at_step"]) or 0.0
+        at = last_row(run / "eval.csv", json.loads(record)["at_step"])
+        wall -= at[1] if at else 0.0
     return cfg["env"], cfg["algo"], cfg["seed"], steps, wall / 3600.0, key
 
 

@@ -16,10 +16,10 @@ run=${1:?usage: keep_run.sh RUN DEST}
 dest=${2:?usage: keep_run.sh RUN DEST}
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 
-for f in config.toml eval.csv final.json; do
+files=(config.toml eval.csv final.json)
+for f in "${files[@]}"; do
   [ -f "$run/$f" ] || { echo "keep_run: $run has no $f: not a finished run" >&2; exit 2; }
 done
-files=(config.toml eval.csv final.json)
 [ -f "$run/fork.json" ] && files+=(fork.json)
 
 if [ -e "$dest" ]; then

@@ -193,7 +193,7 @@ def write_costed_run(d: Path, algo, seed, evals, final_wall=None, fork_at=None):
 
 def test_core_hours_counts_each_run_once_by_purpose_and_a_fork_for_its_own_steps(tmp_path):
     evals = [(100, 1000.0), (200, 3500.0)]
-    # A Table 2 run (3600 s) and its copy kept in a check: counted once, where it is found first.
+    # A Table 2 run (3600 s) and its copy kept in a check: counted once, under runs/.
     write_costed_run(tmp_path / "runs/goal/hyar-td3/seed0", "hyar-td3", 0, evals, final_wall=3600.0)
     write_costed_run(tmp_path / "checks/copy/seed0", "hyar-td3", 0, evals, final_wall=3600.0)
     # A profile's run (2 h), a baseline (0.5 h) and a run stopped early (its last row: 1800 s).
