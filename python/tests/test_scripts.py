@@ -1,6 +1,7 @@
 """The analysis scripts: windows.py (a run's figures per window of env steps, as results/README.md
 quotes them), geometry_summary.py (the embedding geometry along runs), short_protocol.py (how an
-early window ranks runs against the end of training) and core_hours.py (the compute behind the runs)."""
+early window ranks runs against the end of training), core_hours.py (the compute behind the runs) and
+breaks.py (where a run breaks and whether it comes back)."""
 import csv
 import subprocess
 import sys
@@ -218,3 +219,36 @@ def test_core_hours_counts_each_run_once_by_purpose_and_a_fork_for_its_own_steps
 def test_core_hours_refuses_a_missing_directory(tmp_path):
     out = subprocess.run([sys.executable, str(CORE_HOURS), str(tmp_path / "nope")], capture_output=True, text=True)
     assert out.returncode == 2 and "no such directory" in out.stderr and "nope" in out.stderr
+
+
+BREAKS = SCRIPT.parent / "breaks.py"
+
+
+def test_breaks_finds_the_first_fall_under_a_share_of_the_best_so_far_and_the_return(tmp_path):
+    # Windows of 100 steps, greedy means 0.2, 0.8, 0.9, 0.4, 0.6, 0.85, 1.0: under 0.6 x 0.9 first at
+    # the fourth (0.4; the fifth's 0.6 is not a new break), back (>= 0.9 x the 0.9 before the break,
+    # not x the run's best 1.0) at the sixth.
+    scores = [0.2, 0.8, 0.9, 0.4, 0.6, 0.85, 1.0]
+    evals = [(100 * (i + 1) - 50, s) for i, s in enumerate(scores)] + [(100 * (i + 1), s) for i, s in enumerate(scores)]
+    write_run(tmp_path / "broken", sorted(evals), [])
+    # One that never reaches the peak a break needs: no break, however it falls.
+    write_run(tmp_path / "flat", [(100, 0.5), (200, 0.1)], [])
+    out = subprocess.run([sys.executable, str(BREAKS), tmp_path / "broken", tmp_path / "flat", "--every", "100", "--csv"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    broken, flat = csv.DictReader(out.stdout.splitlines())
+    assert (broken["best"], broken["best_before_break"], broken["break"], broken["break_score"]) == ("1.000", "0.900", "300-400", "0.400")
+    assert (broken["back"], broken["last"]) == ("500-600", "1.000")
+    assert (flat["best"], flat["break"], flat["back"], flat["last"]) == ("0.500", "", "", "0.100")
+    out = subprocess.run([sys.executable, str(BREAKS), tmp_path / "broken", "--every", "100", "--back", "0.95"], capture_output=True, text=True)
+    assert "best 1.000  break at 300-400 to 0.400 (best before 0.900), back at 600-700  last 1.000" in out.stdout
+    out = subprocess.run([sys.executable, str(BREAKS), tmp_path / "flat", "--every", "100", "--min-peak", "0.5"], capture_output=True, text=True)
+    assert "break at 100-200 to 0.100 (best before 0.500), not back" in out.stdout
+
+
+def test_breaks_refuses_shares_outside_one_and_what_is_not_a_run(tmp_path):
+    write_run(tmp_path / "r", [(100, 0.5)], [])
+    for args, msg in [(["--drop", "0"], "--drop must be in (0, 1], got 0.0"), (["--back", "1.5"], "--back must be in (0, 1], got 1.5"), (["--every", "0"], "--every must be positive, got 0")]:
+        out = subprocess.run([sys.executable, str(BREAKS), tmp_path / "r", *args], capture_output=True, text=True)
+        assert out.returncode == 2 and msg in out.stderr
+    out = subprocess.run([sys.executable, str(BREAKS), tmp_path], capture_output=True, text=True)
+    assert out.returncode == 2 and "has no eval.csv: not a run directory" in out.stderr
