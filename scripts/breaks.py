@@ -46,10 +46,13 @@ def main(argv=None):
     for r in a.runs:
         if not (r / "eval.csv").is_file():
             ap.error(f"{r} has no eval.csv: not a run directory")
-    span = lambda i: "" if i is None else f"{i * a.every}-{(i + 1) * a.every}"
     rows = []
     for r in a.runs:
-        greedy = [g for g, *_ in windows(r, a.every, 0).values() if g is not None]
+        # Windows without an evaluation (an eval interval longer than the window) are left out,
+        # each kept window named by its own start.
+        kept = [(s, g) for s, (g, *_) in windows(r, a.every, 0).items() if g is not None]
+        starts, greedy = [s for s, _ in kept], [g for _, g in kept]
+        span = lambda i: "" if i is None else f"{starts[i]}-{starts[i] + a.every}"
         peak, i, x, j, best = find_break(greedy, a.drop, a.min_peak, a.back)
         rows.append([str(r), f"{best:.3f}", f"{peak:.3f}" if i is not None else "", span(i),
                      "" if x is None else f"{x:.3f}", span(j), f"{greedy[-1]:.3f}" if greedy else ""])

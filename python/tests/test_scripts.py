@@ -243,6 +243,10 @@ def test_breaks_finds_the_first_fall_under_a_share_of_the_best_so_far_and_the_re
     assert "best 1.000  break at 300-400 to 0.400 (best before 0.900), back at 600-700  last 1.000" in out.stdout
     out = subprocess.run([sys.executable, str(BREAKS), tmp_path / "flat", "--every", "100", "--min-peak", "0.5"], capture_output=True, text=True)
     assert "break at 100-200 to 0.100 (best before 0.500), not back" in out.stdout
+    # A window without an evaluation is skipped, not miscounted: the break is named by its own window.
+    write_run(tmp_path / "gappy", [(100, 0.9), (300, 0.1)], [])
+    out = subprocess.run([sys.executable, str(BREAKS), tmp_path / "gappy", "--every", "100"], capture_output=True, text=True)
+    assert "break at 200-300 to 0.100 (best before 0.900), not back" in out.stdout, out.stdout
 
 
 def test_breaks_refuses_shares_outside_one_and_what_is_not_a_run(tmp_path):
