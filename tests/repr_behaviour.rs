@@ -144,6 +144,30 @@ fn latent_learner_configs_refuse_each_bad_value_by_its_key() {
     };
     twin.check("ddpg").unwrap();
     refused(twin.check("paddpg"), "paddpg.twin_critic");
+    // TD3's smoothing and delay: options of the twin critic's update, refused by the single critic's.
+    let td3_parts = DdpgConfig {
+        policy_noise: 0.1,
+        noise_clip: 0.3,
+        policy_freq: 2,
+        ..twin.clone()
+    };
+    td3_parts.check("ddpg").unwrap();
+    let single: [Break<DdpgConfig>; 3] = [
+        (|c| c.policy_noise = 0.1, "policy_noise"),
+        (|c| c.noise_clip = 0.3, "noise_clip"),
+        (|c| c.policy_freq = 2, "policy_freq"),
+    ];
+    for (set, key) in single {
+        let mut c = DdpgConfig::default();
+        set(&mut c);
+        refused(c.check("ddpg"), &format!("ddpg.{key}"));
+    }
+    let twin_bad: [Break<DdpgConfig>; 3] = [
+        (|c| c.policy_noise = -0.1, "policy_noise"),
+        (|c| c.noise_clip = f64::NAN, "noise_clip"),
+        (|c| c.policy_freq = 0, "policy_freq"),
+    ];
+    each(&twin, &twin_bad, |c| c, ddpg_check, "ddpg");
 
     Td3Config::default().check("td3").unwrap();
     let td3_bad: [Break<Td3Config>; 10] = [
@@ -1280,6 +1304,9 @@ fn twin_critic_ddpg_is_the_latent_td3_with_its_settings() {
             ..RscConfig::default()
         },
         twin_critic: true,
+        policy_noise: 0.15,
+        noise_clip: 0.4,
+        policy_freq: 3,
     };
     let want = Td3Config {
         hidden: 64,
@@ -1288,9 +1315,9 @@ fn twin_critic_ddpg_is_the_latent_td3_with_its_settings() {
         gamma: 0.95,
         tau: 5e-3,
         tau_actor: Some(1e-3),
-        policy_noise: 0.0,
-        noise_clip: Td3Config::default().noise_clip,
-        policy_freq: 1,
+        policy_noise: 0.15,
+        noise_clip: 0.4,
+        policy_freq: 3,
         clipped_double_q: true,
         actor_clip_norm: 2.0,
         actor_update: ActorUpdate::Dpg,
@@ -1303,6 +1330,17 @@ fn twin_critic_ddpg_is_the_latent_td3_with_its_settings() {
         ..ddpg.clone()
     };
     assert_eq!(one_rate.as_twin_td3().tau_actor, None);
+    // By default DDPG's: no smoothing, the actor stepped at every update (TD3's clip kept).
+    let plain = DdpgConfig {
+        twin_critic: true,
+        ..DdpgConfig::default()
+    }
+    .as_twin_td3();
+    let td3 = Td3Config::default();
+    assert_eq!(
+        (plain.policy_noise, plain.noise_clip, plain.policy_freq),
+        (0.0, td3.noise_clip, 1)
+    );
 }
 
 /// A learner read back from a checkpoint (its gradient buffers are not stored) trains on exactly

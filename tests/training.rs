@@ -368,13 +368,14 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
     let pdqn_b = small(EnvId::CatchPoint, Algo::Pdqn, 0, &["pdqn.hidden=8", "td3.tau=0.01"]);
     assert_eq!(pdqn_a.differences(&pdqn_b), vec!["pdqn.hidden".to_string()]);
     let ck = dir.join("checkpoint.bin");
-    // Older formats load where only another family's state changed since: format 10 changed
-    // the TD3 learners' again (`clipped_double_q`), 9 the TD3 learners', 8 the DDPG learners', 6
-    // and 7 HyAR's, 4 and 5 the PDQN family's, so HyAR-TD3's, HyAR-DDPG's and PATD3's format-9
-    // checkpoints are refused, PADDPG's format-7 ones, PDQN's load from 5 only, and the others'
-    // from 3 on. The older formats were written before checkpoints were sealed: the payload
-    // alone, its format name a postcard string (a length byte, then the name).
-    let current = 10u8;
+    // Older formats load where only another family's state changed since: format 11 changed
+    // the DDPG learners' again (TD3's smoothing and delay as options), 10 the TD3 learners'
+    // again (`clipped_double_q`), 9 the TD3 learners', 8 the DDPG learners', 6 and 7 HyAR's, 4
+    // and 5 the PDQN family's, so HyAR-TD3's and PATD3's format-9 checkpoints are refused,
+    // HyAR-DDPG's and PADDPG's format-10 ones, PDQN's load from 5 only, and the others' from
+    // 3 on. Formats 7 on are sealed; the older ones were written before checkpoints were: the
+    // payload alone, its format name a postcard string (a length byte, then the name).
+    let current = 11u8;
     let name = |format: u8| format!("hyar-checkpoint-{format}");
     let as_format = |path: &Path, from: u8, to: u8| {
         let file = std::fs::read(path).unwrap();
@@ -387,7 +388,7 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
         let old = [&[old.len() as u8][..], old.as_bytes()].concat();
         let at = b.windows(old.len()).position(|w| w == &old[..]).unwrap();
         let b = [&b[..at], &[new.len() as u8][..], new.as_bytes(), &b[at + old.len()..]].concat();
-        std::fs::write(path, if to == current { files::seal(&b) } else { b }).unwrap();
+        std::fs::write(path, if to >= 7 { files::seal(&b) } else { b }).unwrap();
     };
     let refused = |dir: &Path, cfg: &RunConfig, format: u8| {
         let e = RunDir::new(dir).load_checkpoint(Some(cfg)).unwrap_err().to_string();
@@ -403,8 +404,8 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
     for (algo, loads_from) in [
         (Algo::Pdqn, 5),
         (Algo::Hppo, 3),
-        (Algo::HyarDdpg, 10),
-        (Algo::Paddpg, 8),
+        (Algo::HyarDdpg, 11),
+        (Algo::Paddpg, 11),
         (Algo::Patd3, 10),
     ] {
         let other_dir = tmp(&format!("format-{algo}"));
@@ -1430,7 +1431,11 @@ fn a_fork_continues_its_source_exactly_under_the_settings_it_changes() {
     // Refused, each before anything is written.
     let refused = tmp("fork-refused");
     for (set, want) in [
-        ("td3.policy_noise=0.2", "td3.policy_noise"),
+        ("td3.clipped_double_q=false", "td3.clipped_double_q"),
+        (
+            "ddpg.policy_noise=0.1",
+            "ddpg.policy_noise: is a part of TD3 the twin critic",
+        ),
         (
             "ddpg.actor_lr=0.001",
             "ddpg.actor_lr: is a setting hyar-td3 does not read",
@@ -1595,6 +1600,9 @@ fn a_fork_changes_the_learner_rates_and_representation_schedule_from_its_step() 
         "td3.critic_lr=0.0001",
         "td3.tau=0.02",
         "td3.tau_actor=0.001",
+        "td3.policy_noise=0.3",
+        "td3.noise_clip=0.2",
+        "td3.policy_freq=3",
         "td3.actor_update=dpg",
         "repr.update_every_episodes=5",
     ];
@@ -1606,10 +1614,16 @@ fn a_fork_changes_the_learner_rates_and_representation_schedule_from_its_step() 
         "ddpg.actor_update=dpg",
         "repr.update_every_episodes=5",
     ];
+    // The twin critic's TD3 parts besides.
+    let twin = [
+        &ddpg[..],
+        &["ddpg.policy_noise=0.2", "ddpg.noise_clip=0.3", "ddpg.policy_freq=2"],
+    ]
+    .concat();
     for (name, algo, extra, set) in [
         ("td3", Algo::HyarTd3, &[][..], &td3[..]),
         ("ddpg", Algo::HyarDdpg, &[][..], &ddpg[..]),
-        ("twin", Algo::HyarDdpg, &["ddpg.twin_critic=true"][..], &ddpg[..]),
+        ("twin", Algo::HyarDdpg, &["ddpg.twin_critic=true"][..], &twin[..]),
     ] {
         // The source: stopped after one RL episode, its state after pre-training kept.
         let source = tmp(&format!("rates-source-{name}"));

@@ -44,6 +44,15 @@ pub struct DdpgConfig {
     /// update, the actor's and the critics' own soft-update rates. Built as the latent TD3
     /// with those settings ([`DdpgConfig::as_twin_td3`]).
     pub twin_critic: bool,
+    /// With `twin_critic` only (0, off, in DDPG): TD3's target policy smoothing, the std of the
+    /// clipped noise added to the target actor's latent action (TD3's CODE value 0.1), for the
+    /// diagnosis of the twin critic's breaks on Hard Move (results/README.md).
+    pub policy_noise: f64,
+    /// With `twin_critic` only: the smoothing noise is clipped to [-noise_clip, noise_clip] (0.5, TD3's).
+    pub noise_clip: f64,
+    /// With `twin_critic` only (1 in DDPG): TD3's delayed actor, stepped with the targets every
+    /// this many critic updates (TD3's CODE value 2).
+    pub policy_freq: u64,
 }
 
 impl Default for DdpgConfig {
@@ -60,6 +69,9 @@ impl Default for DdpgConfig {
             actor_update: ActorUpdate::InvertingGradients,
             rsc: RscConfig::default(),
             twin_critic: false,
+            policy_noise: 0.0,
+            noise_clip: 0.5,
+            policy_freq: 1,
         }
     }
 }
@@ -80,13 +92,23 @@ impl DdpgConfig {
             !self.twin_critic || section == "ddpg",
             "is HyAR-DDPG's option (ddpg.twin_critic); PADDPG keeps the CODE's single critic",
         )?;
+        k.non_negative("policy_noise", self.policy_noise)?;
+        k.non_negative("noise_clip", self.noise_clip)?;
+        k.at_least_one("policy_freq", self.policy_freq)?;
+        let td3_part = "is a part of TD3 the twin critic's update can take (set twin_critic = true); \
+                        the single critic's DDPG update has no target smoothing and no delay";
+        k.require("policy_noise", self.twin_critic || self.policy_noise == 0.0, td3_part)?;
+        k.require("policy_freq", self.twin_critic || self.policy_freq == 1, td3_part)?;
+        let no_noise = DdpgConfig::default().noise_clip;
+        k.require("noise_clip", self.twin_critic || self.noise_clip == no_noise, td3_part)?;
         self.rsc.check(&k.nested("rsc"))
     }
 
     /// The latent TD3 that is this DDPG with two critics and a min target (`twin_critic`):
-    /// the same rates, widths, clip and RSC, target smoothing off, the actor stepped at every
-    /// update. A HyAR-DDPG run with `twin_critic` equals a HyAR-TD3 run with this `[td3]`
-    /// section, row for row (tests/training.rs).
+    /// the same rates, widths, clip and RSC, target smoothing and the actor's delay as
+    /// `policy_noise` and `policy_freq` set them (by default off: no smoothing, the actor
+    /// stepped at every update). A HyAR-DDPG run with `twin_critic` equals a HyAR-TD3 run with
+    /// this `[td3]` section, row for row (tests/training.rs).
     pub fn as_twin_td3(&self) -> Td3Config {
         Td3Config {
             hidden: self.hidden,
@@ -96,9 +118,9 @@ impl DdpgConfig {
             tau: self.tau_critic,
             // One rate where the two agree, so the config is a plain TD3 section's.
             tau_actor: (self.tau_actor != self.tau_critic).then_some(self.tau_actor),
-            policy_noise: 0.0,
-            noise_clip: Td3Config::default().noise_clip,
-            policy_freq: 1,
+            policy_noise: self.policy_noise,
+            noise_clip: self.noise_clip,
+            policy_freq: self.policy_freq,
             clipped_double_q: true,
             actor_clip_norm: self.actor_clip_norm,
             actor_update: self.actor_update,

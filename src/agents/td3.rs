@@ -134,15 +134,20 @@ impl<T: Float> Td3<T> {
     }
 
     /// A fork's learner settings (`Run::reconfigure`): the Adam learning rates, the targets'
-    /// soft-update rates and the actor's update rule (inverting gradients or plain DPG) of
-    /// `cfg` from the next update on. Adam's moments are kept (they do not depend on the rate);
-    /// every other setting stays the one the networks were built under.
+    /// soft-update rates, the target smoothing (its noise and clip), the actor's delay and its
+    /// update rule (inverting gradients or plain DPG) of `cfg` from the next update on. Adam's
+    /// moments are kept (they do not depend on the rate); the smoothing noise is drawn at every
+    /// update whatever its std, so the random stream's use is the same under any. Every other
+    /// setting stays the one the networks were built under.
     pub fn retune(&mut self, cfg: &Td3Config) -> Result<()> {
         cfg.check("td3")?;
         self.cfg.actor_lr = cfg.actor_lr;
         self.cfg.critic_lr = cfg.critic_lr;
         self.cfg.tau = cfg.tau;
         self.cfg.tau_actor = cfg.tau_actor;
+        self.cfg.policy_noise = cfg.policy_noise;
+        self.cfg.noise_clip = cfg.noise_clip;
+        self.cfg.policy_freq = cfg.policy_freq;
         self.cfg.actor_update = cfg.actor_update;
         self.nets.actor_opt.lr = cfg.actor_lr;
         self.nets.critic_opt.lr = cfg.critic_lr;

@@ -203,11 +203,12 @@ pub struct Run<E = Env> {
 
 /// The settings a fork may change ([`Run::reconfigure`]): the step budget, the evaluations'
 /// cadence, size and scoring window, HyAR's exploration schedule, its learner's Adam and
-/// soft-update rates and actor update rule (HyAR-TD3's `[td3]`, HyAR-DDPG's `[ddpg]`, twin
-/// critic or not) and its representation's rate, refresh cadence and LSC range. Everything else
+/// soft-update rates, TD3's target smoothing and actor delay, and its actor update rule
+/// (HyAR-TD3's `[td3]`, HyAR-DDPG's `[ddpg]`, twin critic or not: the single critic refuses
+/// the TD3 parts) and its representation's rate, refresh cadence and LSC range. Everything else
 /// is fixed by what the run has built (networks, optimizers and buffers sized and trained under
 /// it).
-pub const FORKABLE: [&str; 20] = [
+pub const FORKABLE: [&str; 26] = [
     "train.total_steps",
     "train.eval_every",
     "train.eval_episodes",
@@ -219,11 +220,17 @@ pub const FORKABLE: [&str; 20] = [
     "td3.critic_lr",
     "td3.tau",
     "td3.tau_actor",
+    "td3.policy_noise",
+    "td3.noise_clip",
+    "td3.policy_freq",
     "td3.actor_update",
     "ddpg.actor_lr",
     "ddpg.critic_lr",
     "ddpg.tau_actor",
     "ddpg.tau_critic",
+    "ddpg.policy_noise",
+    "ddpg.noise_clip",
+    "ddpg.policy_freq",
     "ddpg.actor_update",
     "repr.lr",
     "repr.update_every_episodes",

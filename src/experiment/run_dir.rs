@@ -21,7 +21,7 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-const FORMAT: &str = "hyar-checkpoint-10";
+const FORMAT: &str = "hyar-checkpoint-11";
 /// How every unsealed checkpoint (written before the envelope) begins: postcard's length byte
 /// of its format name (17 bytes, "hyar-checkpoint-N"), then the name's stem.
 const LEGACY_PREFIX: &[u8] = b"\x11hyar-checkpoint-";
@@ -31,14 +31,16 @@ const LEGACY_PREFIX: &[u8] = b"\x11hyar-checkpoint-";
 /// parameter network's output init), 6 and 7 HyAR's (its loop settings moved to the `[hyar]`
 /// section; the representation's one `[repr]` config), 8 the DDPG learners' (HyAR-DDPG's and
 /// PADDPG's settings gained `twin_critic`), 9 and 10 the TD3 learners' (`tau_actor`, then
-/// `clipped_double_q`: HyAR-TD3's, PATD3's and HyAR-DDPG's twin critic), so the other
-/// algorithms' checkpoints in the older formats still load.
+/// `clipped_double_q`: HyAR-TD3's, PATD3's and HyAR-DDPG's twin critic), 11 the DDPG
+/// learners' again (`policy_noise`, `noise_clip`, `policy_freq`), so the other algorithms'
+/// checkpoints in the older formats still load.
 fn readable(format: &str, algo: Algo) -> bool {
     let ddpg = matches!(algo, Algo::HyarDdpg | Algo::Paddpg);
     let td3 = matches!(algo, Algo::HyarTd3 | Algo::HyarDdpg | Algo::Patd3);
     match format {
         FORMAT => true,
-        "hyar-checkpoint-9" | "hyar-checkpoint-8" => !td3,
+        "hyar-checkpoint-10" => !ddpg,
+        "hyar-checkpoint-9" | "hyar-checkpoint-8" => !ddpg && !td3,
         "hyar-checkpoint-7" => !ddpg && !td3,
         "hyar-checkpoint-6" | "hyar-checkpoint-5" => !algo.is_hyar() && !ddpg && !td3,
         "hyar-checkpoint-3" | "hyar-checkpoint-4" => !algo.is_hyar() && !algo.is_pdqn_family() && !ddpg && !td3,
