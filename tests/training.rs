@@ -372,8 +372,8 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
     // the DDPG learners' again (TD3's smoothing and delay as options), 10 the TD3 learners'
     // again (`clipped_double_q`), 9 the TD3 learners', 8 the DDPG learners', 6 and 7 HyAR's, 4
     // and 5 the PDQN family's, so HyAR-TD3's and PATD3's format-9 checkpoints are refused,
-    // HyAR-DDPG's and PADDPG's format-10 ones, PDQN's load from 5 only, and the others' from
-    // 3 on. Formats 7 on are sealed; the older ones were written before checkpoints were: the
+    // HyAR-DDPG's (single critic) and PADDPG's format-10 ones (a twin-critic HyAR-DDPG's, the
+    // latent TD3's state, load), PDQN's load from 5 only, and the others' from 3 on. Formats 7 on are sealed; the older ones were written before checkpoints were: the
     // payload alone, its format name a postcard string (a length byte, then the name).
     let current = 11u8;
     let name = |format: u8| format!("hyar-checkpoint-{format}");
@@ -401,15 +401,16 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
     assert!(RunDir::new(&dir).load_checkpoint(Some(&cfg)).is_ok());
     as_format(&ck, current, 8);
     refused(&dir, &cfg, 8);
-    for (algo, loads_from) in [
-        (Algo::Pdqn, 5),
-        (Algo::Hppo, 3),
-        (Algo::HyarDdpg, 11),
-        (Algo::Paddpg, 11),
-        (Algo::Patd3, 10),
+    for (algo, set, loads_from) in [
+        (Algo::Pdqn, "pdqn.hidden=16", 5),
+        (Algo::Hppo, "pdqn.hidden=16", 3),
+        (Algo::HyarDdpg, "pdqn.hidden=16", 11),
+        (Algo::HyarDdpg, "ddpg.twin_critic=true", 10),
+        (Algo::Paddpg, "pdqn.hidden=16", 11),
+        (Algo::Patd3, "pdqn.hidden=16", 10),
     ] {
-        let other_dir = tmp(&format!("format-{algo}"));
-        let other = small(EnvId::CatchPoint, algo, 0, &["pdqn.hidden=16"]);
+        let other_dir = tmp(&format!("format-{algo}-{set}"));
+        let other = small(EnvId::CatchPoint, algo, 0, &[set]);
         RunDir::new(&other_dir).train(other.clone(), &mut Quiet).unwrap();
         let ck_other = other_dir.join("checkpoint.bin");
         for to in (3..current).rev() {
@@ -417,7 +418,7 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
             if to >= loads_from {
                 assert!(
                     RunDir::new(&other_dir).load_checkpoint(Some(&other)).is_ok(),
-                    "{algo} {to}"
+                    "{algo} {set} {to}"
                 );
             } else {
                 refused(&other_dir, &other, to);

@@ -33,13 +33,16 @@ const LEGACY_PREFIX: &[u8] = b"\x11hyar-checkpoint-";
 /// PADDPG's settings gained `twin_critic`), 9 and 10 the TD3 learners' (`tau_actor`, then
 /// `clipped_double_q`: HyAR-TD3's, PATD3's and HyAR-DDPG's twin critic), 11 the DDPG
 /// learners' again (`policy_noise`, `noise_clip`, `policy_freq`), so the other algorithms'
-/// checkpoints in the older formats still load.
-fn readable(format: &str, algo: Algo) -> bool {
+/// checkpoints in the older formats still load. Format 11 changed the state of a DDPG only:
+/// a twin-critic HyAR-DDPG's learner is the latent TD3, whose state format 10 already had.
+fn readable(format: &str, cfg: &RunConfig) -> bool {
+    let algo = cfg.algo;
     let ddpg = matches!(algo, Algo::HyarDdpg | Algo::Paddpg);
     let td3 = matches!(algo, Algo::HyarTd3 | Algo::HyarDdpg | Algo::Patd3);
+    let single_ddpg = algo == Algo::Paddpg || (algo == Algo::HyarDdpg && !cfg.ddpg.twin_critic);
     match format {
         FORMAT => true,
-        "hyar-checkpoint-10" => !ddpg,
+        "hyar-checkpoint-10" => !single_ddpg,
         "hyar-checkpoint-9" | "hyar-checkpoint-8" => !ddpg && !td3,
         "hyar-checkpoint-7" => !ddpg && !td3,
         "hyar-checkpoint-6" | "hyar-checkpoint-5" => !algo.is_hyar() && !ddpg && !td3,
@@ -839,7 +842,7 @@ fn load_checkpoint_file<E: TrainEnv>(path: &Path, cfg: Option<&RunConfig>) -> Re
     let corrupt = |e: postcard::Error| damaged(format!("its contents do not parse: {e}"));
     let (head, _) = postcard::take_from_bytes::<Header>(payload).map_err(corrupt)?;
     let ck_cfg = RunConfig::from_toml(&head.config_toml)?;
-    if !readable(&head.format, ck_cfg.algo) {
+    if !readable(&head.format, &ck_cfg) {
         return Err(Error::config(
             "checkpoint",
             format!(
