@@ -239,8 +239,9 @@ struct TrainArgs {
     /// values where they differ from the official code's; `release` switches the baselines'
     /// release bugs back on (PDQN's always-random exploration, HHQN-TD3's identical twins, ...);
     /// `dpg-actor`: HyAR-TD3 with the plain DPG actor step; `twin-critic`, `twin-critic-dpg`,
-    /// `paper-ddpg-tau`: HyAR-DDPG with two critics, with two critics and the DPG step, with the
-    /// paper's actor target rate; `ablation-*`: Table 8's rows (data/configs/profiles/).
+    /// `twin-critic-dpg-delay`, `paper-ddpg-tau`: HyAR-DDPG with two critics, with two critics
+    /// and the DPG step, with those and TD3's delayed actor, with the paper's actor target rate;
+    /// `ablation-*`: Table 8's rows (data/configs/profiles/).
     #[arg(long)]
     profile: Option<String>,
     /// Run directory (default runs/<env>/<algo>/seed<seed>).

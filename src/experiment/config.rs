@@ -493,6 +493,7 @@ pub const BUILTIN_PROFILES: &[(&str, &str, &str)] = &[
     builtin_profile!("release", "pdqn.platform.toml"),
     builtin_profile!("twin-critic", "hyar-ddpg.toml"),
     builtin_profile!("twin-critic-dpg", "hyar-ddpg.toml"),
+    builtin_profile!("twin-critic-dpg-delay", "hyar-ddpg.toml"),
 ];
 
 /// The names of the built-in profiles, each once, in order.
@@ -760,7 +761,8 @@ mod tests {
                 "paper-ddpg-tau",
                 "release",
                 "twin-critic",
-                "twin-critic-dpg"
+                "twin-critic-dpg",
+                "twin-critic-dpg-delay"
             ]
         );
 
@@ -813,12 +815,17 @@ mod tests {
     /// algorithm's run changes.
     #[test]
     fn the_dpg_profiles_change_only_the_latent_actor_step() {
-        let profiles: [(&str, Algo, &[&str]); 2] = [
+        let profiles: [(&str, Algo, &[&str]); 3] = [
             ("dpg-actor", Algo::HyarTd3, &["td3.actor_update"]),
             (
                 "twin-critic-dpg",
                 Algo::HyarDdpg,
                 &["ddpg.actor_update", "ddpg.twin_critic"],
+            ),
+            (
+                "twin-critic-dpg-delay",
+                Algo::HyarDdpg,
+                &["ddpg.actor_update", "ddpg.policy_freq", "ddpg.twin_critic"],
             ),
         ];
         for env in EnvId::TABLE2 {
@@ -838,6 +845,9 @@ mod tests {
             let (twin, twin_dpg) = (load("twin-critic"), load("twin-critic-dpg"));
             assert_eq!(twin.differences(&twin_dpg), ["ddpg.actor_update"], "{env}");
             assert_eq!(twin_dpg.ddpg.actor_update, dpg, "{env}");
+            let delay = load("twin-critic-dpg-delay");
+            assert_eq!(twin_dpg.differences(&delay), ["ddpg.policy_freq"], "{env}");
+            assert_eq!(delay.ddpg.as_twin_td3().policy_freq, 2, "{env}");
         }
     }
 
