@@ -40,9 +40,10 @@ pub struct DdpgConfig {
     pub rsc: RscConfig,
     /// HyAR-DDPG only (off in the CODE): two critics and the smaller of their targets, the
     /// remedy for the single critic's overestimation (results/README.md, Catch Point and Hard
-    /// Move). Everything else stays DDPG's: no target smoothing, the actor stepped every
-    /// update, the actor's and the critics' own soft-update rates. Built as the latent TD3
-    /// with those settings ([`DdpgConfig::as_twin_td3`]).
+    /// Move). Everything else stays DDPG's unless `policy_noise` or `policy_freq` says
+    /// otherwise: no target smoothing, the actor stepped every update, the actor's and the
+    /// critics' own soft-update rates. Built as the latent TD3 with those settings
+    /// ([`DdpgConfig::as_twin_td3`]).
     pub twin_critic: bool,
     /// With `twin_critic` only (0, off, in DDPG): TD3's target policy smoothing, the std of the
     /// clipped noise added to the target actor's latent action (TD3's CODE value 0.1), for the

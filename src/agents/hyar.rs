@@ -581,9 +581,9 @@ impl HyarAgent {
     /// Continues under a fork's settings (`Run::reconfigure`, which has refused any other
     /// change): `cfg`'s exploration schedule (sigma_start, sigma_end, sigma_decay_episodes,
     /// counted from the run's first episode as before), the learner's Adam and soft-update rates,
-    /// target smoothing, actor delay and actor update rule, and the representation's rate, refresh cadence and LSC range. No
-    /// other state depends on them; the rest of each section is not read. Every section is
-    /// checked before anything changes.
+    /// target smoothing, actor delay and actor update rule, and the representation's rate,
+    /// refresh cadence and LSC range. No other state depends on them; the rest of each section
+    /// is not read. Every section is checked before anything changes.
     pub fn reconfigure(&mut self, cfg: &HyarConfig, repr: &ReprConfig, learner: &LearnerConfig) -> Result<()> {
         // Checked whole before anything changes (`retune` checks its section, or refuses
         // another learner, before it sets anything): an error leaves the agent as it was.

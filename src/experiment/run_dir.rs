@@ -43,8 +43,7 @@ fn readable(format: &str, cfg: &RunConfig) -> bool {
     match format {
         FORMAT => true,
         "hyar-checkpoint-10" => !single_ddpg,
-        "hyar-checkpoint-9" | "hyar-checkpoint-8" => !ddpg && !td3,
-        "hyar-checkpoint-7" => !ddpg && !td3,
+        "hyar-checkpoint-9" | "hyar-checkpoint-8" | "hyar-checkpoint-7" => !ddpg && !td3,
         "hyar-checkpoint-6" | "hyar-checkpoint-5" => !algo.is_hyar() && !ddpg && !td3,
         "hyar-checkpoint-3" | "hyar-checkpoint-4" => !algo.is_hyar() && !algo.is_pdqn_family() && !ddpg && !td3,
         _ => false,
