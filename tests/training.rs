@@ -373,8 +373,9 @@ fn bad_configs_and_checkpoints_are_clear_errors() {
     // again (`clipped_double_q`), 9 the TD3 learners', 8 the DDPG learners', 6 and 7 HyAR's, 4
     // and 5 the PDQN family's, so HyAR-TD3's and PATD3's format-9 checkpoints are refused,
     // HyAR-DDPG's (single critic) and PADDPG's format-10 ones (a twin-critic HyAR-DDPG's, the
-    // latent TD3's state, load), PDQN's load from 5 only, and the others' from 3 on. Formats 7 on are sealed; the older ones were written before checkpoints were: the
-    // payload alone, its format name a postcard string (a length byte, then the name).
+    // latent TD3's state, load), PDQN's load from 5 only, and the others' from 3 on. Formats 7
+    // on are sealed; the older ones were written before checkpoints were: the payload alone,
+    // its format name a postcard string (a length byte, then the name).
     let current = 11u8;
     let name = |format: u8| format!("hyar-checkpoint-{format}");
     let as_format = |path: &Path, from: u8, to: u8| {
