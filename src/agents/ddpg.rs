@@ -71,7 +71,7 @@ impl Default for DdpgConfig {
             rsc: RscConfig::default(),
             twin_critic: false,
             policy_noise: 0.0,
-            noise_clip: 0.5,
+            noise_clip: Td3Config::default().noise_clip,
             policy_freq: 1,
         }
     }
@@ -100,8 +100,12 @@ impl DdpgConfig {
                         the single critic's DDPG update has no target smoothing and no delay";
         k.require("policy_noise", self.twin_critic || self.policy_noise == 0.0, td3_part)?;
         k.require("policy_freq", self.twin_critic || self.policy_freq == 1, td3_part)?;
-        let no_noise = DdpgConfig::default().noise_clip;
-        k.require("noise_clip", self.twin_critic || self.noise_clip == no_noise, td3_part)?;
+        let default_clip = DdpgConfig::default().noise_clip;
+        k.require(
+            "noise_clip",
+            self.twin_critic || self.noise_clip == default_clip,
+            td3_part,
+        )?;
         self.rsc.check(&k.nested("rsc"))
     }
 
