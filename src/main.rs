@@ -77,7 +77,8 @@ struct GeometryArgs {
     /// A HyAR-TD3 or HyAR-DDPG run directory written by `hyar train`; its checkpoint is read.
     #[arg(long)]
     run: std::path::PathBuf,
-    /// A new JSON file for the figures (default: RUN/geometry-<the checkpoint's steps>.json).
+    /// A new JSON file for the figures (default: RUN/geometry-<the checkpoint's steps>.json);
+    /// with --kept, a new or empty folder for its files (default: RUN/geometry).
     #[arg(long)]
     out: Option<std::path::PathBuf>,
     /// Greedy env steps on the run's evaluation env, one e each.
@@ -96,6 +97,11 @@ struct GeometryArgs {
     /// instead of its last.
     #[arg(long)]
     at: Option<u64>,
+    /// Measure every checkpoint the run kept (`--set train.keep_checkpoint_every=N`) and its
+    /// last, in step order: each one's figures as step-<steps>.json and a table along the run,
+    /// along.csv (a row per checkpoint), in the --out folder.
+    #[arg(long, conflicts_with = "at")]
+    kept: bool,
 }
 
 #[derive(clap::Args)]
@@ -827,7 +833,7 @@ fn tsne(a: &TsneArgs) -> Result<bool, hyar::Error> {
 }
 
 fn geometry(a: &GeometryArgs) -> Result<bool, hyar::Error> {
-    use hyar::experiment::geometry::{GeometrySettings, geometry, refuse_existing};
+    use hyar::experiment::geometry::{GeometrySettings, geometry, refuse_existing, refuse_nonempty, write_along};
     let s = GeometrySettings {
         samples: a.samples,
         sigmas: a.sigma.clone(),
@@ -835,11 +841,71 @@ fn geometry(a: &GeometryArgs) -> Result<bool, hyar::Error> {
         seed: a.seed,
     };
     s.check()?;
+    let dir = RunDir::new(&a.run);
+    let name = a.run.display().to_string();
+    let mut progress = |what: &str| eprintln!("geometry: {what}");
+    if a.kept {
+        let folder = a.out.clone().unwrap_or_else(|| a.run.join("geometry"));
+        // Refused before any checkpoint is read, and again by `write_along`.
+        refuse_nonempty(&folder)?;
+        let steps = dir.kept_checkpoints()?;
+        if steps.is_empty() {
+            return Err(hyar::Error::config(
+                "--kept",
+                format!("{name} kept no checkpoints (train it with --set train.keep_checkpoint_every=N to keep them)"),
+            ));
+        }
+        let mut along = Vec::new();
+        for (i, &step) in steps.iter().enumerate() {
+            progress(&format!("the checkpoint kept at {step} ({} of {})", i + 1, steps.len()));
+            let (mut run, ..) = dir.load_kept_checkpoint_of::<hyar::envs::Env>(step, None)?;
+            along.push(geometry(&mut run, &name, &s, &mut progress)?);
+        }
+        // A kept checkpoint holds the steps of the episode that crossed its multiple; the last
+        // one is measured unless it is the last kept.
+        let (mut last, ..) = dir.load_checkpoint(None)?;
+        if along.iter().all(|g| g.total_steps != last.total_steps) {
+            progress(&format!("the last checkpoint, at {}", last.total_steps));
+            along.push(geometry(&mut last, &name, &s, &mut progress)?);
+        }
+        write_along(&folder, &along)?;
+        say!(
+            "{} {} seed {}: K = {}, d1 = {}, {} checkpoints",
+            along[0].env,
+            along[0].algo,
+            along[0].seed,
+            along[0].num_actions,
+            along[0].embed_dim,
+            along.len()
+        );
+        for g in &along {
+            let crossings: Vec<String> = s
+                .sigmas
+                .iter()
+                .zip(&g.crossing)
+                .map(|(sigma, c)| format!("{:.1} % at {sigma}", 100.0 * c))
+                .collect();
+            say!(
+                "  {:>8} steps: e's norm {:.3}, margin p10 {:.3} median {:.3}, push {:.3} as dQ/de ({:.3} inverted), crossings {}",
+                g.total_steps,
+                g.e_norm.median,
+                g.margin.p10,
+                g.margin.median,
+                g.inward_push_dpg,
+                g.inward_push_inverting,
+                crossings.join(", ")
+            );
+        }
+        say!(
+            "wrote {} (along.csv and a step-<steps>.json per checkpoint)",
+            folder.display()
+        );
+        return Ok(true);
+    }
     if let Some(out) = &a.out {
         // Refused before the checkpoint is read, and again by `write`.
         refuse_existing(out)?;
     }
-    let dir = RunDir::new(&a.run);
     let (mut run, ..) = match a.at {
         None => dir.load_checkpoint(None)?,
         Some(step) => {
@@ -847,8 +913,7 @@ fn geometry(a: &GeometryArgs) -> Result<bool, hyar::Error> {
             dir.load_kept_checkpoint_of::<hyar::envs::Env>(step, None)?
         }
     };
-    let name = a.run.display().to_string();
-    let g = geometry(&mut run, &name, &s, &mut |what| eprintln!("geometry: {what}"))?;
+    let g = geometry(&mut run, &name, &s, &mut progress)?;
     let out = a
         .out
         .clone()

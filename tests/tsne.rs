@@ -516,6 +516,115 @@ fn geometry_reads_a_kept_checkpoint_at_a_step() {
     let _ = std::fs::remove_dir_all(run);
 }
 
+/// `--kept` measures every kept checkpoint and the last, in step order: each one's file the
+/// same bytes as `--at` (or the plain call, for the last) writes, the table's rows those
+/// files' figures; a folder already written to, `--at` beside it, and a run that keeps no
+/// checkpoints are refused by name, with nothing written.
+#[test]
+fn geometry_kept_measures_every_kept_checkpoint_and_the_last_into_one_table() {
+    let run = trained_with(
+        EnvId::Goal,
+        Algo::HyarTd3,
+        "geometry-along",
+        &["train.keep_checkpoint_every=200"],
+    );
+    let r = run.to_str().unwrap();
+    let opts = ["--samples", "20", "--draws", "3", "--sigma", "0.1,0.5"];
+    let mut args = vec!["geometry", "--run", r, "--kept"];
+    args.extend(opts);
+    let (ok, stdout, stderr) = hyar(&args);
+    assert!(ok, "{stdout}{stderr}");
+    let folder = run.join("geometry");
+    let table = std::fs::read_to_string(folder.join("along.csv")).unwrap();
+    let lines: Vec<&str> = table.lines().collect();
+    assert_eq!(
+        lines[0],
+        "total_steps,actions_used,row_spacing_median,row_norm_median,e_norm_median,to_nearest_median,\
+         margin_p10,margin_median,inward_push_dpg,inward_push_inverting,crossing_sigma_0.1,crossing_sigma_0.5,\
+         exploration_sigma,d_ref"
+    );
+    // Kept at 0 (after pre-training) and at the episode crossing 200; the last at 300.
+    let steps: Vec<u64> = lines[1..]
+        .iter()
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(steps.len(), 3, "{table}");
+    assert_eq!((steps[0], steps[2]), (0, 300), "{table}");
+    assert!((200..300).contains(&steps[1]), "{table}");
+    let mut names: Vec<String> = std::fs::read_dir(&folder)
+        .unwrap()
+        .map(|f| f.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    let mut expect = vec!["along.csv".to_string()];
+    expect.extend(steps.iter().map(|k| format!("step-{k}.json")));
+    expect.sort();
+    assert_eq!(names, expect);
+    for (line, &step) in lines[1..].iter().zip(&steps) {
+        let text = std::fs::read_to_string(folder.join(format!("step-{step}.json"))).unwrap();
+        // The same bytes as one measurement of that checkpoint on its own.
+        let single = tmp(&format!("geometry-single-{step}.json"));
+        let mut one = vec!["geometry", "--run", r, "--out", single.to_str().unwrap()];
+        match step {
+            0 => one.extend(["--at", "0"]),
+            300 => {}
+            _ => one.extend(["--at", "200"]),
+        }
+        one.extend(opts);
+        let (ok, _, stderr) = hyar(&one);
+        assert!(ok, "{stderr}");
+        assert_eq!(std::fs::read_to_string(&single).unwrap(), text, "step {step}");
+        let _ = std::fs::remove_file(single);
+        // The row: that file's figures.
+        let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let cells: Vec<f64> = line.split(',').map(|c| c.parse().unwrap()).collect();
+        let f = |v: &serde_json::Value| v.as_f64().unwrap();
+        let want = [
+            f(&json["total_steps"]),
+            f(&json["actions_used"]),
+            f(&json["row_spacing"]["median"]),
+            f(&json["row_norm"]["median"]),
+            f(&json["e_norm"]["median"]),
+            f(&json["to_nearest"]["median"]),
+            f(&json["margin"]["p10"]),
+            f(&json["margin"]["median"]),
+            f(&json["inward_push_dpg"]),
+            f(&json["inward_push_inverting"]),
+            f(&json["crossing"][0]),
+            f(&json["crossing"][1]),
+            f(&json["exploration_sigma"]),
+            f(&json["d_ref"]),
+        ];
+        assert_eq!(cells, want, "step {step}");
+    }
+    assert!(
+        stdout.contains("3 checkpoints") && stdout.contains("crossings"),
+        "{stdout}"
+    );
+    // Again into the same folder: refused by name, before any checkpoint is read; nothing changed.
+    let (ok, _, stderr) = hyar(&args);
+    assert!(
+        !ok && stderr.contains("--out") && stderr.contains(folder.to_str().unwrap()) && stderr.contains("not empty"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("greedy steps"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(folder.join("along.csv")).unwrap(), table);
+    // --kept and --at together: refused by the parser.
+    let (ok, _, stderr) = hyar(&["geometry", "--run", r, "--kept", "--at", "200"]);
+    assert!(!ok && stderr.contains("--kept") && stderr.contains("--at"), "{stderr}");
+    // A run that keeps no checkpoints: refused by name, no folder made.
+    let plain = trained(Algo::HyarTd3, "geometry-along-none");
+    let (ok, _, stderr) = hyar(&["geometry", "--run", plain.to_str().unwrap(), "--kept", "--samples", "5"]);
+    assert!(
+        !ok && stderr.contains("--kept") && stderr.contains("kept no checkpoints"),
+        "{stderr}"
+    );
+    assert!(!plain.join("geometry").exists());
+    for d in [run, plain] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
 #[test]
 fn tsne_and_geometry_refuse_a_run_without_latent_actions_and_a_folder_without_a_run() {
     let run = trained(Algo::Pdqn, "pdqn");

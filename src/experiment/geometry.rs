@@ -376,6 +376,84 @@ impl Geometry {
         files::write_atomic(path, json.as_bytes())
             .map_err(|e| Error::config("--out", format!("{}: {e}", path.display())))
     }
+
+    /// This checkpoint's row of [`along_header`]'s table.
+    pub fn along_row(&self) -> String {
+        let mut row = format!(
+            "{},{},{},{},{},{},{},{},{},{}",
+            self.total_steps,
+            self.actions_used,
+            self.row_spacing.median,
+            self.row_norm.median,
+            self.e_norm.median,
+            self.to_nearest.median,
+            self.margin.p10,
+            self.margin.median,
+            self.inward_push_dpg,
+            self.inward_push_inverting
+        );
+        for c in &self.crossing {
+            row.push_str(&format!(",{c}"));
+        }
+        row.push_str(&format!(",{},{}", self.exploration_sigma, self.d_ref));
+        row
+    }
+}
+
+/// The header of `hyar geometry --kept`'s table along a run (`along.csv`): a row per
+/// checkpoint, the medians of its spreads, the margin's 10th percentile, both pushes, the
+/// crossing rate at each of `sigmas` and the run's own exploration sigma and D_ref.
+pub fn along_header(sigmas: &[f64]) -> String {
+    let mut h = String::from(
+        "total_steps,actions_used,row_spacing_median,row_norm_median,e_norm_median,to_nearest_median,\
+         margin_p10,margin_median,inward_push_dpg,inward_push_inverting",
+    );
+    for s in sigmas {
+        h.push_str(&format!(",crossing_sigma_{s}"));
+    }
+    h.push_str(",exploration_sigma,d_ref");
+    h
+}
+
+/// A typed error naming `--out` unless `folder` is new or empty: `--kept` writes several files
+/// there, and an earlier measurement is never overwritten or mixed with a new one.
+pub fn refuse_nonempty(folder: &Path) -> Result<()> {
+    let mut entries = match std::fs::read_dir(folder) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(Error::config("--out", format!("{}: {e}", folder.display()))),
+    };
+    if let Some(entry) = entries.next() {
+        let name = entry
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .unwrap_or_default();
+        return Err(Error::config(
+            "--out",
+            format!(
+                "{} is not empty (it holds {name}): an earlier measurement; give a new folder",
+                folder.display()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Writes each checkpoint's figures (`step-<steps>.json`) and the table along the run
+/// (`along.csv`, [`along_header`]) into `folder`, new or empty ([`refuse_nonempty`]); the table
+/// last, so a folder holding it holds every file.
+pub fn write_along(folder: &Path, along: &[Geometry]) -> Result<()> {
+    refuse_nonempty(folder)?;
+    let fail = |e: std::io::Error| Error::config("--out", format!("{}: {e}", folder.display()));
+    std::fs::create_dir_all(folder).map_err(fail)?;
+    let sigmas = along.first().map_or(&[][..], |g| &g.settings.sigmas[..]);
+    let mut table = along_header(sigmas);
+    table.push('\n');
+    for g in along {
+        g.write(&folder.join(format!("step-{}.json", g.total_steps)))?;
+        table.push_str(&g.along_row());
+        table.push('\n');
+    }
+    files::write_atomic(&folder.join("along.csv"), table.as_bytes()).map_err(fail)
 }
 
 #[cfg(test)]
