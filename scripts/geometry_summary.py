@@ -7,7 +7,8 @@ steps before the checkpoint (the decline's two faces).
 
 usage: scripts/geometry_summary.py ROOT [TAG=RUN_DIR ...] [--out FILE]
 ROOT holds one folder per run (its tag), each with geometry-<step>.json (`hyar geometry --run RUN_DIR --out
-ROOT/TAG/geometry-<step>.json`, one per checkpoint along the run). TAG=RUN_DIR names the run directory
+ROOT/TAG/geometry-<step>.json`, one per checkpoint along the run, or all at once with `hyar geometry --run
+RUN_DIR --kept --out ROOT/TAG`). TAG=RUN_DIR names the run directory
 (progress.csv, eval.csv) of a tag; a tag without one keeps the success columns ROOT/summary.csv already
 holds for its checkpoints (a run's logs need not outlive the machine it ran on; the summary's figures must),
 and gets empty ones where it holds none. Writes ROOT/summary.csv (or --out; `-` for stdout)."""

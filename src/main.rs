@@ -98,7 +98,7 @@ struct GeometryArgs {
     #[arg(long)]
     at: Option<u64>,
     /// Measure every checkpoint the run kept (`--set train.keep_checkpoint_every=N`) and its
-    /// last, in step order: each one's figures as step-<steps>.json and a table along the run,
+    /// last, in step order: each one's figures as geometry-<steps>.json and a table along the run,
     /// along.csv (a row per checkpoint), in the --out folder.
     #[arg(long, conflicts_with = "at")]
     kept: bool,
@@ -897,7 +897,7 @@ fn geometry(a: &GeometryArgs) -> Result<bool, hyar::Error> {
             );
         }
         say!(
-            "wrote {} (along.csv and a step-<steps>.json per checkpoint)",
+            "wrote {} (along.csv and a geometry-<steps>.json per checkpoint)",
             folder.display()
         );
         return Ok(true);

@@ -557,11 +557,11 @@ fn geometry_kept_measures_every_kept_checkpoint_and_the_last_into_one_table() {
         .collect();
     names.sort();
     let mut expect = vec!["along.csv".to_string()];
-    expect.extend(steps.iter().map(|k| format!("step-{k}.json")));
+    expect.extend(steps.iter().map(|k| format!("geometry-{k}.json")));
     expect.sort();
     assert_eq!(names, expect);
     for (line, &step) in lines[1..].iter().zip(&steps) {
-        let text = std::fs::read_to_string(folder.join(format!("step-{step}.json"))).unwrap();
+        let text = std::fs::read_to_string(folder.join(format!("geometry-{step}.json"))).unwrap();
         // The same bytes as one measurement of that checkpoint on its own.
         let single = tmp(&format!("geometry-single-{step}.json"));
         let mut one = vec!["geometry", "--run", r, "--out", single.to_str().unwrap()];

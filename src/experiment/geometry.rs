@@ -438,7 +438,7 @@ pub fn refuse_nonempty(folder: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Writes each checkpoint's figures (`step-<steps>.json`) and the table along the run
+/// Writes each checkpoint's figures (`geometry-<steps>.json`, the name a single measurement takes) and the table along the run
 /// (`along.csv`, [`along_header`]) into `folder`, new or empty ([`refuse_nonempty`]); the table
 /// last, so a folder holding it holds every file.
 pub fn write_along(folder: &Path, along: &[Geometry]) -> Result<()> {
@@ -449,7 +449,7 @@ pub fn write_along(folder: &Path, along: &[Geometry]) -> Result<()> {
     let mut table = along_header(sigmas);
     table.push('\n');
     for g in along {
-        g.write(&folder.join(format!("step-{}.json", g.total_steps)))?;
+        g.write(&folder.join(format!("geometry-{}.json", g.total_steps)))?;
         table.push_str(&g.along_row());
         table.push('\n');
     }
