@@ -861,8 +861,8 @@ fn geometry(a: &GeometryArgs) -> Result<bool, hyar::Error> {
             let (mut run, ..) = dir.load_kept_checkpoint_of::<hyar::envs::Env>(step, None)?;
             along.push(geometry(&mut run, &name, &s, &mut progress)?);
         }
-        // A kept checkpoint holds the steps of the episode that crossed its multiple; the last
-        // one is measured unless it is the last kept.
+        // A kept checkpoint holds the steps of the episode that crossed its multiple, so the last
+        // checkpoint is told from the kept ones by its steps: measured unless one of them has them.
         let (mut last, ..) = dir.load_checkpoint(None)?;
         if along.iter().all(|g| g.total_steps != last.total_steps) {
             progress(&format!("the last checkpoint, at {}", last.total_steps));
