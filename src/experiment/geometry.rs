@@ -379,40 +379,48 @@ impl Geometry {
 
     /// This checkpoint's row of [`along_header`]'s table.
     pub fn along_row(&self) -> String {
-        let mut row = format!(
-            "{},{},{},{},{},{},{},{},{},{}",
-            self.total_steps,
-            self.actions_used,
-            self.row_spacing.median,
-            self.row_norm.median,
-            self.e_norm.median,
-            self.to_nearest.median,
-            self.margin.p10,
-            self.margin.median,
-            self.inward_push_dpg,
-            self.inward_push_inverting
+        let mut cells: Vec<String> = ALONG.iter().map(|(_, f)| f(self).to_string()).collect();
+        cells.splice(
+            ALONG_CROSSING_AT..ALONG_CROSSING_AT,
+            self.crossing.iter().map(f64::to_string),
         );
-        for c in &self.crossing {
-            row.push_str(&format!(",{c}"));
-        }
-        row.push_str(&format!(",{},{}", self.exploration_sigma, self.d_ref));
-        row
+        cells.join(",")
     }
 }
+
+/// A column of `along.csv`: its name and how a checkpoint's figures give it.
+type Column = (&'static str, fn(&Geometry) -> f64);
+
+/// The columns of `along.csv` but the crossing rates, which go in at [`ALONG_CROSSING_AT`]:
+/// each one's name and figure, so the header and the rows cannot drift apart.
+const ALONG: [Column; 12] = [
+    ("total_steps", |g| g.total_steps as f64),
+    ("actions_used", |g| g.actions_used as f64),
+    ("row_spacing_median", |g| g.row_spacing.median),
+    ("row_norm_median", |g| g.row_norm.median),
+    ("e_norm_median", |g| g.e_norm.median),
+    ("to_nearest_median", |g| g.to_nearest.median),
+    ("margin_p10", |g| g.margin.p10),
+    ("margin_median", |g| g.margin.median),
+    ("inward_push_dpg", |g| g.inward_push_dpg),
+    ("inward_push_inverting", |g| g.inward_push_inverting),
+    ("exploration_sigma", |g| g.exploration_sigma),
+    ("d_ref", |g| g.d_ref),
+];
+
+/// Where in [`ALONG`] the crossing rates' columns go: after the pushes.
+const ALONG_CROSSING_AT: usize = 10;
 
 /// The header of `hyar geometry --kept`'s table along a run (`along.csv`): a row per
 /// checkpoint, the medians of its spreads, the margin's 10th percentile, both pushes, the
 /// crossing rate at each of `sigmas` and the run's own exploration sigma and D_ref.
 pub fn along_header(sigmas: &[f64]) -> String {
-    let mut h = String::from(
-        "total_steps,actions_used,row_spacing_median,row_norm_median,e_norm_median,to_nearest_median,\
-         margin_p10,margin_median,inward_push_dpg,inward_push_inverting",
+    let mut names: Vec<String> = ALONG.iter().map(|(n, _)| n.to_string()).collect();
+    names.splice(
+        ALONG_CROSSING_AT..ALONG_CROSSING_AT,
+        sigmas.iter().map(|s| format!("crossing_sigma_{s}")),
     );
-    for s in sigmas {
-        h.push_str(&format!(",crossing_sigma_{s}"));
-    }
-    h.push_str(",exploration_sigma,d_ref");
-    h
+    names.join(",")
 }
 
 /// A typed error naming `--out` unless `folder` is new or empty: `--kept` writes several files
@@ -438,9 +446,9 @@ pub fn refuse_nonempty(folder: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Writes each checkpoint's figures (`geometry-<steps>.json`, the name a single measurement takes) and the table along the run
-/// (`along.csv`, [`along_header`]) into `folder`, new or empty ([`refuse_nonempty`]); the table
-/// last, so a folder holding it holds every file.
+/// Writes each checkpoint's figures (`geometry-<steps>.json`, the name a single measurement
+/// takes) and the table along the run (`along.csv`, [`along_header`]) into `folder`, new or
+/// empty ([`refuse_nonempty`]); the table last, so a folder holding it holds every file.
 pub fn write_along(folder: &Path, along: &[Geometry]) -> Result<()> {
     refuse_nonempty(folder)?;
     let fail = |e: std::io::Error| Error::config("--out", format!("{}: {e}", folder.display()));
